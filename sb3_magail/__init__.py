@@ -1,0 +1,8 @@
+"""sb3-magail: Multi-Agent Generative Adversarial Imitation Learning for Stable-Baselines3."""
+
+import os
+
+with open(os.path.join(os.path.dirname(__file__), "version.txt")) as _file_handler:
+    __version__ = _file_handler.read().strip()
+
+__all__ = ["__version__"]

@@ -1,0 +1,1 @@
+"""Shared building blocks: K-FAC optimizer, multi-agent rollout buffer, helpers."""
