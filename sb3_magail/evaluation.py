@@ -1,0 +1,228 @@
+"""Evaluation on the true reward: per-agent returns, the paper's team score, normalized scores, cross-play.
+
+Team score (``shared/REFERENCE.md`` section 2): the mean over agents of each agent's episode return on the
+true reward. The normalized score is ``(R - R_random) / (R_expert - R_random)``, with both references
+measured on the same environment configuration (``sb3-magail random-scores`` writes them to ``docs/``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_magail.envs import AgentLayout, get_agent_layout, make_vec_env
+
+PolicyLike = Any  # an SB3 model (has .predict), a callable obs_batch -> action_batch, or "random"
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    """Returns of ``n_episodes`` evaluation episodes.
+
+    :param agent_ids: the game's agents, in column order
+    :param episode_returns: (n_episodes, n_agents) true episode return of each agent
+    :param episode_lengths: (n_episodes,) episode lengths
+    """
+
+    agent_ids: tuple[str, ...]
+    episode_returns: np.ndarray
+    episode_lengths: np.ndarray
+
+    @property
+    def n_episodes(self) -> int:
+        return int(self.episode_returns.shape[0])
+
+    @property
+    def team_returns(self) -> np.ndarray:
+        """(n_episodes,) team score of each episode: mean over agents of per-agent returns."""
+        return self.episode_returns.mean(axis=1)
+
+    @property
+    def per_agent_mean(self) -> dict[str, float]:
+        return dict(zip(self.agent_ids, self.episode_returns.mean(axis=0).tolist()))
+
+    @property
+    def per_agent_std(self) -> dict[str, float]:
+        return dict(zip(self.agent_ids, self.episode_returns.std(axis=0).tolist()))
+
+    @property
+    def team_mean(self) -> float:
+        return float(self.team_returns.mean())
+
+    @property
+    def team_std(self) -> float:
+        return float(self.team_returns.std())
+
+    def __str__(self) -> str:
+        agents = ", ".join(f"{a}: {m:.2f}" for a, m in self.per_agent_mean.items())
+        return f"team {self.team_mean:.2f} +- {self.team_std:.2f} over {self.n_episodes} episodes ({agents})"
+
+
+def normalized_score(score: float, random_score: float, expert_score: float) -> float:
+    """``(score - random) / (expert - random)``: 0 for the random policy, 1 for the expert."""
+    gap = expert_score - random_score
+    if not np.isfinite(gap) or abs(gap) < 1e-12:
+        raise ValueError(
+            f"cannot normalize: expert score {expert_score} and random score {random_score} must differ and be finite"
+        )
+    return float((score - random_score) / gap)
+
+
+class RandomPolicy:
+    """Uniform actions over each agent's *own* action space, written into the padded VecEnv space.
+
+    :param layout: the VecEnv's agent layout
+    :param seed: seed of the policy's own random stream
+    """
+
+    def __init__(self, layout: AgentLayout, seed: int | None = None):
+        self.layout = layout
+        self.rng = np.random.default_rng(seed)
+        self._agent_of_slot = np.tile(np.arange(layout.n_agents), layout.n_games)
+        if layout.discrete:
+            self._n = np.asarray(layout.action_dims)[self._agent_of_slot]
+        else:
+            space = layout.action_space
+            self._low = np.zeros((layout.n_slots, space.shape[0]), dtype=np.float32)
+            self._high = np.zeros_like(self._low)
+            for i, s in enumerate(layout.action_spaces):
+                d = layout.action_dims[i]
+                self._low[self._agent_of_slot == i, :d] = s.low
+                self._high[self._agent_of_slot == i, :d] = s.high
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        n_slots = np.shape(obs)[0]
+        if n_slots != self.layout.n_slots:
+            raise ValueError(f"RandomPolicy was built for {self.layout.n_slots} slots, got {n_slots} observations")
+        if self.layout.discrete:
+            return np.floor(self.rng.random(n_slots) * self._n).astype(np.int64)
+        return self.rng.uniform(self._low, self._high).astype(np.float32)
+
+
+def as_policy_fn(policy: PolicyLike, layout: AgentLayout, deterministic: bool = False, seed: int | None = None):
+    """Turn anything ``evaluate`` accepts into ``fn(obs_batch) -> action_batch`` over the VecEnv's slots.
+
+    A mapping ``{agent id or role: policy}`` combines policies: each acts for its agents' slots (cross-play).
+    """
+    if isinstance(policy, str):
+        if policy != "random":
+            raise ValueError(f"unknown policy name {policy!r}; the only named policy is 'random'")
+        return RandomPolicy(layout, seed=seed)
+    if isinstance(policy, Mapping):
+        return _combined_policy(policy, layout, deterministic, seed)
+    if hasattr(policy, "predict"):
+
+        def predict(obs: np.ndarray) -> np.ndarray:
+            actions, _ = policy.predict(obs, deterministic=deterministic)
+            return actions
+
+        return predict
+    if callable(policy):
+        return policy
+    raise TypeError(
+        f"cannot evaluate {type(policy).__name__}: pass an SB3 model, a callable obs_batch -> actions, 'random', "
+        "or a mapping from agent id / role to one of those"
+    )
+
+
+def _combined_policy(policies: Mapping[str, PolicyLike], layout: AgentLayout, deterministic: bool, seed: int | None):
+    owner = [None] * layout.n_agents
+    for key in policies:
+        members = [i for i, (a, r) in enumerate(zip(layout.agent_ids, layout.roles)) if key in (a, r)]
+        if not members:
+            raise KeyError(f"{key!r} is neither an agent nor a role of this game (agents {list(layout.agent_ids)}, "
+                           f"roles {sorted(set(layout.roles))})")
+        for i in members:
+            if owner[i] is not None and owner[i] != key:
+                raise ValueError(f"agent {layout.agent_ids[i]!r} is claimed by both {owner[i]!r} and {key!r}")
+            owner[i] = key
+    missing = [layout.agent_ids[i] for i, o in enumerate(owner) if o is None]
+    if missing:
+        raise ValueError(f"no policy given for agents {missing}")
+    fns = {key: as_policy_fn(p, layout, deterministic, seed) for key, p in policies.items()}
+    slot_owner = np.array([owner[i] for i in range(layout.n_agents)] * layout.n_games, dtype=object)
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        out = None
+        for key, fn in fns.items():
+            actions = np.asarray(fn(obs))
+            if out is None:
+                out = actions.copy()
+            mask = slot_owner == key
+            out[mask] = actions[mask]
+        return out
+
+    return act
+
+
+def evaluate(
+    policy_or_model: PolicyLike,
+    task_or_venv: str | VecEnv,
+    n_episodes: int = 100,
+    deterministic: bool = False,
+    seed: int | None = 0,
+    n_envs: int = 10,
+    backend: str = "pettingzoo",
+    callback: Callable[[np.ndarray, np.ndarray, np.ndarray, list], None] | None = None,
+    **env_kwargs: Any,
+) -> EvaluationResult:
+    """Run ``n_episodes`` complete episodes and collect every agent's true return.
+
+    :param policy_or_model: an SB3 model (``.predict``), a callable ``obs_batch -> action_batch`` over the
+        VecEnv's slots, ``"random"``, or a mapping ``{agent id or role: policy}`` for cross-play
+    :param task_or_venv: a task id (a fresh VecEnv of ``n_envs`` games is built) or a multi-agent VecEnv
+    :param n_episodes: number of episodes (split evenly over the games, as SB3's ``evaluate_policy`` does)
+    :param deterministic: passed to ``predict``
+    :param seed: seeds the environment (and the random policy); ``None`` leaves the VecEnv's state alone
+    :param n_envs: game copies when a task id is given
+    :param backend: simulator when a task id is given
+    :param callback: called after each step with ``(obs, rewards, dones, infos)``
+    :param env_kwargs: game keywords when a task id is given
+    """
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
+    own_env = isinstance(task_or_venv, str)
+    venv = (
+        make_vec_env(task_or_venv, n_envs=min(n_envs, n_episodes), seed=seed, backend=backend, **env_kwargs)
+        if own_env
+        else task_or_venv
+    )
+    try:
+        layout = get_agent_layout(venv)
+        if not own_env and seed is not None:
+            venv.seed(seed)
+        act = as_policy_fn(policy_or_model, layout, deterministic=deterministic, seed=seed)
+        n_games, n_agents = layout.n_games, layout.n_agents
+        targets = np.array([(n_episodes + g) // n_games for g in range(n_games)])
+        counts = np.zeros(n_games, dtype=int)
+        returns: list[list[np.ndarray]] = [[] for _ in range(n_games)]
+        lengths: list[list[int]] = [[] for _ in range(n_games)]
+        obs = venv.reset()
+        while (counts < targets).any():
+            actions = act(obs)
+            obs, rewards, dones, infos = venv.step(actions)
+            if callback is not None:
+                callback(obs, rewards, dones, infos)
+            for g in np.flatnonzero(dones.reshape(n_games, n_agents).all(axis=1)):
+                if counts[g] >= targets[g]:
+                    continue
+                slots = range(g * n_agents, (g + 1) * n_agents)
+                episode = [infos[s].get("episode") for s in slots]
+                if any(e is None for e in episode):
+                    raise RuntimeError("the VecEnv did not report per-agent episode statistics in info['episode']")
+                returns[g].append(np.array([e["r"] for e in episode], dtype=np.float64))
+                lengths[g].append(int(episode[0]["l"]))
+                counts[g] += 1
+        episode_returns = np.stack([r for game in returns for r in game])
+        episode_lengths = np.array([n for game in lengths for n in game])
+        return EvaluationResult(layout.agent_ids, episode_returns, episode_lengths)
+    finally:
+        if own_env:
+            venv.close()
+
+
+__all__ = ["EvaluationResult", "RandomPolicy", "as_policy_fn", "evaluate", "normalized_score"]
