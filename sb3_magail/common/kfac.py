@@ -24,8 +24,8 @@ towards the KL estimate.
 
 What it is checked against: ``tests/test_kfac.py`` builds ``A`` and ``G`` by hand from per-sample gradients,
 forms the dense damped Fisher ``kron(A, G) + damping * I`` and solves it directly. The applied update must
-match ``-lr * (A ⊗ G + damping I)^{-1} g`` to within 1e-5 relative. The tests also cover the KL clip,
-cold-start SGD, a bit-identical state-dict round trip and NaN robustness.
+match ``-lr * (A ⊗ G + damping I)^{-1} g`` to 1e-10 relative for float64 models and 1e-5 for float32 ones.
+The tests also cover the KL clip, cold-start SGD, a bit-identical state-dict round trip and NaN robustness.
 
 Typical use (one MACK update)::
 
@@ -59,7 +59,7 @@ __all__ = ["KFAC"]
 _FACTOR_DTYPE = torch.float64
 
 
-@dataclass
+@dataclass(eq=False)
 class _KFACLayer:
     """Curvature state of one ``nn.Linear`` submodule.
 
@@ -265,6 +265,12 @@ class KFAC(torch.optim.Optimizer):
             if isinstance(module.weight, nn.parameter.UninitializedParameter):
                 raise ValueError(f"Layer '{name}' has uninitialized (lazy) parameters; run a forward pass first")
             bias = module.bias if module.bias is not None and module.bias in optimized else None
+            for other in self._layers:
+                if other.weight is module.weight or (bias is not None and other.bias is bias):
+                    raise ValueError(
+                        f"Linear layers '{other.name}' and '{name}' share parameters (tied weights), which KFAC does "
+                        "not support; calling one module several times is fine"
+                    )
             self._layers.append(_KFACLayer(name=name, module=module, weight=module.weight, bias=bias))
             handle = module.register_forward_hook(_ForwardHook(self, name), with_kwargs=True)
             self._hook_handles.append(handle)
@@ -556,12 +562,17 @@ class KFAC(torch.optim.Optimizer):
         """Torch's optimizer state (momentum buffers, param groups) plus the K-FAC state under ``"kfac"``.
 
         The K-FAC state holds the step counter and, per layer (keyed by module path), copies of ``A``, ``G``,
-        their eigenbases and eigenvalues (``None`` where not computed yet) and whether the stats are initialized.
+        their eigenbases and eigenvalues (``None`` where not computed yet), whether the stats are initialized, and
+        the layer shape and bias flag (checked by :meth:`load_state_dict`).
         """
         state = super().state_dict()
         layers = {}
         for layer in self._layers:
-            entry: dict[str, Any] = {"initialized": layer.initialized, "has_bias": layer.bias is not None}
+            entry: dict[str, Any] = {
+                "initialized": layer.initialized,
+                "has_bias": layer.bias is not None,
+                "shape": (layer.module.out_features, layer.module.in_features),
+            }
             for key in ("A", "G", "Q_A", "e_A", "Q_G", "e_G"):
                 value = getattr(layer, key)
                 entry[key] = None if value is None else value.detach().clone()
@@ -594,6 +605,11 @@ class KFAC(torch.optim.Optimizer):
                 raise ValueError(
                     f"KFAC state dict layer '{layer.name}': has_bias={entry['has_bias']} but the optimizer's layer "
                     f"has has_bias={layer.bias is not None}"
+                )
+            shape = (layer.module.out_features, layer.module.in_features)
+            if tuple(entry["shape"]) != shape:
+                raise ValueError(
+                    f"KFAC state dict layer '{layer.name}': shape (out, in) = {tuple(entry['shape'])}, expected {shape}"
                 )
             a_dim, g_dim = layer.a_dim, layer.g_dim
             expected_shapes = {
