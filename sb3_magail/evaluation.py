@@ -134,8 +134,10 @@ def _combined_policy(policies: Mapping[str, PolicyLike], layout: AgentLayout, de
     for key in policies:
         members = [i for i, (a, r) in enumerate(zip(layout.agent_ids, layout.roles)) if key in (a, r)]
         if not members:
-            raise KeyError(f"{key!r} is neither an agent nor a role of this game (agents {list(layout.agent_ids)}, "
-                           f"roles {sorted(set(layout.roles))})")
+            raise KeyError(
+                f"{key!r} is neither an agent nor a role of this game (agents {list(layout.agent_ids)}, "
+                f"roles {sorted(set(layout.roles))})"
+            )
         for i in members:
             if owner[i] is not None and owner[i] != key:
                 raise ValueError(f"agent {layout.agent_ids[i]!r} is claimed by both {owner[i]!r} and {key!r}")

@@ -48,7 +48,8 @@ def layout_of_game(
     """The agent layout of a PettingZoo parallel game.
 
     Roles come from ``roles``, else the task's declaration, else the agent id without its numeric suffix
-    (agents whose spaces differ from their role-mates get roles of their own).
+    (``adversary_2`` -> ``adversary``; if agents of one prefix have different spaces, each space signature
+    gets its own role ``prefix[k]``).
 
     :param env: a PettingZoo ``ParallelEnv``
     :param task: the registered task it was built from, if any
@@ -66,14 +67,19 @@ def layout_of_game(
     elif task is not None:
         agent_roles = tuple(task.role_of(a) for a in agents)
     else:
-        agent_roles = []
-        first_spaces: dict[str, tuple] = {}
+        # agents with the same id prefix and the same spaces share a role; a prefix whose agents have
+        # several space signatures gets one role per signature: "player[0]", "player[1]", ...
+        signatures: dict[str, list[tuple]] = {}
         for a, o, s in zip(agents, obs_spaces, act_spaces):
-            role = _default_role(a)
-            if first_spaces.setdefault(role, (o, s)) != (o, s):
-                role = a
-            agent_roles.append(role)
-        agent_roles = tuple(agent_roles)
+            sigs = signatures.setdefault(_default_role(a), [])
+            if (o, s) not in sigs:
+                sigs.append((o, s))
+        names = []
+        for a, o, s in zip(agents, obs_spaces, act_spaces):
+            prefix = _default_role(a)
+            sigs = signatures[prefix]
+            names.append(prefix if len(sigs) == 1 else f"{prefix}[{sigs.index((o, s))}]")
+        agent_roles = tuple(names)
     share_groups = None
     if task is not None:
         groups: list[tuple[int, ...]] = []
@@ -174,12 +180,12 @@ def get_agent_layout(venv: Any) -> AgentLayout:
 
 
 __all__ = [
-    "AgentLayout",
-    "AgentSetError",
     "BACKENDS",
-    "MultiAgentVecEnv",
     "PARTICLE_TASKS",
     "TASKS",
+    "AgentLayout",
+    "AgentSetError",
+    "MultiAgentVecEnv",
     "TaskSpec",
     "get_agent_layout",
     "get_task",

@@ -184,7 +184,7 @@ class AgentLayout:
                         order.append(r)
                 return tuple(tuple(i for i, r in enumerate(self.roles) if r == role) for role in order)
             if policy_sharing == "all":
-                if len(set(self.observation_spaces)) > 1 or len(set(self.action_spaces)) > 1:
+                if not self._same_spaces(range(self.n_agents)):
                     raise ValueError(
                         "policy_sharing='all' needs every agent to have the same spaces; "
                         f"agents {list(self.agent_ids)} have observation sizes {list(self.obs_dims)} and action "
@@ -202,9 +202,17 @@ class AgentLayout:
         if flat != list(range(self.n_agents)):
             raise ValueError(f"policy-sharing groups {groups} must partition agents 0..{self.n_agents - 1}")
         for g in groups:
-            if len({(self.observation_spaces[i], self.action_spaces[i]) for i in g}) > 1:
+            if not self._same_spaces(g):
                 raise ValueError(f"agents {[self.agent_ids[i] for i in g]} cannot share a network: spaces differ")
         return groups
+
+    def _same_spaces(self, agents: Sequence[int]) -> bool:
+        first = agents[0]
+        return all(
+            self.observation_spaces[i] == self.observation_spaces[first]
+            and self.action_spaces[i] == self.action_spaces[first]
+            for i in agents
+        )
 
     def with_n_games(self, n_games: int) -> AgentLayout:
         """The same game with another number of copies."""

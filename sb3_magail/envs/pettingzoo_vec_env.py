@@ -290,10 +290,10 @@ class MultiAgentVecEnv(VecEnv):
 
     # ---------------------------------------------------------------------------------------------
     # VecEnv API
-    def seed(self, seed: int | None = None) -> Sequence[None | int]:
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Seed game ``g`` with ``seed + g`` at the next ``reset()`` (SB3 2.x semantics)."""
         if seed is None:
-            seed = int(np.random.randint(0, 2**31 - 1))
+            seed = int(np.random.default_rng().integers(0, 2**31 - 1))
         self._game_seeds = [int(seed) + g for g in range(self.agent_layout.n_games)]
         seeds = []
         for g in range(self.agent_layout.n_games):
