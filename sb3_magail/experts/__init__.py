@@ -1,0 +1,182 @@
+"""Experts for the four particle tasks: analytic ones for the cooperative tasks, MACK checkpoints for the others.
+
+>>> from sb3_magail.experts import make_expert
+>>> from sb3_magail.evaluation import evaluate
+>>> expert = make_expert("coop-comm")
+>>> evaluate(expert, "coop-comm", n_episodes=10, seed=0).team_mean > -20
+True
+
+An expert is anything :func:`sb3_magail.evaluation.evaluate` and
+:func:`sb3_magail.data.collect_demonstrations` accept: the analytic experts are callables over the VecEnv's
+padded observation batch with an SB3-style ``predict``; the competitive tasks' experts are
+:class:`sb3_magail.MACK` models loaded from ``sb3_magail/experts/checkpoints/<task>.zip``. Quality is measured by
+``sb3-magail experts-table`` (``docs/experts.md``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from sb3_magail.envs import BACKENDS, AgentLayout, get_task, layout_of_game
+from sb3_magail.experts.analytic import AnalyticExpert, CoopCommExpert, CoopNavExpert, plan_moves
+
+#: folder of the trained expert checkpoints shipped with the package
+CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
+
+
+@dataclass(frozen=True)
+class ExpertSpec:
+    """A registered expert.
+
+    :param task_id: the task it plays
+    :param name: short name, recorded in demonstration metadata and the quality table
+    :param kind: ``"analytic"`` (built from code) or ``"mack"`` (loaded from a checkpoint)
+    :param description: one line for tables and ``--help``
+    :param build: for analytic experts, ``build(layout, **kwargs)`` returns the expert
+    """
+
+    task_id: str
+    name: str
+    kind: str
+    description: str
+    build: Callable[..., Any] | None = None
+
+    @property
+    def checkpoint(self) -> Path | None:
+        """Where a MACK expert's checkpoint lives (``None`` for analytic experts)."""
+        return checkpoint_path(self.task_id) if self.kind == "mack" else None
+
+    @property
+    def available(self) -> bool:
+        """Whether :func:`make_expert` can build this expert now (a MACK expert needs its checkpoint)."""
+        return self.kind == "analytic" or (self.checkpoint is not None and self.checkpoint.exists())
+
+
+_EXPERTS: dict[str, ExpertSpec] = {
+    "coop-nav": ExpertSpec(
+        "coop-nav",
+        CoopNavExpert.name,
+        "analytic",
+        "shared assignment of agents to landmarks + model-predictive discrete controller",
+        CoopNavExpert,
+    ),
+    "coop-comm": ExpertSpec(
+        "coop-comm",
+        CoopCommExpert.name,
+        "analytic",
+        "speaker names the goal landmark; listener decodes it and steers with the same controller",
+        CoopCommExpert,
+    ),
+    "keep-away": ExpertSpec("keep-away", "mack-keep-away", "mack", "MACK trained on the true reward"),
+    "predator-prey": ExpertSpec("predator-prey", "mack-predator-prey", "mack", "MACK trained on the true reward"),
+}
+#: the registered experts, by task id (read-only view)
+EXPERTS: Mapping[str, ExpertSpec] = MappingProxyType(_EXPERTS)
+
+
+def checkpoint_path(task: str) -> Path:
+    """Path of the shipped MACK checkpoint of a task (which may not exist yet)."""
+    return CHECKPOINT_DIR / f"{get_task(task).task_id}.zip"
+
+
+def expert_spec(task: str) -> ExpertSpec:
+    """The registered expert of a task id (or alias); ``KeyError`` listing the tasks that have one."""
+    task_id = get_task(task).task_id
+    if task_id not in _EXPERTS:
+        raise KeyError(f"no expert is registered for task {task_id!r}; experts exist for {sorted(_EXPERTS)}")
+    return _EXPERTS[task_id]
+
+
+def task_layout(task: str, env_kwargs: Mapping[str, Any] | None = None) -> AgentLayout:
+    """The agent layout (one game) of a registered task, read from a probe PettingZoo game."""
+    spec = get_task(task)
+    game = spec.make_parallel_env(**dict(env_kwargs or {}))
+    try:
+        return layout_of_game(game, task=spec)
+    finally:
+        game.close()
+
+
+def load_mack_expert(task: str, path: str | Path | None = None, device: str = "cpu") -> Any:
+    """Load a MACK expert checkpoint.
+
+    :param task: the task id
+    :param path: the ``.zip`` (default: the shipped ``sb3_magail/experts/checkpoints/<task>.zip``)
+    :param device: torch device for the loaded model
+    :raises FileNotFoundError: when the checkpoint does not exist, naming the command that trains it
+    """
+    task_id = get_task(task).task_id
+    path = Path(path) if path is not None else checkpoint_path(task_id)
+    if not path.exists():
+        raise FileNotFoundError(
+            f"no MACK expert checkpoint for task {task_id!r} at {path}; train it with `sb3-magail train-expert "
+            f"{task_id}`, which writes the checkpoint there"
+        )
+    try:
+        from sb3_magail.mack import MACK
+    except ImportError as exc:
+        raise ImportError(f"loading the {task_id!r} expert checkpoint needs sb3_magail.mack.MACK: {exc}") from exc
+    return MACK.load(path, device=device)
+
+
+def make_expert(
+    task: str,
+    backend: str = "pettingzoo",
+    env_kwargs: Mapping[str, Any] | None = None,
+    checkpoint: str | Path | None = None,
+    **expert_kwargs: Any,
+) -> Any:
+    """The expert of a particle task, as a policy :func:`~sb3_magail.evaluation.evaluate` accepts.
+
+    The analytic experts read observations only, so the same object plays on every backend (``backend`` is
+    validated for symmetry with :func:`~sb3_magail.envs.make_vec_env`); MACK experts are loaded on the CPU.
+
+    :param task: ``"coop-nav"``, ``"coop-comm"``, ``"keep-away"`` or ``"predator-prey"`` (aliases resolve)
+    :param backend: ``"pettingzoo"`` or ``"batched"``
+    :param env_kwargs: game keywords overriding the task's protocol, used to check that the analytic expert
+        understands the observations (e.g. ``{"N": 4}`` for navigation with four agents)
+    :param checkpoint: a MACK expert's ``.zip`` instead of the shipped one
+    :param expert_kwargs: keywords of the analytic expert's constructor (controller and assignment options)
+    :raises FileNotFoundError: for a MACK expert whose checkpoint is missing
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+    spec = expert_spec(task)
+    if spec.kind == "analytic":
+        if checkpoint is not None:
+            raise ValueError(f"the {spec.task_id!r} expert is analytic and has no checkpoint")
+        return spec.build(task_layout(spec.task_id, env_kwargs), **expert_kwargs)  # type: ignore[misc]
+    if expert_kwargs:
+        raise TypeError(f"unexpected keywords {sorted(expert_kwargs)} for the MACK expert of {spec.task_id!r}")
+    return load_mack_expert(spec.task_id, checkpoint)
+
+
+def expert_name(expert: Any) -> str:
+    """A short name for an expert object (its ``name`` attribute, else its class name)."""
+    name = getattr(expert, "name", None)
+    if isinstance(name, str) and name:
+        return name
+    if isinstance(expert, str):
+        return expert
+    return type(expert).__name__
+
+
+__all__ = [
+    "CHECKPOINT_DIR",
+    "EXPERTS",
+    "AnalyticExpert",
+    "CoopCommExpert",
+    "CoopNavExpert",
+    "ExpertSpec",
+    "checkpoint_path",
+    "expert_name",
+    "expert_spec",
+    "load_mack_expert",
+    "make_expert",
+    "plan_moves",
+    "task_layout",
+]
