@@ -112,6 +112,193 @@ def random_scores_cmd(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------------------------------
+# --- experts and demonstrations
+#: collection seed of each bundled demonstration set (``sb3-magail collect-bundled``)
+BUNDLED_SEEDS = {"coop-nav": 4000, "coop-comm": 4001, "keep-away": 4002, "predator-prey": 4003}
+BUNDLED_EPISODES = 400
+BUNDLED_N_ENVS = 10
+
+
+def _collect_one(task: str, episodes: int, seed: int, out: str, overwrite: bool, n_envs: int, backend: str) -> int:
+    from sb3_magail.data import collect_demonstrations, save_demonstrations
+    from sb3_magail.experts import expert_spec, make_expert
+
+    if os.path.exists(out) and not overwrite:
+        raise FileExistsError(f"{out} exists; pass --overwrite to replace it")
+    spec = expert_spec(task)
+    try:
+        expert = make_expert(task, backend=backend)
+    except FileNotFoundError as exc:
+        print(f"sb3-magail collect: skipping {spec.task_id}: {exc}", file=sys.stderr)
+        return 1
+    demos = collect_demonstrations(
+        expert, task, episodes, seed=seed, n_envs=n_envs, backend=backend, deterministic=True, expert_name=spec.name
+    )
+    path = save_demonstrations(out, demos, overwrite=overwrite)
+    team = demos.team_returns()
+    print(
+        f"{spec.task_id}: {len(demos)} episodes, {demos.n_transitions} joint steps, team return "
+        f"{team.mean():.2f} +- {team.std():.2f} -> {path} ({os.path.getsize(path) / 1e6:.2f} MB)",
+        flush=True,
+    )
+    return 0
+
+
+def _collect_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", help="task id (its registered expert plays)")
+    p.add_argument("--episodes", type=int, default=BUNDLED_EPISODES)
+    p.add_argument("--seed", type=int, default=None, help="collection seed (default: the bundled set's seed)")
+    p.add_argument("--out", default=None, help="destination .npz (default: <task>.npz in the current folder)")
+    p.add_argument("--n-envs", type=int, default=BUNDLED_N_ENVS, help="game copies stepped together")
+    p.add_argument("--backend", default="pettingzoo")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing file")
+
+
+@command("collect", _collect_args)
+def collect_cmd(args: argparse.Namespace) -> int:
+    """Collect expert demonstrations of a task into an .npz file."""
+    from sb3_magail.envs import get_task
+
+    task_id = get_task(args.task).task_id
+    seed = args.seed if args.seed is not None else BUNDLED_SEEDS.get(task_id, 0)
+    out = args.out or f"{task_id}.npz"
+    return _collect_one(task_id, args.episodes, seed, out, args.overwrite, args.n_envs, args.backend)
+
+
+def _collect_bundled_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tasks", nargs="*", default=None, help="task ids (default: the four particle tasks)")
+    p.add_argument("--overwrite", action="store_true", help="regenerate sets that already exist")
+
+
+@command("collect-bundled", _collect_bundled_args)
+def collect_bundled_cmd(args: argparse.Namespace) -> int:
+    """Regenerate the bundled demonstration sets (400 episodes of 50 steps per particle task)."""
+    from sb3_magail.data import bundled_path
+    from sb3_magail.envs import PARTICLE_TASKS, get_task
+
+    for task in args.tasks or PARTICLE_TASKS:
+        task_id = get_task(task).task_id
+        out = str(bundled_path(task_id))
+        if os.path.exists(out) and not args.overwrite:
+            print(f"{task_id}: {out} exists; skipping (pass --overwrite to regenerate)", flush=True)
+            continue
+        seed = BUNDLED_SEEDS.get(task_id, 0)
+        _collect_one(task_id, BUNDLED_EPISODES, seed, out, args.overwrite, BUNDLED_N_ENVS, "pettingzoo")
+    return 0
+
+
+def _experts_table_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tasks", nargs="*", default=None, help="task ids (default: the four particle tasks)")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--backend", default="pettingzoo")
+    p.add_argument(
+        "--random-json",
+        default=None,
+        help="read the random scores from this `sb3-magail random-scores` JSON instead of measuring them",
+    )
+    p.add_argument("--out", default="docs/experts.md", help="markdown table to write")
+    p.add_argument("--json", default="docs/experts.json", help="machine-readable copy")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+
+
+def _fmt_agents(per_agent: dict[str, float]) -> str:
+    return ", ".join(f"{a} {m:.2f}" for a, m in per_agent.items())
+
+
+@command("experts-table", _experts_table_args)
+def experts_table_cmd(args: argparse.Namespace) -> int:
+    """Evaluate every available expert and the random policy; write the expert quality table."""
+    from sb3_magail.envs import PARTICLE_TASKS, get_task
+    from sb3_magail.evaluation import evaluate
+    from sb3_magail.experts import expert_spec, make_expert
+
+    for path in (args.out, args.json):
+        if path and os.path.exists(path) and not args.overwrite:
+            raise FileExistsError(f"{path} exists; pass --overwrite to replace it")
+    random_ref = None
+    if args.random_json:
+        with open(args.random_json) as f:
+            random_ref = json.load(f)
+    rows, data = [], {}
+    for task in args.tasks or PARTICLE_TASKS:
+        task_id = get_task(task).task_id
+        spec = expert_spec(task_id)
+        if random_ref is not None:
+            if task_id not in random_ref:
+                raise KeyError(f"{args.random_json} has no random score for {task_id!r}")
+            rand = dict(random_ref[task_id], source=args.random_json)
+        else:
+            result = evaluate("random", task_id, n_episodes=args.episodes, seed=args.seed, backend=args.backend)
+            rand = {
+                "team_mean": result.team_mean,
+                "team_std": result.team_std,
+                "per_agent": result.per_agent_mean,
+                "source": "measured",
+            }
+        entry: dict = {"expert": spec.name, "kind": spec.kind, "random": rand, "mack_true_reward": None}
+        if spec.available:
+            expert = make_expert(task_id, backend=args.backend)
+            result = evaluate(expert, task_id, n_episodes=args.episodes, seed=args.seed, backend=args.backend)
+            gap = (result.team_mean - rand["team_mean"]) / abs(rand["team_mean"])
+            entry.update(
+                team_mean=result.team_mean,
+                team_std=result.team_std,
+                per_agent=result.per_agent_mean,
+                per_agent_std=result.per_agent_std,
+                normalized_gap=gap,
+            )
+            expert_cell = f"{result.team_mean:.2f} +- {result.team_std:.2f}"
+            gap_cell = f"{gap:.3f}"
+            agents_cell = _fmt_agents(result.per_agent_mean)
+        else:
+            expert_cell = f"missing: `sb3-magail train-expert {task_id}`"
+            gap_cell = agents_cell = "-"
+        data[task_id] = entry
+        rows.append(
+            f"| {task_id} | {spec.name} ({spec.kind}) | {expert_cell} | {rand['team_mean']:.2f} +- "
+            f"{rand['team_std']:.2f} | {gap_cell} | {agents_cell} | {_fmt_agents(rand['per_agent'])} | "
+            f"{'not measured yet' if spec.kind == 'analytic' else 'n/a (the expert is MACK)'} |"
+        )
+        print(rows[-1], flush=True)
+    text = "\n".join(
+        [
+            "# Expert quality",
+            "",
+            "Team score = mean over agents of per-agent episode return on the true (mpe2) reward; mean +- std over",
+            f"{args.episodes} episodes of 50 steps (the task registry's protocol), environment seed {args.seed}, "
+            f"backend `{args.backend}`; the expert and the",
+            "random policy play the same initial states. Normalized gap = (expert - random) / |random|: the fraction",
+            "of the random policy's loss that the expert removes (1 would be a perfect, zero-cost expert; mpe2's",
+            "first two steps are fixed by the initial state, so 1 is out of reach). For reference, the paper's",
+            "experts on the authors' environment fork score 0.895 (navigation: -13.50 vs random -128.13) and 0.900",
+            "(communication: -6.22 vs -62.49) by the same measure (`shared/REFERENCE.md` section 2).",
+            "",
+            "| task | expert | expert team score | random team score | normalized gap | expert per-agent mean return "
+            "| random per-agent mean return | MACK on the true reward |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
+            *rows,
+            "",
+            "Experts: " + "; ".join(f"`{t}`: {expert_spec(t).description}" for t in data) + ".",
+            "Analytic experts are in `sb3_magail/experts/analytic.py`; MACK experts are loaded from",
+            "`sb3_magail/experts/checkpoints/<task>.zip` once `sb3-magail train-expert <task>` has produced them.",
+            "For the competitive tasks the team score mixes both sides; read the per-agent returns.",
+            "",
+            "**MACK on the true reward** (issue 4: an analytic expert must be at least as good as a MACK policy",
+            "trained on the true reward with a generous budget): to be filled in by the MACK author with the",
+            "score of `sb3-magail train-expert <task>` on the cooperative tasks; not measured yet.",
+            "",
+            _provenance(sys.argv[1:]),
+            "",
+        ]
+    )
+    write_text_safely(args.out, text, args.overwrite)
+    if args.json:
+        write_text_safely(args.json, json.dumps(data, indent=2) + "\n", args.overwrite)
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-magail", description="Multi-agent GAIL for Stable-Baselines3")
     sub = parser.add_subparsers(dest="command", required=True)
