@@ -24,6 +24,24 @@ def _dist(delta_n2: np.ndarray) -> np.ndarray:
     return np.sqrt(np.square(delta_n2[..., 0]) + np.square(delta_n2[..., 1]))
 
 
+def _min_over(x_gkn: np.ndarray, axis: int) -> np.ndarray:
+    """Minimum over a short axis as a chain of ``np.minimum`` (numpy's reduction over a tiny axis is slow)."""
+    x = np.moveaxis(x_gkn, axis, 0)
+    out = x[0]
+    for k in range(1, x.shape[0]):
+        out = np.minimum(out, x[k])
+    return out
+
+
+def _count_over(x_gkn: np.ndarray, axis: int) -> np.ndarray:
+    """Number of ``True`` over a short axis, float64 (exact small integers)."""
+    x = np.moveaxis(x_gkn, axis, 0)
+    out = np.zeros(x.shape[1:])
+    for k in range(x.shape[0]):
+        out = out + x[k]
+    return out
+
+
 def _others(n: int, among: np.ndarray | None = None) -> np.ndarray:
     """For each ``i`` of ``among`` (default ``0..n-1``): the other indices of ``0..n-1`` in order, (len, n - 1)."""
     among = np.arange(n) if among is None else among
@@ -196,7 +214,7 @@ class SimpleSpread(ParticleScenario):
         n = self.n_agents
         pos_ge2 = state.pos
         dist_gal = _dist(pos_ge2[:, :n, None] - pos_ge2[:, None, n:])  # a.p_pos - lm.p_pos
-        return dist_gal.min(axis=1)  # (G, L)
+        return _min_over(dist_gal, axis=1)  # min(dists) over agents, (G, L)
 
     def global_reward(self, state: ParticleState) -> np.ndarray:
         # rew = 0; for lm: rew -= min(dists)
@@ -213,7 +231,7 @@ class SimpleSpread(ParticleScenario):
         size = self.world.size[:n]
         hit_gaa = _dist(pos_ga2[:, :, None] - pos_ga2[:, None, :]) < (size[:, None] + size[None, :])
         hit_gaa &= ~np.eye(n, dtype=bool)
-        return -hit_gaa.sum(axis=2).astype(np.float64)
+        return -_count_over(hit_gaa, axis=2)
 
     def is_terminal(self, state: ParticleState) -> np.ndarray | None:
         if not self.terminate_on_success:
@@ -449,9 +467,10 @@ class SimpleTag(ParticleScenario):
         n_games = hit_gpa.shape[0]
         rew_ga = np.empty((n_games, self.n_agents))
         # adversary_reward: rew += 10 for every (good, adversary) collision, the same for every adversary
-        rew_ga[:, self._adv] = (10.0 * hit_gpa.sum(axis=(1, 2)))[:, None]
+        hits_gp = _count_over(hit_gpa, axis=2)
+        rew_ga[:, self._adv] = (10.0 * _count_over(hits_gp, axis=1))[:, None]
         # agent_reward: rew -= 10 per adversary touching the agent, then rew -= bound(|x_p|) for p = 0, 1
-        rew_gp = -10.0 * hit_gpa.sum(axis=2)
+        rew_gp = -10.0 * hits_gp
         x_gp2 = np.abs(state.pos[:, self._good])
         exp_gp2 = np.exp(np.minimum(2 * x_gp2 - 2, 50.0))  # min(exp(2x - 2), 10); the clamp avoids overflow only
         bound_gp2 = np.where(x_gp2 < 0.9, 0.0, np.where(x_gp2 < 1.0, (x_gp2 - 0.9) * 10, np.minimum(exp_gp2, 10)))

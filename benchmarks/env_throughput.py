@@ -1,0 +1,244 @@
+"""Raw environment throughput of the particle tasks: bare mpe2, the PettingZoo VecEnv and the batched backend.
+
+Joint steps/s = game steps x games per second (one joint step moves every agent of one game), random actions
+uniform over each agent's own action space, episodes of the task's protocol (50 steps, autoreset), all on one
+core (BLAS/OpenMP/torch threads set to 1 and the process pinned to one CPU) and all in the same run::
+
+    python benchmarks/env_throughput.py                # writes docs/performance.md
+    python benchmarks/env_throughput.py --seconds 0.5 --tasks coop-nav --no-write
+
+Rows:
+
+- ``mpe2``: plain ``parallel_env`` games stepped in a Python loop (action dicts, reset at the time limit);
+- ``PettingZoo VecEnv``: ``make_vec_env(task, n_envs=k)``, the same games behind our adapter; its overhead over
+  bare mpe2 is issue 2's figure (target < 20%);
+- ``batched``: ``make_vec_env(task, n_envs=k, backend="batched")``.
+
+Every mpe2 game allocates a 700x700 pygame surface (2 MB), so mpe2 and the PettingZoo VecEnv are run with at
+most ``--max-mpe-games`` real games (64); their cost is one Python step per game whatever the number of games,
+so the larger rows reuse that figure (marked in the table).
+
+The script is a list of measurements rendered as markdown sections; the end-to-end MACK training row (issue 6)
+belongs in a ``measure_mack`` function behind a ``--mack`` flag that appends its own section.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+# one thread for BLAS/OpenMP, set before numpy (and torch, through stable-baselines3) is imported
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import numpy as np  # noqa: E402
+
+from sb3_magail.envs import PARTICLE_TASKS, get_task, make_vec_env  # noqa: E402
+
+GAME_COUNTS = (1, 64, 1024, 4096)
+#: issue 6 targets: batched / mpe2 speed-up at 1024 games
+TARGETS = {"coop-nav": 100, "coop-comm": 100, "keep-away": 20, "predator-prey": 20}
+DOC = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
+
+
+@dataclass
+class Rate:
+    """A throughput measurement: ``joint_steps`` game steps done in ``seconds``."""
+
+    joint_steps: int
+    seconds: float
+    games: int
+
+    @property
+    def per_second(self) -> float:
+        return self.joint_steps / self.seconds
+
+
+def time_box(step: Callable[[int], None], games: int, seconds: float, warmup: int = 3) -> Rate:
+    """Call ``step(k)`` (one step of every game) until ``seconds`` have passed, after a few warm-up calls."""
+    for k in range(warmup):
+        step(k)
+    n, start = 0, time.perf_counter()
+    while True:
+        step(n)
+        n += 1
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return Rate(n * games, elapsed, games)
+
+
+def random_action_table(action_dims: tuple[int, ...], games: int, n: int = 64, seed: int = 0) -> np.ndarray:
+    """``n`` steps of uniform random actions over each agent's own space, (n, games, n_agents) int64."""
+    rng = np.random.default_rng(seed)
+    return (rng.random((n, games, len(action_dims))) * np.asarray(action_dims)).astype(np.int64)
+
+
+def measure_mpe2(task: str, games: int, seconds: float) -> Rate:
+    """Plain mpe2 parallel games stepped one after the other."""
+    spec = get_task(task)
+    envs = [spec.make_parallel_env() for _ in range(games)]
+    for g, env in enumerate(envs):
+        env.reset(seed=g)
+    agents = list(envs[0].possible_agents)
+    dims = tuple(int(envs[0].action_space(a).n) for a in agents)
+    table = random_action_table(dims, games)
+
+    def step(k: int) -> None:
+        acts = table[k % len(table)].tolist()
+        for env, act in zip(envs, acts):
+            _, _, terms, truncs, _ = env.step(dict(zip(agents, act)))
+            if any(terms.values()) or any(truncs.values()):
+                env.reset()
+
+    rate = time_box(step, games, seconds)
+    for env in envs:
+        env.close()
+    return rate
+
+
+def measure_vec_env(task: str, games: int, seconds: float, backend: str) -> Rate:
+    """A multi-agent VecEnv of ``games`` games (PettingZoo adapter or batched backend)."""
+    venv = make_vec_env(task, n_envs=games, seed=0, backend=backend)
+    venv.reset()
+    layout = venv.agent_layout
+    table = random_action_table(layout.action_dims, games).reshape(-1, layout.n_slots)
+
+    def step(k: int) -> None:
+        venv.step(table[k % len(table)])
+
+    rate = time_box(step, games, seconds)
+    venv.close()
+    return rate
+
+
+def _fmt(x: float) -> str:
+    return f"{x:,.0f}"
+
+
+def throughput_section(tasks: list[str], counts: tuple[int, ...], seconds: float, max_mpe_games: int) -> str:
+    """Measure every task and game count; the markdown tables."""
+    lines = [
+        "| task | games | mpe2 | PettingZoo VecEnv | wrapper overhead | batched | batched / mpe2 |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    speedups: dict[str, float] = {}
+    for task in tasks:
+        mpe_cache: dict[int, tuple[Rate, Rate]] = {}
+        for games in counts:
+            real = min(games, max_mpe_games)
+            if real not in mpe_cache:
+                mpe_cache[real] = (
+                    measure_mpe2(task, real, seconds),
+                    measure_vec_env(task, real, seconds, "pettingzoo"),
+                )
+            mpe, pz = mpe_cache[real]
+            batched = measure_vec_env(task, games, seconds, "batched")
+            speedup = batched.per_second / mpe.per_second
+            overhead = 1.0 - pz.per_second / mpe.per_second
+            mark = "" if real == games else " †"
+            lines.append(
+                f"| {task} | {games} | {_fmt(mpe.per_second)}{mark} | {_fmt(pz.per_second)}{mark} | "
+                f"{overhead:+.1%} | {_fmt(batched.per_second)} | {speedup:,.0f}x |"
+            )
+            print(lines[-1], flush=True)
+            if games == 1024:
+                speedups[task] = speedup
+    lines += [
+        "",
+        f"† measured on {max_mpe_games} real mpe2 games (one Python step per game: the per-game cost does not "
+        "depend on the number of games, and every mpe2 game holds a 2 MB pygame surface).",
+        "Wrapper overhead = 1 - PettingZoo VecEnv / mpe2 (issue 2's target: < 20%).",
+    ]
+    if speedups:
+        lines += ["", "Targets at 1024 games (issue 6):", "", "| task | target | measured | met |"]
+        lines.append("| --- | ---: | ---: | --- |")
+        for task, speedup in speedups.items():
+            target = TARGETS.get(task)
+            met = "yes" if target is not None and speedup >= target else "no"
+            lines.append(f"| {task} | >= {target}x | {speedup:,.0f}x | {met} |")
+    return "\n".join(lines)
+
+
+def machine() -> str:
+    try:
+        cpu = next(
+            line.split(":", 1)[1].strip()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("model name")
+        )
+    except (OSError, StopIteration):
+        cpu = platform.processor() or "unknown CPU"
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=DOC.parent, check=False
+        ).stdout.strip()
+    except OSError:
+        commit = ""
+    return (
+        f"{cpu}, nproc {os.cpu_count()}, pinned to 1 CPU; Python {platform.python_version()}, numpy "
+        f"{np.__version__}; {platform.system()} {platform.release()}" + (f"; commit {commit}" if commit else "")
+    )
+
+
+def pin_to_one_cpu() -> None:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+
+
+def main(argv: list[str] | None = None) -> str:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    parser.add_argument("--tasks", nargs="+", default=list(PARTICLE_TASKS), choices=list(PARTICLE_TASKS))
+    parser.add_argument("--games", nargs="+", type=int, default=list(GAME_COUNTS), help="game counts")
+    parser.add_argument("--seconds", type=float, default=1.5, help="time box of each measurement")
+    parser.add_argument("--max-mpe-games", type=int, default=64, help="real mpe2 games at most (memory)")
+    parser.add_argument("--no-write", action="store_true", help=f"print only, do not write {DOC}")
+    args = parser.parse_args(argv)
+    pin_to_one_cpu()
+    started = datetime.datetime.now().astimezone()
+    t0 = time.perf_counter()
+    table = throughput_section(args.tasks, tuple(args.games), args.seconds, args.max_mpe_games)
+    command = "python benchmarks/env_throughput.py " + shlex.join(argv if argv is not None else sys.argv[1:])
+    doc = "\n".join(
+        [
+            "# Environment throughput",
+            "",
+            "Joint steps per second (game steps x games / s) of the particle tasks, random actions, the task's",
+            "protocol (50-step episodes with autoreset), one CPU core, all rows measured in the same run.",
+            "Generated by `benchmarks/env_throughput.py`; do not edit by hand.",
+            "",
+            f"- command: `{command.strip()}`",
+            f"- machine: {machine()}",
+            f"- date: {started.strftime('%Y-%m-%d %H:%M %Z')} ({time.perf_counter() - t0:.0f} s)",
+            "",
+            "## Raw environment steps",
+            "",
+            table,
+            "",
+        ]
+    )
+    print()
+    print(doc)
+    if not args.no_write:
+        DOC.parent.mkdir(parents=True, exist_ok=True)
+        DOC.write_text(doc)
+        print(f"wrote {DOC}")
+    return doc
+
+
+if __name__ == "__main__":
+    main()
