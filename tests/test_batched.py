@@ -114,15 +114,24 @@ def test_steps_match_mpe2(task, overrides, start):
             assert_obs_close(game.reset()[0], ours[g], f"{where} (autoreset)")
 
 
-@pytest.mark.parametrize("task", PARTICLE_TASKS)
-def test_same_trajectories_as_pettingzoo_backend(task):
-    """Same seed, same actions: identical observations, rewards, dones and episode infos over 3 episodes."""
-    pz = make_vec_env(task, n_envs=3, seed=5)
-    bt = make_vec_env(task, n_envs=3, seed=5, backend="batched")
+PZ_CONFIGS = [(task, {}, 3, 151) for task in PARTICLE_TASKS] + [
+    ("predator-prey", {"terminate_on_success": True}, 8, 120),  # early terminations
+    ("coop-nav", {"terminate_on_success": True, "N": 1, "local_ratio": 0.0}, 8, 120),  # rarely succeeds
+]
+
+
+@pytest.mark.parametrize(
+    ("task", "overrides", "n_games", "steps"), PZ_CONFIGS, ids=[f"{c[0]}{c[1] or ''}" for c in PZ_CONFIGS]
+)
+def test_same_trajectories_as_pettingzoo_backend(task, overrides, n_games, steps):
+    """Same seed, same actions: identical observations, rewards, dones and episode infos over several episodes."""
+    pz = make_vec_env(task, n_envs=n_games, seed=5, **overrides)
+    bt = make_vec_env(task, n_envs=n_games, seed=5, backend="batched", **overrides)
     assert bt.agent_layout.same_game(pz.agent_layout)
     rng = np.random.default_rng(1)
     np.testing.assert_allclose(bt.reset(), pz.reset(), **OBS_TOL)
-    for t in range(151):
+    lengths = []
+    for t in range(steps):
         actions = rng.integers(0, bt.action_space.n, size=bt.num_envs)  # padded actions included
         o1, r1, d1, i1 = pz.step(actions)
         o2, r2, d2, i2 = bt.step(actions)
@@ -137,6 +146,9 @@ def test_same_trajectories_as_pettingzoo_backend(task):
                 np.testing.assert_allclose(b["terminal_observation"], a["terminal_observation"], **OBS_TOL)
                 assert b["episode"]["r"] == pytest.approx(a["episode"]["r"], abs=1e-4)
                 assert (b["episode"]["l"], b["episode"]["agent"]) == (a["episode"]["l"], a["episode"]["agent"])
+                lengths.append(b["episode"]["l"])
+    if task == "predator-prey" and overrides.get("terminate_on_success"):
+        assert min(lengths) < 50  # some games ended early, and both backends agreed on when
 
 
 def test_state_round_trip_through_mpe2():
@@ -305,7 +317,7 @@ def test_seeding_reproducible():
 @pytest.mark.parametrize("task", PARTICLE_TASKS)
 def test_sb3_ppo_smoke(task):
     venv = make_vec_env(task, n_envs=8, seed=0, backend="batched")
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=256, seed=0).learn(1024)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=256, n_epochs=2, seed=0).learn(1024)
     assert model.num_timesteps >= 1024
     assert len(model.ep_info_buffer) > 0  # per-agent episode statistics reached SB3
 
