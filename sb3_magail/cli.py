@@ -239,7 +239,10 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
         entry: dict = {"expert": spec.name, "kind": spec.kind, "random": rand, "mack_true_reward": None}
         if spec.available:
             expert = make_expert(task_id, backend=args.backend)
-            result = evaluate(expert, task_id, n_episodes=args.episodes, seed=args.seed, backend=args.backend)
+            # deterministic, as in `collect`: a MACK expert's demonstrations are then reproducible from the seed
+            result = evaluate(
+                expert, task_id, n_episodes=args.episodes, seed=args.seed, backend=args.backend, deterministic=True
+            )
             gap = (result.team_mean - rand["team_mean"]) / abs(rand["team_mean"])
             entry.update(
                 team_mean=result.team_mean,
@@ -268,7 +271,8 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
             "Team score = mean over agents of per-agent episode return on the true (mpe2) reward; mean +- std over",
             f"{args.episodes} episodes of 50 steps (the task registry's protocol), environment seed {args.seed}, "
             f"backend `{args.backend}`; the expert and the",
-            "random policy play the same initial states. Normalized gap = (expert - random) / |random|: the fraction",
+            "random policy play the same initial states (experts act deterministically, as when collecting\n"
+            "demonstrations). Normalized gap = (expert - random) / |random|: the fraction",
             "of the random policy's loss that the expert removes (1 would be a perfect, zero-cost expert; mpe2's",
             "first two steps are fixed by the initial state, so 1 is out of reach). For reference, the paper's",
             "experts on the authors' environment fork score 0.895 (navigation: -13.50 vs random -128.13) and 0.900",
