@@ -2,7 +2,9 @@
 
 import os
 
+from sb3_magail.mack import MACK
+
 with open(os.path.join(os.path.dirname(__file__), "version.txt")) as _file_handler:
     __version__ = _file_handler.read().strip()
 
-__all__ = ["__version__"]
+__all__ = ["MACK", "__version__"]

@@ -1,0 +1,411 @@
+"""MACK: multi-agent ACKTR (Song et al. 2018, section 4.3), the generator of MAGAIL.
+
+An SB3 ``OnPolicyAlgorithm`` over a multi-agent VecEnv (:func:`sb3_magail.envs.make_vec_env`): decentralized
+actors, centralized critics ``V_i(s, a_-i)``, K-FAC natural-gradient updates (:mod:`sb3_magail.common.kfac`)
+with one optimizer per policy group, and a linear learning-rate decay (the paper's replacement for ACKTR's
+trust-region schedule).
+
+``collect_rollouts`` is overridden because the critic needs the other agents' *same-step* actions: the
+policy samples every slot's action first and then evaluates each agent's value given the others' sampled
+actions; at a time-limit end the terminal state is valued the same way, jointly for the whole game.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import LinearSchedule, explained_variance, obs_as_tensor, safe_mean
+from stable_baselines3.common.vec_env import VecEnv
+from torch.nn import functional as F
+
+from sb3_magail.envs import AgentLayout, get_agent_layout, make_vec_env
+from sb3_magail.mack.policies import MACKPolicy
+
+SelfMACK = TypeVar("SelfMACK", bound="MACK")
+
+#: games built when a task id is passed as ``env``
+DEFAULT_N_GAMES = 8
+
+
+class JointStepProgressBar(ProgressBarCallback):
+    """SB3's progress bar, advanced by joint environment steps (games), not by VecEnv slots."""
+
+    def _on_step(self) -> bool:
+        self.pbar.update(get_agent_layout(self.training_env).n_games)
+        return True
+
+
+class MACK(OnPolicyAlgorithm):
+    """Multi-agent ACKTR with centralized critics and role-based parameter sharing.
+
+    Paper: https://arxiv.org/abs/1807.09936 (section 4.3; ACKTR: https://arxiv.org/abs/1708.05144)
+
+    ``num_timesteps`` counts *joint* environment steps summed over games (one step of one game = 1, however
+    many agents it has), so budgets compare with the paper's and with single-policy SB3 baselines on the same
+    games; ``time/fps`` is joint steps per second.
+
+    Each policy group's loss is the mean over its agents' samples, so a group shared by ``k`` agents takes
+    the same step size as a single agent: this is the normalization the authors obtained by dividing the
+    shared group's learning rate by ``k`` on a summed loss.
+
+    :param policy: ``"MlpPolicy"`` or a :class:`~sb3_magail.mack.policies.MACKPolicy` subclass
+    :param env: a multi-agent VecEnv (``make_vec_env``) or a registered task id
+        (``DEFAULT_N_GAMES`` games are built, seeded with ``seed``)
+    :param learning_rate: K-FAC learning rate; a float is decayed linearly to 0 over ``learn()`` when
+        ``lr_decay="linear"`` (default); any SB3 schedule is used as given
+    :param n_steps: steps per game between updates (the batch is ``n_steps * n_games`` samples per agent)
+    :param gamma: discount factor
+    :param gae_lambda: GAE lambda; 1.0 (default) gives the authors' n-step returns bootstrapped from the last
+        value (advantage = R - V)
+    :param ent_coef: entropy bonus coefficient (the authors: 0)
+    :param vf_coef: value-loss coefficient
+    :param max_grad_norm: gradient-norm clipping inside K-FAC
+    :param kfac_kwargs: further :class:`~sb3_magail.common.kfac.KFAC` keywords (``momentum=0.9``,
+        ``damping=0.01``, ``kl_clip=0.001``, ``stats_decay=0.99``, ``Ts``, ``Tf``, ``cold_iters=10``, ...)
+    :param policy_sharing: ``"task"`` (the task's declaration: role sharing), ``"role"``, ``"all"``,
+        ``"none"`` or explicit groups of agent indices
+    :param lr_decay: ``"linear"`` or ``"constant"``, applied when ``learning_rate`` is a float
+    :param vf_fisher_coef: weight of the sampled Gaussian Fisher of the value head (ACKTR)
+    :param normalize_advantage: normalize advantages per group (the authors did not)
+    :param stats_window_size: episodes averaged in ``rollout/`` logs
+    :param tensorboard_log: tensorboard log folder
+    :param policy_kwargs: extra policy arguments (``net_arch=dict(pi=..., vf=...)``, ``activation_fn``, ...)
+    :param verbose: 0 none, 1 training info, 2 debug
+    :param seed: random seed
+    :param device: torch device
+    :param _init_setup_model: build the networks at construction
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MACKPolicy}
+    policy: MACKPolicy
+
+    def __init__(
+        self,
+        policy: str | type[MACKPolicy] = "MlpPolicy",
+        env: GymEnv | str | None = None,
+        learning_rate: float | Schedule = 0.1,
+        n_steps: int = 50,
+        gamma: float = 0.99,
+        gae_lambda: float = 1.0,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        kfac_kwargs: dict[str, Any] | None = None,
+        policy_sharing: str | list[list[int]] = "task",
+        lr_decay: str = "linear",
+        vf_fisher_coef: float = 1.0,
+        normalize_advantage: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        if isinstance(env, str):
+            env = make_vec_env(env, n_envs=DEFAULT_N_GAMES, seed=seed)
+        if env is not None:
+            if not isinstance(env, VecEnv):
+                raise TypeError(
+                    f"MACK needs a multi-agent VecEnv (sb3_magail.envs.make_vec_env) or a task id, got "
+                    f"{type(env).__name__}"
+                )
+            self.agent_layout: AgentLayout = get_agent_layout(env)
+        if lr_decay not in ("linear", "constant"):
+            raise ValueError(f"lr_decay must be 'linear' or 'constant', got {lr_decay!r}")
+        if isinstance(policy_sharing, str) and policy_sharing not in ("task", "role", "all", "none"):
+            raise ValueError(
+                f"unknown policy_sharing {policy_sharing!r}; expected 'task', 'role', 'all', 'none' or a list of "
+                "groups of agent indices"
+            )
+        self.lr_decay = lr_decay
+        self.policy_sharing = policy_sharing
+        self.kfac_kwargs = dict(kfac_kwargs or {})
+        if "lr" in self.kfac_kwargs:
+            raise ValueError("set the K-FAC learning rate with learning_rate=..., not kfac_kwargs['lr']")
+        self.kfac_kwargs.setdefault("max_grad_norm", max_grad_norm)
+        self.vf_fisher_coef = vf_fisher_coef
+        self.normalize_advantage = normalize_advantage
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            use_sde=False,
+            sde_sample_freq=-1,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+            supported_action_spaces=(spaces.Discrete, spaces.Box),
+        )
+        if _init_setup_model:
+            self._setup_model()
+
+    # -------------------------------------------------------------------------------------------------
+    def _setup_lr_schedule(self) -> None:
+        if self.lr_decay == "linear" and isinstance(self.learning_rate, (int, float)):
+            self.learning_rate = LinearSchedule(float(self.learning_rate), 0.0, 1.0)
+        super()._setup_lr_schedule()
+
+    def _setup_model(self) -> None:
+        if getattr(self, "agent_layout", None) is None:
+            raise ValueError("MACK needs an environment with an agent layout (or a saved model that has one)")
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        self.rollout_buffer = RolloutBuffer(
+            self.n_steps,
+            self.observation_space,  # type: ignore[arg-type]
+            self.action_space,
+            device=self.device,
+            gamma=self.gamma,
+            gae_lambda=self.gae_lambda,
+            n_envs=self.n_envs,
+        )
+        kwargs = dict(self.policy_kwargs)
+        kwargs.setdefault("kfac_kwargs", self.kfac_kwargs)
+        self.policy = self.policy_class(  # type: ignore[assignment]
+            self.observation_space,
+            self.action_space,
+            self.lr_schedule,
+            agent_layout=self.agent_layout,
+            policy_sharing=self.policy_sharing,
+            **kwargs,
+        )
+        self.policy = self.policy.to(self.device)
+        self._agent_ep_info = {agent: deque(maxlen=self._stats_window_size) for agent in self.agent_layout.agent_ids}
+
+    @property
+    def n_games(self) -> int:
+        return self.n_envs // self.agent_layout.n_agents
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        layout = get_agent_layout(env)
+        if not layout.same_game(self.agent_layout):
+            raise ValueError(
+                f"the new env's agents/spaces {layout!r} differ from the model's {self.agent_layout!r}; a MACK "
+                "model can only move to another VecEnv of the same game"
+            )
+        super().set_env(env, force_reset=force_reset)
+        self.agent_layout = layout
+        if self.rollout_buffer.n_envs != self.n_envs:
+            self.rollout_buffer = RolloutBuffer(
+                self.n_steps,
+                self.observation_space,  # type: ignore[arg-type]
+                self.action_space,
+                device=self.device,
+                gamma=self.gamma,
+                gae_lambda=self.gae_lambda,
+                n_envs=self.n_envs,
+            )
+
+    @classmethod
+    def load(cls, path, env: GymEnv | None = None, device: th.device | str = "auto", **kwargs: Any):  # type: ignore[override]
+        model = super().load(path, env=env, device=device, **kwargs)
+        if env is not None:
+            layout = get_agent_layout(env)
+            if not layout.same_game(model.agent_layout):
+                raise ValueError(
+                    f"the saved model plays {model.agent_layout!r}, the given env is {layout!r}: agents or spaces differ"
+                )
+            model.agent_layout = layout
+        return model
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if not isinstance(callback, BaseCallback):
+            callback = ConvertCallback(callback)
+        if progress_bar:
+            callback = CallbackList([callback, JointStepProgressBar()])
+        callback.init_callback(self)
+        return callback
+
+    # -------------------------------------------------------------------------------------------------
+    # rollouts
+    def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
+        super()._update_info_buffer(infos, dones)
+        for info in infos:
+            episode = info.get("episode")
+            if episode is not None and "agent" in episode:
+                self._agent_ep_info[episode["agent"]].append(episode["r"])
+
+    def _terminal_values(self, infos: list[dict[str, Any]], dones: np.ndarray) -> np.ndarray:
+        """Per-slot ``V(terminal state)`` for slots truncated by a time limit (0 elsewhere).
+
+        The critic needs the whole game's terminal observation and the other agents' actions there, so the
+        terminal state of each ended game is evaluated jointly, with actions sampled from the policy.
+        """
+        layout = self.agent_layout
+        n = layout.n_agents
+        truncated = np.array(
+            [
+                bool(d and info.get("TimeLimit.truncated", False) and info.get("terminal_observation") is not None)
+                for d, info in zip(dones, infos)
+            ]
+        )
+        values = np.zeros(len(infos), dtype=np.float32)
+        games = np.unique(np.flatnonzero(truncated) // n)
+        if len(games) == 0:
+            return values
+        slots = (games[:, None] * n + np.arange(n)[None, :]).reshape(-1)
+        terminal_obs = np.stack([infos[s]["terminal_observation"] for s in slots]).astype(np.float32)
+        with th.no_grad():
+            v = self.policy.predict_values(obs_as_tensor(terminal_obs, self.device)).cpu().numpy().reshape(-1)
+        values[slots] = v
+        return np.where(truncated, values, 0.0)
+
+    def collect_rollouts(
+        self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
+    ) -> bool:
+        """Collect ``n_rollout_steps`` steps of every game; values use the other agents' same-step actions."""
+        assert self._last_obs is not None, "No previous observation was provided"
+        self.policy.set_training_mode(False)
+        n_steps = 0
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        n_games = self.n_games
+        while n_steps < n_rollout_steps:
+            with th.no_grad():
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)
+                actions, values, log_probs = self.policy(obs_tensor)
+            actions = actions.cpu().numpy()
+            clipped_actions = actions
+            if isinstance(self.action_space, spaces.Box):
+                clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
+            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            self.num_timesteps += n_games  # joint environment steps
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            self._update_info_buffer(infos, dones)
+            n_steps += 1
+            if isinstance(self.action_space, spaces.Discrete):
+                actions = actions.reshape(-1, 1)
+            # time-limit ends bootstrap from the terminal state's value (SB3 issue #633), evaluated jointly
+            rewards = rewards + self.gamma * self._terminal_values(infos, dones)
+            rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts, values, log_probs)
+            self._last_obs = new_obs
+            self._last_episode_starts = dones
+        with th.no_grad():
+            values = self.policy.predict_values(obs_as_tensor(new_obs, self.device))
+        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
+
+    def dump_logs(self, iteration: int = 0) -> None:
+        for agent, returns in self._agent_ep_info.items():
+            if returns:
+                self.logger.record(f"rollout/{agent}/ep_rew_mean", safe_mean(list(returns)))
+        super().dump_logs(iteration)
+
+    # -------------------------------------------------------------------------------------------------
+    # update
+    def train(self) -> None:
+        """One K-FAC natural-gradient step per policy group on the whole rollout (ACKTR)."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)  # type: ignore[arg-type]
+        buf = self.rollout_buffer
+        n_rows = buf.buffer_size * self.n_games  # joint samples: (step, game) pairs
+        n_agents = self.agent_layout.n_agents
+        # (n_steps, n_slots, ...) -> (n_rows * n_agents, ...): each block of n_agents rows is one joint sample
+        obs = th.as_tensor(buf.observations.reshape(n_rows * n_agents, -1), device=self.device)
+        if isinstance(self.action_space, spaces.Discrete):
+            actions = th.as_tensor(buf.actions.reshape(-1), device=self.device).long()
+        else:
+            actions = th.as_tensor(buf.actions.reshape(n_rows * n_agents, -1), device=self.device)
+        advantages = th.as_tensor(buf.advantages.reshape(n_rows, n_agents), device=self.device)
+        returns = th.as_tensor(buf.returns.reshape(n_rows, n_agents), device=self.device)
+
+        stats: dict[str, list[float]] = {k: [] for k in ("policy", "value", "entropy", "kl", "scale", "grad_norm")}
+        for g, (members, nets, opt) in enumerate(
+            zip(self.policy.groups, self.policy.group_nets, self.policy.optimizer.optimizers)
+        ):
+            members = list(members)
+            dist = nets.distribution(self.policy.group_observations(obs, g))
+            log_prob = dist.log_prob(self.policy._group_actions(actions, n_rows, g))
+            entropy = dist.entropy()
+            values = nets.value(self.policy.critic_inputs(obs, actions, g))
+            adv = advantages[:, members].reshape(-1)
+            ret = returns[:, members].reshape(-1)
+            if self.normalize_advantage and adv.numel() > 1:
+                adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+
+            policy_loss = -(adv * log_prob).mean()
+            value_loss = F.mse_loss(values, ret)
+            entropy_loss = -entropy.mean()
+            loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+
+            # ACKTR's sampled Fisher: -log pi(a) at actions drawn from the current policy, plus a Gaussian
+            # Fisher for the value head (its output perturbed by unit noise)
+            with th.no_grad():
+                sampled = dist.get_actions(deterministic=False)
+                value_target = values.detach() + th.randn_like(values)
+            pg_fisher = -dist.log_prob(sampled).mean()
+            vf_fisher = -self.vf_fisher_coef * ((values - value_target) ** 2).mean()
+            with opt.accumulate_stats():
+                (pg_fisher + vf_fisher).backward(retain_graph=True)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+            stats["policy"].append(policy_loss.item())
+            stats["value"].append(value_loss.item())
+            stats["entropy"].append(entropy_loss.item())
+            stats["kl"].append(opt.last_kl)
+            stats["scale"].append(opt.last_scale)
+            stats["grad_norm"].append(opt.last_grad_norm)
+
+        self._n_updates += 1
+        ev = explained_variance(buf.values.flatten(), buf.returns.flatten())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/explained_variance", ev)
+        self.logger.record("train/policy_loss", float(np.mean(stats["policy"])))
+        self.logger.record("train/value_loss", float(np.mean(stats["value"])))
+        self.logger.record("train/entropy_loss", float(np.mean(stats["entropy"])))
+        kls = [k for k in stats["kl"] if np.isfinite(k)]
+        if kls:  # NaN during K-FAC's cold-start SGD steps
+            self.logger.record("train/kl", float(np.mean(kls)))
+        self.logger.record("train/kfac_step_scale", float(np.mean(stats["scale"])))
+        self.logger.record("train/grad_norm", float(np.nanmean(stats["grad_norm"])))
+
+    def learn(
+        self: SelfMACK,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "MACK",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfMACK:
+        """Train for ``total_timesteps`` joint environment steps (summed over games)."""
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_agent_ep_info"]

@@ -1,0 +1,358 @@
+"""MACK's policy: decentralized actors and centralized critics V_i(s, a_-i), one pair per policy group.
+
+Paper, section 4.3 ("MACK"): each agent's actor sees only its own observation; each agent's baseline is
+centralized and sees all agents' observations and the *other* agents' actions (centralized training,
+decentralized execution). Agents of one policy group (e.g. the three navigation agents) share one actor and
+one critic. So that a shared critic knows whose value it estimates, agent ``i``'s critic input is ordered
+agent-centrically: ``[o_i, o_j for j != i, actions_j for j != i]`` (others in slot order); discrete
+actions enter as one-hot vectors of each agent's own size.
+
+The policy works on the flat VecEnv batch (``n_games * n_agents`` padded slots, game-major) so that
+``predict``, SB3's ``evaluate_policy`` and :func:`sb3_magail.evaluation.evaluate` work unchanged; the
+:class:`~sb3_magail.envs.AgentLayout` says which slot is which agent.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import CategoricalDistribution, DiagGaussianDistribution, Distribution
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+from sb3_magail.common.kfac import KFAC
+from sb3_magail.envs.layout import AgentLayout
+
+
+def mlp(in_dim: int, hidden: Sequence[int], activation_fn: type[nn.Module]) -> tuple[nn.Sequential, int]:
+    """A plain MLP trunk; returns it and its output size."""
+    layers: list[nn.Module] = []
+    last = in_dim
+    for width in hidden:
+        layers += [nn.Linear(last, width), activation_fn()]
+        last = width
+    return nn.Sequential(*layers), last
+
+
+class GroupNetworks(nn.Module):
+    """Actor and centralized critic of one policy group.
+
+    :param obs_dim: the group's own observation size
+    :param action_space: the group's own action space
+    :param critic_in_dim: size of the agent-centric joint critic input
+    :param pi_arch: actor hidden sizes
+    :param vf_arch: critic hidden sizes
+    :param activation_fn: activation between hidden layers
+    :param log_std_init: initial log standard deviation (Box actions)
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_space: spaces.Space,
+        critic_in_dim: int,
+        pi_arch: Sequence[int],
+        vf_arch: Sequence[int],
+        activation_fn: type[nn.Module],
+        log_std_init: float,
+    ):
+        super().__init__()
+        self.actor, pi_out = mlp(obs_dim, pi_arch, activation_fn)
+        self.critic, vf_out = mlp(critic_in_dim, vf_arch, activation_fn)
+        self.value_head = nn.Linear(vf_out, 1)
+        if isinstance(action_space, spaces.Discrete):
+            self.action_dist: Distribution = CategoricalDistribution(int(action_space.n))
+            self.action_head = nn.Linear(pi_out, int(action_space.n))
+            self.log_std = None
+        else:
+            dim = int(action_space.shape[0])
+            self.action_dist = DiagGaussianDistribution(dim)
+            self.action_head = nn.Linear(pi_out, dim)
+            self.log_std = nn.Parameter(th.full((dim,), float(log_std_init)))
+
+    def distribution(self, obs: th.Tensor) -> Distribution:
+        """Action distribution for a batch of the group's own observations (N, obs_dim)."""
+        out = self.action_head(self.actor(obs))
+        if self.log_std is None:
+            return self.action_dist.proba_distribution(action_logits=out)
+        return self.action_dist.proba_distribution(out, self.log_std)
+
+    def value(self, critic_in: th.Tensor) -> th.Tensor:
+        return self.value_head(self.critic(critic_in)).squeeze(-1)
+
+
+class GroupOptimizers:
+    """One K-FAC optimizer per policy group, saved and loaded as one object (``policy.optimizer``).
+
+    ``param_groups`` concatenates the groups' param groups so SB3's ``update_learning_rate`` sets them all.
+    """
+
+    def __init__(self, optimizers: Sequence[KFAC]):
+        self.optimizers = list(optimizers)
+
+    @property
+    def param_groups(self) -> list[dict[str, Any]]:
+        return [g for opt in self.optimizers for g in opt.param_groups]
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        for opt in self.optimizers:
+            opt.zero_grad(set_to_none=set_to_none)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"groups": [opt.state_dict() for opt in self.optimizers]}
+
+    def load_state_dict(self, state_dict: dict[str, Any], strict: bool = True) -> None:
+        groups = state_dict.get("groups") if isinstance(state_dict, dict) else None
+        if groups is None or len(groups) != len(self.optimizers):
+            found = "no" if groups is None else len(groups)
+            raise ValueError(f"optimizer state holds {found} policy groups, this policy has {len(self.optimizers)}")
+        for opt, sd in zip(self.optimizers, groups):
+            opt.load_state_dict(sd)
+
+
+class MACKPolicy(BasePolicy):
+    """Actors and centralized critics for every policy group of a multi-agent VecEnv.
+
+    :param observation_space: the VecEnv's padded observation space
+    :param action_space: the VecEnv's padded action space
+    :param lr_schedule: learning-rate schedule (the K-FAC optimizers start at ``lr_schedule(1)``)
+    :param agent_layout: the VecEnv's agent layout (set by :class:`~sb3_magail.mack.MACK`)
+    :param policy_sharing: ``"task"`` (the task's declaration, default), ``"role"``, ``"all"``, ``"none"`` or
+        explicit groups of agent indices
+    :param net_arch: ``dict(pi=[...], vf=[...])``; default the authors' ``pi=[128, 128]``, ``vf=[256, 256]``
+    :param activation_fn: activation function (default ReLU, as the authors)
+    :param ortho_init: orthogonal initialization (gains sqrt(2) hidden, 0.01 actor head, 1 value head)
+    :param log_std_init: initial log std of Gaussian actors
+    :param kfac_kwargs: keywords for :class:`~sb3_magail.common.kfac.KFAC` (``momentum``, ``kl_clip``, ...)
+    :param normalize_images: unused (flat observations only); kept for SB3's signature
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        agent_layout: AgentLayout | None = None,
+        policy_sharing: str | Sequence[Sequence[int]] = "task",
+        net_arch: dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        ortho_init: bool = True,
+        log_std_init: float = 0.0,
+        kfac_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = False,
+    ):
+        if agent_layout is None:
+            raise ValueError("MACKPolicy needs the VecEnv's agent_layout (build the model with MACK(...))")
+        super().__init__(observation_space, action_space, normalize_images=False)
+        self.agent_layout = agent_layout
+        self.policy_sharing = policy_sharing
+        self.groups = agent_layout.groups_for(policy_sharing)
+        net_arch = dict(net_arch or {})
+        unknown = set(net_arch) - {"pi", "vf"}
+        if unknown:
+            raise ValueError(f"net_arch takes keys 'pi' and 'vf', got {sorted(unknown)}")
+        self.net_arch = {"pi": list(net_arch.get("pi", [128, 128])), "vf": list(net_arch.get("vf", [256, 256]))}
+        self.activation_fn = activation_fn
+        self.ortho_init = ortho_init
+        self.log_std_init = log_std_init
+        self.kfac_kwargs = dict(kfac_kwargs or {})
+
+        layout = agent_layout
+        self._n_agents = layout.n_agents
+        self._obs_pad = int(layout.observation_space.shape[0])
+        self._discrete = layout.discrete
+        self._act_pad = int(layout.action_space.n) if self._discrete else int(layout.action_space.shape[0])
+        self._build_critic_index()
+        self.group_nets = nn.ModuleList()
+        for members in self.groups:
+            lead = members[0]
+            self.group_nets.append(
+                GroupNetworks(
+                    layout.obs_dims[lead],
+                    layout.action_spaces[lead],
+                    int(self._critic_index[lead].numel()),
+                    self.net_arch["pi"],
+                    self.net_arch["vf"],
+                    activation_fn,
+                    log_std_init,
+                )
+            )
+        if ortho_init:
+            self._orthogonal_init()
+        lr = lr_schedule(1.0)
+        self.optimizer = GroupOptimizers([KFAC(nets, lr=lr, **self.kfac_kwargs) for nets in self.group_nets])
+
+    # ---------------------------------------------------------------------------------------------------
+    # construction helpers
+    def _build_critic_index(self) -> None:
+        """Gather indices into ``[padded obs of all agents | padded action features of all agents]``.
+
+        Row ``i`` selects agent ``i``'s critic input ``[o_i, o_-i, a_-i]`` (true sizes, others in slot order).
+        """
+        layout = self.agent_layout
+        n, d_pad, k_pad = self._n_agents, self._obs_pad, self._act_pad
+        act_offset = n * d_pad
+        index = []
+        for i in range(n):
+            others = [j for j in range(n) if j != i]
+            idx = list(range(i * d_pad, i * d_pad + layout.obs_dims[i]))
+            for j in others:
+                idx += range(j * d_pad, j * d_pad + layout.obs_dims[j])
+            for j in others:
+                idx += range(act_offset + j * k_pad, act_offset + j * k_pad + layout.action_dims[j])
+            index.append(th.as_tensor(idx, dtype=th.long))
+        self._critic_index = index
+        for g, members in enumerate(self.groups):
+            # non-persistent: moves with .to(device), stays out of state_dict()
+            self.register_buffer(f"_critic_index_{g}", th.stack([index[i] for i in members]), persistent=False)
+
+    def _orthogonal_init(self) -> None:
+        for nets in self.group_nets:
+            for module in [*nets.actor, *nets.critic]:
+                if isinstance(module, nn.Linear):
+                    nn.init.orthogonal_(module.weight, gain=np.sqrt(2))
+                    nn.init.zeros_(module.bias)
+            nn.init.orthogonal_(nets.action_head.weight, gain=0.01)
+            nn.init.zeros_(nets.action_head.bias)
+            nn.init.orthogonal_(nets.value_head.weight, gain=1.0)
+            nn.init.zeros_(nets.value_head.bias)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            agent_layout=self.agent_layout,
+            policy_sharing=self.policy_sharing,
+            net_arch=self.net_arch,
+            activation_fn=self.activation_fn,
+            ortho_init=self.ortho_init,
+            log_std_init=self.log_std_init,
+            kfac_kwargs=self.kfac_kwargs,
+            lr_schedule=self._dummy_schedule,
+        )
+        return data
+
+    @staticmethod
+    def _dummy_schedule(_: float) -> float:
+        return 0.0
+
+    # ---------------------------------------------------------------------------------------------------
+    # shapes
+    def _n_games(self, obs: th.Tensor) -> int:
+        if obs.ndim != 2 or obs.shape[0] % self._n_agents or obs.shape[1] != self._obs_pad:
+            raise ValueError(
+                f"MACK expects the flat VecEnv batch of shape (n_games * {self._n_agents}, {self._obs_pad}) with "
+                f"slots game-major ({', '.join(self.agent_layout.agent_ids)}); got {tuple(obs.shape)}"
+            )
+        return obs.shape[0] // self._n_agents
+
+    def group_observations(self, obs: th.Tensor, group: int) -> th.Tensor:
+        """Flat padded obs (n_games * n_agents, D) -> the group's own observations (n_games * |g|, d_g)."""
+        n_games = self._n_games(obs)
+        members = list(self.groups[group])
+        d = self.agent_layout.obs_dims[members[0]]
+        return obs.view(n_games, self._n_agents, -1)[:, members, :d].reshape(-1, d)
+
+    def action_features(self, actions: th.Tensor, n_games: int) -> th.Tensor:
+        """Padded actions of all slots -> (n_games, n_agents * k_pad) features (one-hot for Discrete)."""
+        if self._discrete:
+            one_hot = nn.functional.one_hot(actions.long().view(n_games, self._n_agents), self._act_pad)
+            return one_hot.to(th.float32).view(n_games, -1)
+        return actions.to(th.float32).view(n_games, -1)
+
+    def critic_inputs(self, obs: th.Tensor, actions: th.Tensor, group: int) -> th.Tensor:
+        """Agent-centric critic inputs of a group's members: (n_games * |g|, F), rows game-major."""
+        n_games = self._n_games(obs)
+        full = th.cat([obs.view(n_games, -1), self.action_features(actions, n_games)], dim=1)
+        index = getattr(self, f"_critic_index_{group}")  # (|g|, F)
+        return full[:, index].reshape(n_games * len(self.groups[group]), -1)
+
+    def _scatter(self, per_group: list[th.Tensor], n_games: int, trailing: tuple[int, ...], dtype) -> th.Tensor:
+        """Per-group tensors (n_games * |g|, *trailing) -> slot order (n_games * n_agents, *trailing)."""
+        out = th.zeros((n_games, self._n_agents, *trailing), dtype=dtype, device=per_group[0].device)
+        for members, values in zip(self.groups, per_group):
+            out[:, list(members)] = values.view(n_games, len(members), *trailing).to(dtype)
+        return out.view(n_games * self._n_agents, *trailing)
+
+    def _pad_actions(self, actions: th.Tensor, group: int) -> th.Tensor:
+        if self._discrete:
+            return actions
+        padded = th.zeros((actions.shape[0], self._act_pad), dtype=th.float32, device=actions.device)
+        padded[:, : actions.shape[1]] = actions
+        return padded
+
+    def _group_actions(self, actions: th.Tensor, n_games: int, group: int) -> th.Tensor:
+        """Padded slot actions -> the group's own actions (n_games * |g|,) or (n_games * |g|, k_g)."""
+        members = list(self.groups[group])
+        if self._discrete:
+            return actions.long().view(n_games, self._n_agents)[:, members].reshape(-1)
+        k = self.agent_layout.action_dims[members[0]]
+        return actions.view(n_games, self._n_agents, -1)[:, members, :k].reshape(-1, k)
+
+    def _action_trailing(self) -> tuple[int, ...]:
+        return () if self._discrete else (self._act_pad,)
+
+    # ---------------------------------------------------------------------------------------------------
+    # SB3 interface
+    def distributions(self, obs: th.Tensor) -> list[Distribution]:
+        return [nets.distribution(self.group_observations(obs, g)) for g, nets in enumerate(self.group_nets)]
+
+    def sample_actions(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
+        """Actions (padded, slot order) and their log-probabilities."""
+        n_games = self._n_games(obs)
+        acts, logps = [], []
+        for g, dist in enumerate(self.distributions(obs)):
+            a = dist.get_actions(deterministic=deterministic)
+            logps.append(dist.log_prob(a))
+            acts.append(self._pad_actions(a, g))
+        dtype = th.long if self._discrete else th.float32
+        return (
+            self._scatter(acts, n_games, self._action_trailing(), dtype),
+            self._scatter(logps, n_games, (), th.float32),
+        )
+
+    def values(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """V_i(o_all, a_-i) for every slot given all slots' same-step actions: (n_slots,)."""
+        n_games = self._n_games(obs)
+        per_group = [nets.value(self.critic_inputs(obs, actions, g)) for g, nets in enumerate(self.group_nets)]
+        return self._scatter(per_group, n_games, (), th.float32)
+
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Sample every slot's action, then each agent's centralized value given the others' sampled actions."""
+        actions, log_prob = self.sample_actions(obs, deterministic)
+        return actions, self.values(obs, actions).unsqueeze(-1), log_prob
+
+    def predict_values(self, obs: th.Tensor) -> th.Tensor:
+        """V_i(s, a_-i) with the other agents' actions sampled from their current policies: (n_slots, 1)."""
+        actions, _ = self.sample_actions(obs)
+        return self.values(obs, actions).unsqueeze(-1)
+
+    def evaluate_actions(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Values, log-probabilities and entropies (slot order) of the given joint actions."""
+        n_games = self._n_games(obs)
+        logps, ents = [], []
+        for g, dist in enumerate(self.distributions(obs)):
+            a = self._group_actions(actions, n_games, g)
+            logps.append(dist.log_prob(a))
+            ents.append(dist.entropy())
+        values = self.values(obs, actions)
+        return (
+            values.unsqueeze(-1),
+            self._scatter(logps, n_games, (), th.float32),
+            self._scatter(ents, n_games, (), th.float32),
+        )
+
+    def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:
+        return self.sample_actions(observation, deterministic)[0]
+
+    def group_networks(self, agent: str | int) -> GroupNetworks:
+        """The networks acting for one agent."""
+        i = self.agent_layout.agent_index(agent)
+        return self.group_nets[next(g for g, members in enumerate(self.groups) if i in members)]
+
+
+MlpPolicy = MACKPolicy

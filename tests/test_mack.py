@@ -1,0 +1,249 @@
+"""MACK: learning on a game with a known optimum, centralized critics, sharing, save/load, SB3 conventions."""
+
+from __future__ import annotations
+
+import csv
+import os
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+
+from sb3_magail import MACK
+from sb3_magail.envs import make_vec_env
+from sb3_magail.envs.toy import CoordinationGame
+from sb3_magail.evaluation import evaluate
+
+
+def coordination(n_envs=8, seed=0, **kwargs):
+    kwargs.setdefault("episode_length", 10)
+    return make_vec_env(lambda: CoordinationGame(**kwargs), n_envs=n_envs, seed=seed)
+
+
+def test_solves_coordination_game():
+    """Both agents must play the context's action: optimum 10 per 10-step episode, random ~1.1."""
+    model = MACK("MlpPolicy", coordination(), n_steps=10, seed=0)
+    before = evaluate(model, coordination(4, seed=100), n_episodes=20, deterministic=True).team_mean
+    model.learn(8_000)
+    after = evaluate(model, coordination(4, seed=100), n_episodes=20, deterministic=True)
+    assert before < 6.0
+    assert after.team_mean >= 9.5, after
+
+
+def test_solves_heterogeneous_coordination_without_sharing():
+    """Separate networks for agents with different spaces; miscoordinated equilibria exist, so 2 of 3 seeds."""
+    solved = []
+    for seed in range(3):
+        model = MACK("MlpPolicy", coordination(heterogeneous=True), n_steps=10, policy_sharing="none", seed=seed)
+        assert len(model.policy.group_nets) == 2
+        model.learn(8_000)
+        result = evaluate(model, coordination(4, seed=7, heterogeneous=True), n_episodes=20, deterministic=True)
+        solved.append(result.team_mean >= 9.5)
+    assert sum(solved) >= 2, solved
+
+
+def test_continuous_actions_learn():
+    venv = coordination(continuous=True)
+    model = MACK("MlpPolicy", venv, n_steps=10, seed=0)
+    before = evaluate(model, coordination(4, seed=3, continuous=True), n_episodes=20, deterministic=True).team_mean
+    model.learn(8_000)
+    after = evaluate(model, coordination(4, seed=3, continuous=True), n_episodes=20, deterministic=True).team_mean
+    assert after > before + 1.0, (before, after)
+
+
+@pytest.mark.parametrize(
+    "task, sharing, n_networks",
+    [
+        ("coop-nav", "task", 1),
+        ("coop-comm", "task", 2),
+        ("keep-away", "task", 2),
+        ("predator-prey", "task", 2),
+        ("predator-prey", "none", 4),
+        ("coop-nav", "none", 3),
+        ("coop-nav", "all", 1),
+        ("predator-prey", [[0, 1], [2], [3]], 3),
+    ],
+)
+def test_role_sharing_network_count(task, sharing, n_networks):
+    model = MACK("MlpPolicy", make_vec_env(task, n_envs=1), policy_sharing=sharing, seed=0)
+    assert len(model.policy.group_nets) == n_networks
+    assert len(model.policy.optimizer.optimizers) == n_networks
+    # the actor of each agent's network reads that agent's own observation size
+    layout = model.agent_layout
+    for i, agent in enumerate(layout.agent_ids):
+        assert model.policy.group_networks(agent).actor[0].in_features == layout.obs_dims[i]
+
+
+def test_critic_sees_other_agents_same_step_actions():
+    venv = make_vec_env("predator-prey", n_envs=3, seed=0)
+    model = MACK("MlpPolicy", venv, seed=0)
+    policy = model.policy
+    obs = th.as_tensor(venv.reset())
+    actions, _ = policy.sample_actions(obs)
+    base = policy.values(obs, actions).detach().view(3, 4)
+    layout = model.agent_layout
+    for changed in range(4):
+        perturbed = actions.clone().view(3, 4)
+        perturbed[:, changed] = (perturbed[:, changed] + 1) % 5
+        v = policy.values(obs, perturbed.view(-1)).detach().view(3, 4)
+        for i in range(4):
+            if i == changed:  # an agent's own action is not an input of its own baseline V_i(s, a_-i)
+                th.testing.assert_close(v[:, i], base[:, i])
+            else:
+                assert (v[:, i] - base[:, i]).abs().min() > 0, (layout.agent_ids[i], changed)
+    # and the critic input is agent-centric: own observation first, then the others'
+    inputs = policy.critic_inputs(obs, actions, 1).view(3, 1, -1)  # group 1 = the prey
+    np.testing.assert_allclose(inputs[0, 0, :14].numpy(), obs[3, :14].numpy())
+
+
+def test_num_timesteps_counts_joint_steps_and_logs(tmp_path):
+    venv = make_vec_env("coop-comm", n_envs=4, seed=0)
+    model = MACK("MlpPolicy", venv, n_steps=50, seed=0, kfac_kwargs={"cold_iters": 1})
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(600)
+    assert model.num_timesteps == 600  # 3 rollouts x 50 steps x 4 games (not x 8 slots)
+    with open(os.path.join(tmp_path, "progress.csv")) as f:
+        rows = list(csv.DictReader(f))
+    keys = set(rows[-1])
+    for key in (
+        "rollout/ep_rew_mean",
+        "rollout/speaker_0/ep_rew_mean",
+        "rollout/listener_0/ep_rew_mean",
+        "train/policy_loss",
+        "train/value_loss",
+        "train/entropy_loss",
+        "train/explained_variance",
+        "train/learning_rate",
+        "train/kl",
+        "train/kfac_step_scale",
+        "time/fps",
+    ):
+        assert key in keys, key
+    lrs = [float(r["train/learning_rate"]) for r in rows if r.get("train/learning_rate")]
+    assert lrs == sorted(lrs, reverse=True) and lrs[-1] < lrs[0]  # linear decay by default
+
+
+def test_truncation_bootstraps_and_termination_does_not():
+    for terminate in (False, True):
+        venv = coordination(n_envs=2, episode_length=3, terminate=terminate)
+        model = MACK("MlpPolicy", venv, n_steps=3, seed=0, gamma=0.9)
+        model._setup_learn(3, None)
+        infos = []
+        model.collect_rollouts(venv, _Recorder(infos), model.rollout_buffer, 3)
+        env_rewards = np.array(infos[-1]["rewards"])
+        stored = model.rollout_buffer.rewards[2]
+        if terminate:
+            np.testing.assert_allclose(stored, env_rewards)
+        else:
+            assert np.all(np.abs(stored - env_rewards) > 0)  # + gamma * V(terminal state)
+
+
+class _Recorder:
+    """Minimal callback recording the environment's rewards at each step."""
+
+    def __init__(self, sink):
+        self.sink = sink
+        self.locals = {}
+
+    def on_rollout_start(self):
+        pass
+
+    def on_rollout_end(self):
+        pass
+
+    def update_locals(self, locals_):
+        self.locals = locals_
+
+    def on_step(self):
+        self.sink.append({"rewards": np.array(self.locals["rewards"]).copy()})
+        return True
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_save_load_round_trip(tmp_path, continuous):
+    if continuous:
+        venv = coordination(n_envs=2, continuous=True, heterogeneous=True)
+    else:
+        venv = make_vec_env("coop-comm", n_envs=2, seed=0)
+    model = MACK("MlpPolicy", venv, n_steps=20, seed=0, kfac_kwargs={"cold_iters": 1})
+    model.learn(200)
+    path = tmp_path / "mack.zip"
+    model.save(path)
+    loaded = MACK.load(path, env=venv)
+    obs = venv.reset()
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+    for a, b in zip(model.policy.state_dict().values(), loaded.policy.state_dict().values()):
+        th.testing.assert_close(a, b)
+    # the K-FAC state (factors, steps) came along, so resumed training takes the same steps
+    sd_a, sd_b = model.policy.optimizer.state_dict(), loaded.policy.optimizer.state_dict()
+    assert [g["kfac"]["steps"] for g in sd_a["groups"]] == [g["kfac"]["steps"] for g in sd_b["groups"]]
+    loaded_no_env = MACK.load(path)
+    assert loaded_no_env.agent_layout.same_game(model.agent_layout)
+    np.testing.assert_array_equal(
+        loaded_no_env.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
+
+
+def test_resume_is_exact(tmp_path):
+    def run(split):
+        venv = make_vec_env("coop-comm", n_envs=2, seed=0)
+        model = MACK("MlpPolicy", venv, n_steps=10, seed=0, kfac_kwargs={"cold_iters": 1})
+        model.learn(40)
+        if split:
+            model.save(tmp_path / "m.zip")
+            model = MACK.load(tmp_path / "m.zip", env=venv)
+            model.set_random_seed(1)
+        else:
+            model.set_random_seed(1)
+        model._last_obs = venv.reset()
+        model.learn(40, reset_num_timesteps=False)
+        return [p.detach().clone() for p in model.policy.parameters()]
+
+    for a, b in zip(run(False), run(True)):
+        th.testing.assert_close(a, b)
+
+
+def test_predict_works_with_sb3_evaluate_policy():
+    venv = make_vec_env("coop-nav", n_envs=2, seed=0)
+    model = MACK("MlpPolicy", venv, seed=0)
+    mean, _ = evaluate_policy(model, venv, n_eval_episodes=4, warn=False)
+    assert np.isfinite(mean)
+    with pytest.raises(ValueError, match=r"flat VecEnv batch of shape \(n_games \* 3, 18\)"):
+        model.predict(np.zeros((4, 18), dtype=np.float32))
+
+
+def test_task_id_env_and_progress_bar():
+    pytest.importorskip("tqdm")
+    pytest.importorskip("rich")
+    model = MACK("MlpPolicy", "coop-comm", n_steps=5, seed=0)
+    assert model.agent_layout.task_id == "coop-comm" and model.n_games == 8
+    model.learn(80, progress_bar=True)
+    assert model.num_timesteps == 80
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="unknown policy_sharing 'roles'"):
+        MACK("MlpPolicy", make_vec_env("coop-nav"), policy_sharing="roles")
+    with pytest.raises(TypeError, match="not a multi-agent VecEnv"):
+        MACK("MlpPolicy", sb3_make_vec_env("CartPole-v1", n_envs=2))
+    with pytest.raises(TypeError, match="multi-agent VecEnv"):
+        MACK("MlpPolicy", object())
+    with pytest.raises(ValueError, match="same spaces"):
+        MACK("MlpPolicy", make_vec_env("keep-away"), policy_sharing="all")
+    with pytest.raises(ValueError, match="lr_decay"):
+        MACK("MlpPolicy", make_vec_env("coop-nav"), lr_decay="cosine")
+    model = MACK("MlpPolicy", make_vec_env("coop-nav"))
+    with pytest.raises(ValueError, match="differ from the model's"):
+        model.set_env(make_vec_env("coop-comm"))
+    with pytest.raises(TypeError, match="not a multi-agent VecEnv"):
+        model.set_env(sb3_make_vec_env("CartPole-v1"))
+
+
+def test_single_policy_baseline_still_runs_on_same_venv():
+    """The VecEnv stays a plain SB3 VecEnv: PPO with one shared policy trains on it beside MACK."""
+    venv = make_vec_env("coop-nav", n_envs=2, seed=0)
+    PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0).learn(128)
