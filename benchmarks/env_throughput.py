@@ -50,6 +50,10 @@ TARGETS = {"coop-nav": 100, "coop-comm": 100, "keep-away": 20, "predator-prey": 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
 
 
+#: one step of every game of a measured environment, given the step number
+Stepper = Callable[[int], None]
+
+
 @dataclass
 class Rate:
     """A throughput measurement: ``joint_steps`` game steps done in ``seconds``."""
@@ -76,14 +80,28 @@ def time_box(step: Callable[[int], None], games: int, seconds: float, warmup: in
             return Rate(n * games, elapsed, games)
 
 
+def best_rates(steppers: dict[str, Stepper], games: dict[str, int], seconds: float, repeats: int) -> dict[str, Rate]:
+    """Time every stepper in ``repeats`` interleaved rounds of ``seconds / repeats``; the best round of each.
+
+    Interleaving and best-of-rounds make the ratios robust to other load on the machine.
+    """
+    best: dict[str, Rate] = {}
+    for _ in range(repeats):
+        for name, step in steppers.items():
+            rate = time_box(step, games[name], seconds / repeats)
+            if name not in best or rate.per_second > best[name].per_second:
+                best[name] = rate
+    return best
+
+
 def random_action_table(action_dims: tuple[int, ...], games: int, n: int = 64, seed: int = 0) -> np.ndarray:
     """``n`` steps of uniform random actions over each agent's own space, (n, games, n_agents) int64."""
     rng = np.random.default_rng(seed)
     return (rng.random((n, games, len(action_dims))) * np.asarray(action_dims)).astype(np.int64)
 
 
-def measure_mpe2(task: str, games: int, seconds: float) -> Rate:
-    """Plain mpe2 parallel games stepped one after the other."""
+def mpe2_stepper(task: str, games: int) -> Stepper:
+    """Plain mpe2 parallel games stepped one after the other (reset at the episode end)."""
     spec = get_task(task)
     envs = [spec.make_parallel_env() for _ in range(games)]
     for g, env in enumerate(envs):
@@ -99,13 +117,10 @@ def measure_mpe2(task: str, games: int, seconds: float) -> Rate:
             if any(terms.values()) or any(truncs.values()):
                 env.reset()
 
-    rate = time_box(step, games, seconds)
-    for env in envs:
-        env.close()
-    return rate
+    return step
 
 
-def measure_vec_env(task: str, games: int, seconds: float, backend: str) -> Rate:
+def vec_env_stepper(task: str, games: int, backend: str) -> Stepper:
     """A multi-agent VecEnv of ``games`` games (PettingZoo adapter or batched backend)."""
     venv = make_vec_env(task, n_envs=games, seed=0, backend=backend)
     venv.reset()
@@ -115,16 +130,16 @@ def measure_vec_env(task: str, games: int, seconds: float, backend: str) -> Rate
     def step(k: int) -> None:
         venv.step(table[k % len(table)])
 
-    rate = time_box(step, games, seconds)
-    venv.close()
-    return rate
+    return step
 
 
 def _fmt(x: float) -> str:
     return f"{x:,.0f}"
 
 
-def throughput_section(tasks: list[str], counts: tuple[int, ...], seconds: float, max_mpe_games: int) -> str:
+def throughput_section(
+    tasks: list[str], counts: tuple[int, ...], seconds: float, max_mpe_games: int, repeats: int
+) -> str:
     """Measure every task and game count; the markdown tables."""
     lines = [
         "| task | games | mpe2 | PettingZoo VecEnv | wrapper overhead | batched | batched / mpe2 |",
@@ -132,16 +147,19 @@ def throughput_section(tasks: list[str], counts: tuple[int, ...], seconds: float
     ]
     speedups: dict[str, float] = {}
     for task in tasks:
-        mpe_cache: dict[int, tuple[Rate, Rate]] = {}
+        mpe_cache: dict[int, dict[str, Rate]] = {}
         for games in counts:
             real = min(games, max_mpe_games)
+            steppers = {"batched": vec_env_stepper(task, games, "batched")}
+            sizes = {"batched": games, "mpe2": real, "pettingzoo": real}
             if real not in mpe_cache:
-                mpe_cache[real] = (
-                    measure_mpe2(task, real, seconds),
-                    measure_vec_env(task, real, seconds, "pettingzoo"),
-                )
-            mpe, pz = mpe_cache[real]
-            batched = measure_vec_env(task, games, seconds, "batched")
+                steppers["mpe2"] = mpe2_stepper(task, real)
+                steppers["pettingzoo"] = vec_env_stepper(task, real, "pettingzoo")
+            rates = best_rates(steppers, sizes, seconds, repeats)
+            if real not in mpe_cache:
+                mpe_cache[real] = {"mpe2": rates["mpe2"], "pettingzoo": rates["pettingzoo"]}
+            mpe, pz = mpe_cache[real]["mpe2"], mpe_cache[real]["pettingzoo"]
+            batched = rates["batched"]
             speedup = batched.per_second / mpe.per_second
             overhead = 1.0 - pz.per_second / mpe.per_second
             mark = "" if real == games else " †"
@@ -156,7 +174,8 @@ def throughput_section(tasks: list[str], counts: tuple[int, ...], seconds: float
         "",
         f"† measured on {max_mpe_games} real mpe2 games (one Python step per game: the per-game cost does not "
         "depend on the number of games, and every mpe2 game holds a 2 MB pygame surface).",
-        "Wrapper overhead = 1 - PettingZoo VecEnv / mpe2 (issue 2's target: < 20%).",
+        "Wrapper overhead = 1 - PettingZoo VecEnv / mpe2 (issue 2's target: < 20%). Each figure is the best of "
+        f"{repeats} interleaved rounds; differences of a few percent either way are noise.",
     ]
     if speedups:
         lines += ["", "Targets at 1024 games (issue 6):", "", "| task | target | measured | met |"]
@@ -204,14 +223,16 @@ def main(argv: list[str] | None = None) -> str:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--tasks", nargs="+", default=list(PARTICLE_TASKS), choices=list(PARTICLE_TASKS))
     parser.add_argument("--games", nargs="+", type=int, default=list(GAME_COUNTS), help="game counts")
-    parser.add_argument("--seconds", type=float, default=1.5, help="time box of each measurement")
+    parser.add_argument("--seconds", type=float, default=1.5, help="time spent on each measurement")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved rounds per measurement (best kept)")
     parser.add_argument("--max-mpe-games", type=int, default=64, help="real mpe2 games at most (memory)")
     parser.add_argument("--no-write", action="store_true", help=f"print only, do not write {DOC}")
     args = parser.parse_args(argv)
     pin_to_one_cpu()
     started = datetime.datetime.now().astimezone()
     t0 = time.perf_counter()
-    table = throughput_section(args.tasks, tuple(args.games), args.seconds, args.max_mpe_games)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    table = throughput_section(args.tasks, tuple(args.games), args.seconds, args.max_mpe_games, args.repeats)
     command = "python benchmarks/env_throughput.py " + shlex.join(argv if argv is not None else sys.argv[1:])
     doc = "\n".join(
         [
@@ -222,7 +243,7 @@ def main(argv: list[str] | None = None) -> str:
             "Generated by `benchmarks/env_throughput.py`; do not edit by hand.",
             "",
             f"- command: `{command.strip()}`",
-            f"- machine: {machine()}",
+            f"- machine: {machine()}; load average {load:.1f} when the run started",
             f"- date: {started.strftime('%Y-%m-%d %H:%M %Z')} ({time.perf_counter() - t0:.0f} s)",
             "",
             "## Raw environment steps",
