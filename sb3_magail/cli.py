@@ -303,6 +303,42 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------------------------------
+# --- training
+def _train_expert_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", help="task id")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--timesteps", type=float, default=None, help="override the zoo budget (joint env steps)")
+    p.add_argument("--out", default=None, help="checkpoint (default: sb3_magail/experts/checkpoints/<task>.zip)")
+    p.add_argument("--curve", default=None, help="learning-curve CSV (default: docs/curves/mack-<task>.csv)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing checkpoint / curve")
+    p.add_argument("--verbose", type=int, default=0)
+
+
+@command("train-expert", _train_expert_args)
+def train_expert_cmd(args: argparse.Namespace) -> int:
+    """Train MACK on a task's true reward (zoo_configs/mack.yml) and save the expert checkpoint."""
+    from sb3_magail.envs import get_task
+    from sb3_magail.experts import checkpoint_path
+    from sb3_magail.training import train_mack
+
+    task = get_task(args.task).task_id
+    out = args.out or str(checkpoint_path(task))
+    curve_path = args.curve or f"docs/curves/mack-{task}.csv"
+    for path in (out, curve_path):
+        if os.path.exists(path) and not args.overwrite:
+            raise FileExistsError(f"{path} exists; pass --overwrite to replace it")
+    model, curve = train_mack(
+        task, seed=args.seed, n_timesteps=None if args.timesteps is None else int(args.timesteps), verbose=args.verbose
+    )
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    model.save(out, include_optimizer=False)
+    curve.write_csv(curve_path)
+    last = curve.rows[-1] if curve.rows else {}
+    print(f"saved {out} after {model.num_timesteps} joint steps; last curve row: {last}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-magail", description="Multi-agent GAIL for Stable-Baselines3")
     sub = parser.add_subparsers(dest="command", required=True)

@@ -217,14 +217,31 @@ class MACK(OnPolicyAlgorithm):
                 n_envs=self.n_envs,
             )
 
+    def save(self, path, exclude=None, include=None, include_optimizer: bool = True) -> None:  # type: ignore[override]
+        """SB3's ``save``; ``include_optimizer=False`` leaves out the K-FAC state (factors and eigenbases, most
+        of a checkpoint's size): the loaded model predicts identically but resumes with fresh curvature."""
+        self._optimizer_saved = include_optimizer
+        try:
+            super().save(path, exclude=exclude, include=include)
+        finally:
+            self._optimizer_saved = True
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, variables = super()._get_torch_save_params()
+        if not getattr(self, "_optimizer_saved", True):
+            state_dicts = [name for name in state_dicts if name != "policy.optimizer"]
+        return state_dicts, variables
+
     @classmethod
     def load(cls, path, env: GymEnv | None = None, device: th.device | str = "auto", **kwargs: Any):  # type: ignore[override]
         model = super().load(path, env=env, device=device, **kwargs)
+        model._optimizer_saved = True
         if env is not None:
             layout = get_agent_layout(env)
             if not layout.same_game(model.agent_layout):
                 raise ValueError(
-                    f"the saved model plays {model.agent_layout!r}, the given env is {layout!r}: agents or spaces differ"
+                    f"the saved model plays {model.agent_layout!r}, the given env is {layout!r}: "
+                    "agents or spaces differ"
                 )
             model.agent_layout = layout
         return model
