@@ -339,6 +339,32 @@ class AgentLayout:
             out.append(a.astype(np.float32))
         return out
 
+    # ----------------------------------------------------------------------------------------------
+    # joint views (centralized critics and discriminators)
+    @property
+    def action_feature_size(self) -> int:
+        """Per-slot size of an action feature: one-hot over the padded ``n`` (Discrete) or the padded Box."""
+        return int(self.action_space.n) if self.discrete else int(self.action_space.shape[0])
+
+    def feature_index(self, obs_agents: Sequence[int], action_agents: Sequence[int]) -> np.ndarray:
+        """Columns of a joint feature vector, as indices into one game's row
+        ``[padded obs of agent 0, ..., agent n-1 | action features of agent 0, ..., agent n-1]``
+        (length ``n_agents * (d_max + action_feature_size)``).
+
+        The vector is the true observations of ``obs_agents`` followed by the true-size action features
+        (one-hot of the agent's own ``n``, or its own Box components) of ``action_agents``, in the given order.
+        A centralized critic of agent ``i`` uses ``([i, *others], others)``; a centralized discriminator
+        ``(all, all)``; a decentralized one ``([i], [i])``.
+        """
+        d_pad, k_pad = self.observation_space.shape[0], self.action_feature_size
+        act_offset = self.n_agents * d_pad
+        index: list[int] = []
+        for j in obs_agents:
+            index += range(j * d_pad, j * d_pad + self.obs_dims[j])
+        for j in action_agents:
+            index += range(act_offset + j * k_pad, act_offset + j * k_pad + self.action_dims[j])
+        return np.asarray(index, dtype=np.int64)
+
     def describe(self) -> str:
         """Human-readable table of the layout."""
         lines = [f"{self.n_games} game(s) x {self.n_agents} agents = {self.n_slots} slots"]

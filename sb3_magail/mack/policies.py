@@ -25,6 +25,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
+from sb3_magail.common.joint import joint_rows
 from sb3_magail.common.kfac import KFAC
 from sb3_magail.envs.layout import AgentLayout
 
@@ -166,7 +167,7 @@ class MACKPolicy(BasePolicy):
         self._n_agents = layout.n_agents
         self._obs_pad = int(layout.observation_space.shape[0])
         self._discrete = layout.discrete
-        self._act_pad = int(layout.action_space.n) if self._discrete else int(layout.action_space.shape[0])
+        self._act_pad = layout.action_feature_size
         self._build_critic_index()
         self.group_nets = nn.ModuleList()
         for members in self.groups:
@@ -190,26 +191,19 @@ class MACKPolicy(BasePolicy):
     # ---------------------------------------------------------------------------------------------------
     # construction helpers
     def _build_critic_index(self) -> None:
-        """Gather indices into ``[padded obs of all agents | padded action features of all agents]``.
-
-        Row ``i`` selects agent ``i``'s critic input ``[o_i, o_-i, a_-i]`` (true sizes, others in slot order).
-        """
+        """Agent ``i``'s critic input ``[o_i, o_-i, a_-i]`` as columns of the game's joint row (see
+        :meth:`AgentLayout.feature_index`)."""
         layout = self.agent_layout
-        n, d_pad, k_pad = self._n_agents, self._obs_pad, self._act_pad
-        act_offset = n * d_pad
-        index = []
-        for i in range(n):
-            others = [j for j in range(n) if j != i]
-            idx = list(range(i * d_pad, i * d_pad + layout.obs_dims[i]))
-            for j in others:
-                idx += range(j * d_pad, j * d_pad + layout.obs_dims[j])
-            for j in others:
-                idx += range(act_offset + j * k_pad, act_offset + j * k_pad + layout.action_dims[j])
-            index.append(th.as_tensor(idx, dtype=th.long))
-        self._critic_index = index
+        n = self._n_agents
+        self._critic_index = [
+            th.as_tensor(layout.feature_index([i, *(j for j in range(n) if j != i)], [j for j in range(n) if j != i]))
+            for i in range(n)
+        ]
         for g, members in enumerate(self.groups):
             # non-persistent: moves with .to(device), stays out of state_dict()
-            self.register_buffer(f"_critic_index_{g}", th.stack([index[i] for i in members]), persistent=False)
+            self.register_buffer(
+                f"_critic_index_{g}", th.stack([self._critic_index[i] for i in members]), persistent=False
+            )
 
     def _orthogonal_init(self) -> None:
         for nets in self.group_nets:
@@ -257,19 +251,11 @@ class MACKPolicy(BasePolicy):
         d = self.agent_layout.obs_dims[members[0]]
         return obs.view(n_games, self._n_agents, -1)[:, members, :d].reshape(-1, d)
 
-    def action_features(self, actions: th.Tensor, n_games: int) -> th.Tensor:
-        """Padded actions of all slots -> (n_games, n_agents * k_pad) features (one-hot for Discrete)."""
-        if self._discrete:
-            one_hot = nn.functional.one_hot(actions.long().view(n_games, self._n_agents), self._act_pad)
-            return one_hot.to(th.float32).view(n_games, -1)
-        return actions.to(th.float32).view(n_games, -1)
-
     def critic_inputs(self, obs: th.Tensor, actions: th.Tensor, group: int) -> th.Tensor:
         """Agent-centric critic inputs of a group's members: (n_games * |g|, F), rows game-major."""
         n_games = self._n_games(obs)
-        full = th.cat([obs.view(n_games, -1), self.action_features(actions, n_games)], dim=1)
         index = getattr(self, f"_critic_index_{group}")  # (|g|, F)
-        return full[:, index].reshape(n_games * len(self.groups[group]), -1)
+        return joint_rows(obs, actions, self.agent_layout)[:, index].reshape(n_games * len(self.groups[group]), -1)
 
     def _scatter(self, per_group: list[th.Tensor], n_games: int, trailing: tuple[int, ...], dtype) -> th.Tensor:
         """Per-group tensors (n_games * |g|, *trailing) -> slot order (n_games * n_agents, *trailing)."""
