@@ -300,6 +300,9 @@ class MACK(OnPolicyAlgorithm):
         rollout_buffer.reset()
         callback.on_rollout_start()
         n_games = self.n_games
+        # gamma * V(terminal) added to each step's reward at time-limit ends; kept apart so that a subclass
+        # relabelling the rewards (MAGAIL) can add it back
+        self._rollout_bootstrap = np.zeros((n_rollout_steps, env.num_envs), dtype=np.float32)
         while n_steps < n_rollout_steps:
             with th.no_grad():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)
@@ -318,13 +321,15 @@ class MACK(OnPolicyAlgorithm):
             if isinstance(self.action_space, spaces.Discrete):
                 actions = actions.reshape(-1, 1)
             # time-limit ends bootstrap from the terminal state's value (SB3 issue #633), evaluated jointly
-            rewards = rewards + self.gamma * self._terminal_values(infos, dones)
+            self._rollout_bootstrap[n_steps - 1] = self.gamma * self._terminal_values(infos, dones)
+            rewards = rewards + self._rollout_bootstrap[n_steps - 1]
             rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts, values, log_probs)
             self._last_obs = new_obs
             self._last_episode_starts = dones
         with th.no_grad():
             values = self.policy.predict_values(obs_as_tensor(new_obs, self.device))
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+        self._rollout_last = (values, dones)
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True
@@ -425,4 +430,4 @@ class MACK(OnPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_agent_ep_info"]
+        return [*super()._excluded_save_params(), "_agent_ep_info", "_rollout_bootstrap", "_rollout_last"]

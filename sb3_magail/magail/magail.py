@@ -1,0 +1,455 @@
+"""MAGAIL: multi-agent generative adversarial imitation learning (Song et al. 2018) on MACK.
+
+Each iteration (paper, Algorithm 1): roll out the current policies in the environment wrapped by
+:class:`~sb3_magail.magail.reward_wrapper.DiscriminatorRewardWrapper`; update the discriminator(s) on the
+rollout's joint samples against expert samples; relabel the rollout's rewards with the updated
+discriminator (adding back the time-limit bootstrap) and recompute returns; take one MACK (K-FAC) step.
+Actors are first pretrained by behaviour cloning on the demonstrations (the paper, following InfoGAIL).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import safe_mean
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_magail.common.kfac import KFAC
+from sb3_magail.envs import get_agent_layout, get_task, make_vec_env
+from sb3_magail.mack.mack import MACK
+from sb3_magail.mack.policies import MACKPolicy
+from sb3_magail.magail.discriminators import (
+    REWARD_TRANSFORMS,
+    JointSamples,
+    MultiAgentDiscriminator,
+    make_discriminator,
+    task_sides,
+)
+from sb3_magail.magail.reward_wrapper import DiscriminatorRewardWrapper
+
+SelfMAGAIL = TypeVar("SelfMAGAIL", bound="MAGAIL")
+_log = logging.getLogger(__name__)
+
+#: bundled demonstration episodes used when none are given for a registered task
+DEFAULT_DEMO_EPISODES = 200
+
+
+def _magail_hyperparams(task_id: str) -> dict[str, Any]:
+    from sb3_magail.training import load_hyperparams
+
+    return load_hyperparams("magail", task_id)
+
+
+class MAGAIL(MACK):
+    """Multi-agent GAIL with a MACK generator.
+
+    Paper: https://arxiv.org/abs/1807.09936
+
+    :param policy: ``"MlpPolicy"`` or a MACK policy class
+    :param env: a multi-agent VecEnv or a registered task id (then its ``zoo_configs/magail.yml`` entry picks
+        the number of games and the backend)
+    :param demonstrations: a :class:`~sb3_magail.data.Demonstrations`, a path to a saved set, or a bundled
+        task name; ``None`` uses the task's bundled set (first ``DEFAULT_DEMO_EPISODES`` episodes) for a
+        registered task and raises at ``learn()`` otherwise
+    :param discriminator: ``"centralized"``, ``"decentralized"`` or ``"zero-sum"``
+    :param reward: reward transform of the logits: ``"gail"`` (-log(1-D)), ``"logd"``, ``"2d-1"``, ``"airl"``
+    :param n_disc_updates: discriminator minibatch steps per iteration
+    :param disc_batch_size: joint samples per side (expert / generator) in a discriminator minibatch
+    :param disc_learning_rate: discriminator learning rate
+    :param disc_optimizer: ``"adam"`` or ``"kfac"``
+    :param disc_kwargs: discriminator keywords (``hidden=[128, 128]``, ``sharing`` for decentralized, ``sides``
+        for zero-sum; sides default to the task's declaration)
+    :param gen_buffer_freshness: fraction of generator samples drawn from the current rollout; the rest come
+        from a FIFO of earlier rollouts (the authors' code: 0.1; default 1.0 = current rollout only)
+    :param gen_buffer_size: capacity of that FIFO in joint samples (default: 10 rollouts)
+    :param label_smoothing: discriminator label smoothing (targets ``1 - eps`` / ``eps``)
+    :param gradient_penalty: zero-centred gradient-penalty coefficient (0 disables)
+    :param bc_pretrain_steps: behaviour-cloning steps before adversarial training (0 disables)
+    :param bc_batch_size: BC minibatch size (joint samples)
+    :param bc_learning_rate: BC (Adam) learning rate
+    :param learning_rate: MACK's K-FAC learning rate (see :class:`~sb3_magail.mack.MACK`)
+    :param n_steps: steps per game between updates
+    :param gamma: discount factor (the authors: 0.99 for MAGAIL)
+    :param gae_lambda: GAE lambda (1.0: n-step returns)
+    :param ent_coef: entropy coefficient
+    :param vf_coef: value-loss coefficient
+    :param max_grad_norm: gradient-norm clipping inside K-FAC
+    :param kfac_kwargs: further K-FAC keywords
+    :param policy_sharing: policy-sharing mode (see MACK)
+    :param lr_decay: ``"linear"`` or ``"constant"``
+    :param stats_window_size: episodes averaged in ``rollout/`` logs
+    :param tensorboard_log: tensorboard log folder
+    :param policy_kwargs: extra policy arguments
+    :param verbose: verbosity
+    :param seed: random seed
+    :param device: torch device
+    :param _init_setup_model: build the networks at construction
+    """
+
+    policy_aliases: ClassVar[dict[str, type[MACKPolicy]]] = {"MlpPolicy": MACKPolicy}  # type: ignore[assignment]
+    discriminator: MultiAgentDiscriminator
+
+    def __init__(
+        self,
+        policy: str | type[MACKPolicy] = "MlpPolicy",
+        env: GymEnv | str | None = None,
+        demonstrations: Any = None,
+        discriminator: str = "centralized",
+        reward: str = "gail",
+        n_disc_updates: int = 1,
+        disc_batch_size: int = 1000,
+        disc_learning_rate: float = 3e-4,
+        disc_optimizer: str = "adam",
+        disc_kwargs: dict[str, Any] | None = None,
+        gen_buffer_freshness: float = 1.0,
+        gen_buffer_size: int | None = None,
+        label_smoothing: float = 0.0,
+        gradient_penalty: float = 0.0,
+        bc_pretrain_steps: int = 500,
+        bc_batch_size: int = 256,
+        bc_learning_rate: float = 1e-3,
+        learning_rate: float | Schedule = 0.1,
+        n_steps: int = 50,
+        gamma: float = 0.99,
+        gae_lambda: float = 1.0,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        kfac_kwargs: dict[str, Any] | None = None,
+        policy_sharing: str | list[list[int]] = "task",
+        lr_decay: str = "linear",
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        if discriminator not in ("centralized", "decentralized", "zero-sum"):
+            raise ValueError(
+                f"unknown discriminator {discriminator!r}; expected 'centralized', 'decentralized' or 'zero-sum'"
+            )
+        if reward not in REWARD_TRANSFORMS:
+            raise ValueError(f"unknown reward transform {reward!r}; expected one of {REWARD_TRANSFORMS}")
+        if disc_optimizer not in ("adam", "kfac"):
+            raise ValueError(f"disc_optimizer must be 'adam' or 'kfac', got {disc_optimizer!r}")
+        if not 0.0 < gen_buffer_freshness <= 1.0:
+            raise ValueError(f"gen_buffer_freshness must be in (0, 1], got {gen_buffer_freshness}")
+        if n_disc_updates < 0 or disc_batch_size < 1 or bc_pretrain_steps < 0:
+            raise ValueError("n_disc_updates and bc_pretrain_steps must be >= 0 and disc_batch_size >= 1")
+        self._task_budget: int | None = None
+        if isinstance(env, str):
+            task = get_task(env)
+            hp = _magail_hyperparams(task.task_id)
+            env = make_vec_env(
+                task.task_id, n_envs=int(hp.get("n_envs", 8)), seed=seed, backend=hp.get("backend", "pettingzoo")
+            )
+        self.demonstrations = demonstrations
+        self.discriminator_kind = discriminator
+        self.reward_transform = reward
+        self.n_disc_updates = n_disc_updates
+        self.disc_batch_size = disc_batch_size
+        self.disc_learning_rate = disc_learning_rate
+        self.disc_optimizer_name = disc_optimizer
+        self.disc_kwargs = dict(disc_kwargs or {})
+        self.gen_buffer_freshness = gen_buffer_freshness
+        self.gen_buffer_size = gen_buffer_size
+        self.label_smoothing = label_smoothing
+        self.gradient_penalty = gradient_penalty
+        self.bc_pretrain_steps = bc_pretrain_steps
+        self.bc_batch_size = bc_batch_size
+        self.bc_learning_rate = bc_learning_rate
+        self.bc_done = False
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            kfac_kwargs=kfac_kwargs,
+            policy_sharing=policy_sharing,
+            lr_decay=lr_decay,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=_init_setup_model,
+        )
+
+    # -------------------------------------------------------------------------------------------------
+    # set-up
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        kwargs = dict(self.disc_kwargs)
+        if self.discriminator_kind == "zero-sum":
+            kwargs.setdefault("sides", task_sides(self.agent_layout))
+        self.discriminator = make_discriminator(self.discriminator_kind, self.agent_layout, **kwargs).to(self.device)
+        if self.disc_optimizer_name == "kfac":
+            self.disc_optimizer = KFAC(self.discriminator, lr=self.disc_learning_rate, kl_clip=None)
+        else:
+            self.disc_optimizer = th.optim.Adam(self.discriminator.parameters(), lr=self.disc_learning_rate)
+        self._gen_fifo: list[JointSamples] = []
+        self._expert: JointSamples | None = None
+        self._disc_ep_info: list[float] = []
+        if self.env is not None:
+            self._wrap_reward(self.env)
+
+    def _wrap_reward(self, env: VecEnv) -> None:
+        if not isinstance(env, DiscriminatorRewardWrapper):
+            env = DiscriminatorRewardWrapper(env, self._reward_fn)
+        self.env = env
+
+    def _reward_fn(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        samples = JointSamples(th.as_tensor(obs, device=self.device), th.as_tensor(actions, device=self.device))
+        return self.discriminator.reward(samples, self.reward_transform).cpu().numpy()
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        super().set_env(env, force_reset=force_reset)
+        self._wrap_reward(self.env)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [
+            *super()._excluded_save_params(),
+            "discriminator",
+            "disc_optimizer",
+            "demonstrations",
+            "_expert",
+            "_gen_fifo",
+            "_disc_ep_info",
+        ]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, variables = super()._get_torch_save_params()
+        return [*state_dicts, "discriminator", "disc_optimizer"], variables
+
+    def save(self, path, exclude=None, include=None, include_optimizer: bool = True) -> None:  # type: ignore[override]
+        """Save policy, discriminator and all optimizer states. Demonstrations are never pickled into the zip;
+        when they were given as a path or bundled name, that name is kept and resolved again at ``learn()``."""
+        demos = self.demonstrations
+        self._demonstrations_source = os.fspath(demos) if isinstance(demos, (str, os.PathLike)) else None
+        super().save(path, exclude=exclude, include=include, include_optimizer=include_optimizer)
+
+    @classmethod
+    def load(cls, path, env: GymEnv | None = None, device: th.device | str = "auto", **kwargs: Any):  # type: ignore[override]
+        model = super().load(path, env=env, device=device, **kwargs)
+        if model.demonstrations is None:
+            model.demonstrations = getattr(model, "_demonstrations_source", None)
+        return model
+
+    # -------------------------------------------------------------------------------------------------
+    # demonstrations
+    def _resolve_demonstrations(self) -> JointSamples:
+        if self._expert is not None:
+            return self._expert
+        from sb3_magail.data import Demonstrations, check_compatible, load_demonstrations, to_flat_arrays
+
+        demos = self.demonstrations
+        layout = self.agent_layout
+        if demos is None:
+            if layout.task_id is None:
+                raise ValueError(
+                    "MAGAIL needs demonstrations: pass demonstrations=<Demonstrations, path or bundled task name> "
+                    "(this game is not a registered task, so there is no bundled set to fall back on)"
+                )
+            demos = load_demonstrations(layout.task_id, n_episodes=DEFAULT_DEMO_EPISODES)
+            self.demonstrations = layout.task_id
+            message = f"MAGAIL: no demonstrations given; using the bundled {DEFAULT_DEMO_EPISODES} episodes of {layout.task_id!r}"
+            _log.info(message)
+            if self.verbose >= 1:
+                print(message)
+        elif isinstance(demos, (str, os.PathLike)):
+            demos = load_demonstrations(demos)
+        if not isinstance(demos, Demonstrations):
+            raise TypeError(
+                f"demonstrations must be a Demonstrations dataset, a path or a bundled task name, not {type(demos).__name__}"
+            )
+        check_compatible(demos, layout)
+        flat = to_flat_arrays(demos)
+        obs = flat.padded_observations().reshape(len(flat) * layout.n_agents, -1)
+        actions = flat.joint_actions()
+        actions = actions.reshape(len(flat) * layout.n_agents, *actions.shape[2:])
+        self._expert = JointSamples(th.as_tensor(obs, device=self.device), th.as_tensor(actions, device=self.device))
+        return self._expert
+
+    # -------------------------------------------------------------------------------------------------
+    # behaviour cloning
+    def pretrain_bc(
+        self, n_steps: int | None = None, batch_size: int | None = None, learning_rate: float | None = None
+    ):
+        """Behaviour cloning of every actor on the demonstrations (max likelihood of a_i given o_i).
+
+        :return: the final mean negative log-likelihood per policy group
+        """
+        expert = self._resolve_demonstrations()
+        n_steps = self.bc_pretrain_steps if n_steps is None else n_steps
+        batch_size = batch_size or self.bc_batch_size
+        lr = learning_rate or self.bc_learning_rate
+        n_agents = self.agent_layout.n_agents
+        n_samples = len(expert) // n_agents
+        generator = th.Generator(device="cpu").manual_seed(int(self.seed or 0) + 17)
+        losses = []
+        self.policy.set_training_mode(True)
+        for g, nets in enumerate(self.policy.group_nets):
+            params = [*nets.actor.parameters(), *nets.action_head.parameters()]
+            if nets.log_std is not None:
+                params.append(nets.log_std)
+            opt = th.optim.Adam(params, lr=lr)
+            loss = th.zeros(())
+            for _ in range(n_steps):
+                rows = th.randint(0, n_samples, (min(batch_size, n_samples),), generator=generator).to(self.device)
+                batch = expert.select(rows, n_agents)
+                dist = nets.distribution(self.policy.group_observations(batch.obs, g))
+                loss = -dist.log_prob(self.policy._group_actions(batch.actions, len(rows), g)).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+            losses.append(float(loss.item()))
+        self.bc_done = True
+        if getattr(self, "_logger", None) is not None:
+            for g, value in enumerate(losses):
+                self.logger.record(f"bc/group_{g}_nll", value)
+        return losses
+
+    # -------------------------------------------------------------------------------------------------
+    # training
+    def learn(
+        self: SelfMAGAIL,
+        total_timesteps: int | None = None,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "MAGAIL",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfMAGAIL:
+        """Adversarial imitation for ``total_timesteps`` joint environment steps.
+
+        ``total_timesteps=None`` uses the task's tuned budget from ``zoo_configs/magail.yml``.
+        """
+        if total_timesteps is None:
+            if self.agent_layout.task_id is None:
+                raise ValueError("learn() needs total_timesteps for a game that is not a registered task")
+            total_timesteps = int(float(_magail_hyperparams(self.agent_layout.task_id)["n_timesteps"]))
+        self._resolve_demonstrations()
+        if self.bc_pretrain_steps > 0 and not self.bc_done:
+            self.pretrain_bc()
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
+        super()._update_info_buffer(infos, dones)
+        for info in infos:
+            if "episode_wrapped" in info:
+                self._disc_ep_info.append(info["episode_wrapped"]["r"])
+        del self._disc_ep_info[: -self._stats_window_size]
+
+    def dump_logs(self, iteration: int = 0) -> None:
+        if self._disc_ep_info:
+            self.logger.record("rollout/ep_rew_wrapped_mean", safe_mean(self._disc_ep_info))
+        super().dump_logs(iteration)
+
+    def _generator_samples(self) -> JointSamples:
+        buf = self.rollout_buffer
+        obs = th.as_tensor(buf.observations.reshape(-1, buf.observations.shape[-1]), device=self.device)
+        if self.agent_layout.discrete:
+            actions = th.as_tensor(buf.actions.reshape(-1), device=self.device).long()
+        else:
+            actions = th.as_tensor(buf.actions.reshape(obs.shape[0], -1), device=self.device)
+        return JointSamples(obs, actions)
+
+    def _disc_batches(self, current: JointSamples) -> list[tuple[JointSamples, JointSamples]]:
+        """(expert, generator) minibatches for this iteration's discriminator updates."""
+        expert = self._resolve_demonstrations()
+        n_agents = self.agent_layout.n_agents
+        n_expert, n_current = len(expert) // n_agents, len(current) // n_agents
+        capacity = self.gen_buffer_size or 10 * n_current
+        stale = None
+        if self.gen_buffer_freshness < 1.0 and self._gen_fifo:
+            stale = JointSamples(th.cat([s.obs for s in self._gen_fifo]), th.cat([s.actions for s in self._gen_fifo]))
+        batches = []
+        for _ in range(self.n_disc_updates):
+            size = min(self.disc_batch_size, n_current)
+            e_rows = th.randint(0, n_expert, (min(self.disc_batch_size, n_expert),), device=self.device)
+            if stale is None:
+                gen = current.select(th.randint(0, n_current, (size,), device=self.device), n_agents)
+            else:
+                n_fresh = max(1, int(round(self.gen_buffer_freshness * size)))
+                fresh = current.select(th.randint(0, n_current, (n_fresh,), device=self.device), n_agents)
+                n_stale = len(stale) // n_agents
+                old = stale.select(th.randint(0, n_stale, (size - n_fresh,), device=self.device), n_agents)
+                gen = JointSamples(th.cat([fresh.obs, old.obs]), th.cat([fresh.actions, old.actions]))
+            batches.append((expert.select(e_rows, n_agents), gen))
+        if self.gen_buffer_freshness < 1.0:
+            self._gen_fifo.append(current)
+            while sum(len(s) for s in self._gen_fifo) // n_agents > capacity:
+                self._gen_fifo.pop(0)
+        return batches
+
+    def _policy_sampler(self, obs: th.Tensor) -> th.Tensor:
+        return self.policy.sample_actions(obs)[0]
+
+    def train_discriminator(self) -> dict[str, float]:
+        """Update the discriminator on this rollout's samples against expert samples; returns the metrics."""
+        self.discriminator.train()
+        metrics_all: list[dict[str, float]] = []
+        for expert, gen in self._disc_batches(self._generator_samples()):
+            loss, metrics = self.discriminator.loss(
+                expert,
+                gen,
+                policy_sampler=self._policy_sampler,
+                label_smoothing=self.label_smoothing,
+                gradient_penalty=self.gradient_penalty,
+            )
+            self.disc_optimizer.zero_grad()
+            if isinstance(self.disc_optimizer, KFAC):
+                # sampled Fisher of the Bernoulli classifier: labels drawn from the discriminator itself
+                pos, neg = self.discriminator.classification_batches(expert, gen, self._policy_sampler)
+                logits = th.cat([self.discriminator.logits(pos), self.discriminator.logits(neg)])
+                with self.disc_optimizer.accumulate_stats():
+                    sampled = th.bernoulli(th.sigmoid(logits.detach()))
+                    th.nn.functional.binary_cross_entropy_with_logits(logits, sampled).backward()
+                self.disc_optimizer.zero_grad()
+            loss.backward()
+            self.disc_optimizer.step()
+            metrics_all.append(metrics)
+        self.discriminator.eval()
+        if not metrics_all:
+            return {}
+        return {k: float(np.mean([m[k] for m in metrics_all])) for k in metrics_all[0]}
+
+    def _relabel_rewards(self) -> None:
+        """Rewards of the rollout from the updated discriminator, plus the time-limit bootstrap; new returns."""
+        buf = self.rollout_buffer
+        rewards = self.discriminator.reward(self._generator_samples(), self.reward_transform).cpu().numpy()
+        buf.rewards[:] = rewards.reshape(buf.rewards.shape) + self._rollout_bootstrap
+        last_values, dones = self._rollout_last
+        buf.compute_returns_and_advantage(last_values=last_values, dones=dones)
+
+    def train(self) -> None:
+        """Discriminator update(s), reward relabelling, then MACK's K-FAC step."""
+        metrics = self.train_discriminator()
+        for key, value in metrics.items():
+            self.logger.record(f"train/{key}", value)
+        self._relabel_rewards()
+        self.logger.record("train/disc_reward_mean", float(self.rollout_buffer.rewards.mean()))
+        super().train()
+
+
+__all__ = ["DEFAULT_DEMO_EPISODES", "MAGAIL"]
