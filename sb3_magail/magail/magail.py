@@ -20,7 +20,7 @@ from stable_baselines3.common.utils import safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_magail.common.kfac import KFAC
-from sb3_magail.envs import get_agent_layout, get_task, make_vec_env
+from sb3_magail.envs import get_task, make_vec_env
 from sb3_magail.mack.mack import MACK
 from sb3_magail.mack.policies import MACKPolicy
 from sb3_magail.magail.discriminators import (
@@ -265,7 +265,10 @@ class MAGAIL(MACK):
                 )
             demos = load_demonstrations(layout.task_id, n_episodes=DEFAULT_DEMO_EPISODES)
             self.demonstrations = layout.task_id
-            message = f"MAGAIL: no demonstrations given; using the bundled {DEFAULT_DEMO_EPISODES} episodes of {layout.task_id!r}"
+            message = (
+                f"MAGAIL: no demonstrations given; using the bundled {DEFAULT_DEMO_EPISODES} episodes of "
+                f"{layout.task_id!r}"
+            )
             _log.info(message)
             if self.verbose >= 1:
                 print(message)
@@ -273,7 +276,8 @@ class MAGAIL(MACK):
             demos = load_demonstrations(demos)
         if not isinstance(demos, Demonstrations):
             raise TypeError(
-                f"demonstrations must be a Demonstrations dataset, a path or a bundled task name, not {type(demos).__name__}"
+                "demonstrations must be a Demonstrations dataset, a path or a bundled task name, not "
+                f"{type(demos).__name__}"
             )
         check_compatible(demos, layout)
         flat = to_flat_arrays(demos)
@@ -390,7 +394,7 @@ class MAGAIL(MACK):
             if stale is None:
                 gen = current.select(th.randint(0, n_current, (size,), device=self.device), n_agents)
             else:
-                n_fresh = max(1, int(round(self.gen_buffer_freshness * size)))
+                n_fresh = max(1, round(self.gen_buffer_freshness * size))
                 fresh = current.select(th.randint(0, n_current, (n_fresh,), device=self.device), n_agents)
                 n_stale = len(stale) // n_agents
                 old = stale.select(th.randint(0, n_stale, (size - n_fresh,), device=self.device), n_agents)
