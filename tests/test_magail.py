@@ -1,0 +1,312 @@
+"""MAGAIL: discriminators, reward transforms, the reward wrapper, zero-sum pairing, the algorithm."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import zipfile
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.logger import configure
+
+from sb3_magail import MAGAIL
+from sb3_magail.data import DemonstrationError, collect_demonstrations, load_demonstrations
+from sb3_magail.envs import make_vec_env
+from sb3_magail.envs.toy import CoordinationGame
+from sb3_magail.magail import (
+    CentralizedDiscriminator,
+    DecentralizedDiscriminator,
+    DiscriminatorRewardWrapper,
+    JointSamples,
+    WrappedRewardLogger,
+    ZeroSumDiscriminator,
+    make_discriminator,
+    reward_from_logits,
+)
+from sb3_magail.magail.discriminators import task_sides
+
+
+def toy_factory():
+    return CoordinationGame(n_agents=2, n_actions=3, episode_length=5)
+
+
+def toy_expert(obs):
+    """Plays the context's action (the game's optimum)."""
+    return np.argmax(obs[:, :3], axis=1)
+
+
+@pytest.fixture(scope="module")
+def toy_demos():
+    return collect_demonstrations(toy_expert, toy_factory, n_episodes=40, seed=0, n_envs=4)
+
+
+def samples(layout, n, action, seed=0):
+    rng = np.random.default_rng(seed)
+    obs = np.zeros((n * layout.n_agents, layout.observation_space.shape[0]), dtype=np.float32)
+    for i in range(layout.n_agents):
+        obs[i :: layout.n_agents, : layout.obs_dims[i]] = rng.normal(size=(n, layout.obs_dims[i]))
+    actions = np.full(n * layout.n_agents, action, dtype=np.int64)
+    return JointSamples(th.as_tensor(obs), th.as_tensor(actions))
+
+
+# ---------------------------------------------------------------------------------------------------------
+# reward transforms and discriminators
+def test_reward_transforms_exact():
+    logits = th.tensor([-2.0, 0.0, 3.0])
+    d = th.sigmoid(logits)
+    th.testing.assert_close(reward_from_logits(logits, "gail"), -th.log(1 - d))
+    th.testing.assert_close(reward_from_logits(logits, "logd"), th.log(d))
+    th.testing.assert_close(reward_from_logits(logits, "2d-1"), 2 * d - 1)
+    th.testing.assert_close(reward_from_logits(logits, "airl"), th.log(d) - th.log(1 - d))
+    for kind in ("gail", "logd", "2d-1", "airl"):
+        r = reward_from_logits(logits, kind)
+        assert (r[1:] > r[:-1]).all(), kind  # more expert-like -> more reward
+    with pytest.raises(ValueError, match="unknown reward transform 'exp'"):
+        reward_from_logits(logits, "exp")
+
+
+@pytest.mark.parametrize("kind", ["centralized", "decentralized", "zero-sum"])
+def test_discriminator_loss_decreases_on_fixed_samples(kind):
+    venv = make_vec_env("keep-away", n_envs=1)
+    layout = venv.agent_layout
+    th.manual_seed(0)
+    disc = make_discriminator(kind, layout, sides=task_sides(layout))
+    expert, generator = samples(layout, 256, 0), samples(layout, 256, 1, seed=1)
+
+    def policy_sampler(obs):
+        return th.full((obs.shape[0],), 1, dtype=th.long)
+
+    opt = th.optim.Adam(disc.parameters(), lr=1e-3)
+    first, last = None, None
+    for _ in range(100):
+        loss, metrics = disc.loss(expert, generator, policy_sampler=policy_sampler)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        first = first if first is not None else metrics["disc_loss"]
+        last = metrics
+    assert last["disc_loss"] < 0.5 * first
+    assert last["disc_acc_expert"] > 0.95 and last["disc_acc_gen"] > 0.95
+    assert 0 <= last["disc_entropy"] < 0.5
+
+
+def test_centralized_shares_reward_decentralized_does_not():
+    layout = make_vec_env("coop-comm").agent_layout
+    batch = samples(layout, 8, 2)
+    central = CentralizedDiscriminator(layout)
+    r = central.reward(batch, "gail").view(8, 2)
+    th.testing.assert_close(r[:, 0], r[:, 1])
+    decentral = DecentralizedDiscriminator(layout)
+    assert len(decentral.nets) == 2 and decentral.nets[0][0][0].in_features == 3 + 3  # speaker: obs 3 + one-hot 3
+    assert decentral.nets[1][0][0].in_features == 11 + 5
+    # agent i's decentralized reward depends only on (o_i, a_i)
+    changed = JointSamples(batch.obs.clone(), batch.actions.clone())
+    changed.obs[1::2] += 1.0  # listener observations
+    r1, r2 = decentral.reward(batch, "gail").view(8, 2), decentral.reward(changed, "gail").view(8, 2)
+    th.testing.assert_close(r1[:, 0], r2[:, 0])
+    assert not th.allclose(r1[:, 1], r2[:, 1])
+
+
+def test_decentralized_role_sharing_with_agent_indicator():
+    layout = make_vec_env("predator-prey").agent_layout
+    disc = DecentralizedDiscriminator(layout, sharing="task")
+    assert len(disc.nets) == 2
+    assert disc.nets[0][0][0].in_features == 16 + 5 + 3  # predators' obs + action + 3-way indicator
+    batch = samples(layout, 4, 0)
+    identical = JointSamples(batch.obs.clone(), batch.actions)
+    identical.obs.view(4, 4, -1)[:, 1] = identical.obs.view(4, 4, -1)[:, 0]
+    logits = disc.logits(identical)
+    assert not th.allclose(logits[:, 0], logits[:, 1])  # same (o, a), different agents
+
+
+def test_zero_sum_labels_and_signs():
+    layout = make_vec_env("predator-prey").agent_layout
+    sides = task_sides(layout)
+    assert sides == [[0, 1, 2], [3]]
+    disc = ZeroSumDiscriminator(layout, sides)
+    expert = samples(layout, 5, 0)
+    expert.actions[:] = 2  # expert plays 2 everywhere, the policy plays 4
+
+    def policy_sampler(obs):
+        return th.full((obs.shape[0],), 4, dtype=th.long)
+
+    pos, neg = disc.classification_batches(expert, expert, policy_sampler)
+    assert pos.actions.view(5, 4)[:, :3].eq(2).all() and pos.actions.view(5, 4)[:, 3].eq(4).all()
+    assert neg.actions.view(5, 4)[:, :3].eq(4).all() and neg.actions.view(5, 4)[:, 3].eq(2).all()
+    th.testing.assert_close(pos.obs, expert.obs)  # paired on expert states
+    r = disc.reward(expert, "airl").view(5, 4)
+    th.testing.assert_close(r[:, 3], -r[:, 0])
+    th.testing.assert_close(r[:, 1], r[:, 0])
+    with pytest.raises(ValueError, match="needs the policy"):
+        disc.loss(expert, expert)
+    with pytest.raises(ValueError, match="two non-empty sides"):
+        ZeroSumDiscriminator(layout, [[0, 1], [3]])
+    with pytest.raises(ValueError, match="task declares none"):
+        make_discriminator("zero-sum", make_vec_env("coop-nav").agent_layout)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# reward wrapper
+def test_wrapper_rewards_timing_across_autoresets():
+    """r_t = f(o_t, a_t) with o_t the pre-step observation; after an autoreset, the new episode's first."""
+    venv = make_vec_env(lambda: CoordinationGame(n_agents=2, n_actions=3, episode_length=3), n_envs=2, seed=0)
+
+    def reward_fn(obs, actions):
+        return (10.0 * np.argmax(obs[:, :3], axis=1) + actions).astype(np.float32)
+
+    wrapped = DiscriminatorRewardWrapper(venv, reward_fn)
+    obs = wrapped.reset()
+    rng = np.random.default_rng(0)
+    wrapped_returns = np.zeros(4)
+    true_returns = np.zeros(4)
+    for t in range(7):
+        actions = rng.integers(0, 3, size=4)
+        expected = 10.0 * np.argmax(obs[:, :3], axis=1) + actions
+        next_obs, rewards, dones, infos = wrapped.step(actions)
+        np.testing.assert_array_equal(rewards, expected)
+        wrapped_returns += rewards
+        true_returns += [info["original_env_rew"] for info in infos]
+        if dones.any():
+            assert t == 2 or t == 5
+            for i, info in enumerate(infos):
+                assert info["episode_wrapped"]["r"] == pytest.approx(wrapped_returns[i])
+                assert info["episode"]["r"] == pytest.approx(true_returns[i])  # the true return is untouched
+            wrapped_returns[:] = 0
+            true_returns[:] = 0
+        obs = next_obs
+
+
+def test_wrapper_with_a_discriminator_and_sb3_ppo(tmp_path):
+    venv = make_vec_env("coop-comm", n_envs=2, seed=0)
+    disc = CentralizedDiscriminator(venv.agent_layout)
+    wrapped = DiscriminatorRewardWrapper(venv, disc, transform="logd")
+    obs = wrapped.reset()
+    actions = np.zeros(4, dtype=np.int64)
+    _, rewards, _, infos = wrapped.step(actions)
+    expected = disc.reward(JointSamples(th.as_tensor(obs), th.as_tensor(actions)), "logd").numpy()
+    np.testing.assert_allclose(rewards, expected, rtol=1e-6)
+    assert (rewards <= 0).all() and "original_env_rew" in infos[0]
+    model = PPO("MlpPolicy", wrapped, n_steps=50, batch_size=100, n_epochs=1, seed=0)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(200, callback=WrappedRewardLogger())
+    with open(os.path.join(tmp_path, "progress.csv")) as f:
+        row = list(csv.DictReader(f))[-1]
+    assert float(row["rollout/ep_rew_wrapped_mean"]) < 0  # log D <= 0
+    assert float(row["rollout/ep_rew_mean"]) != float(row["rollout/ep_rew_wrapped_mean"])
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the algorithm
+def action_probs(model, venv, seed=3):
+    venv.seed(seed)
+    obs = th.as_tensor(venv.reset())
+    dist = model.policy.distributions(obs)[0].distribution
+    expert = th.as_tensor(toy_expert(obs.numpy()))
+    return dist.probs[th.arange(len(expert)), expert].mean().item()
+
+
+def test_end_to_end_moves_policy_towards_expert(toy_demos):
+    venv = make_vec_env(toy_factory, n_envs=8, seed=0)
+    model = MAGAIL(
+        "MlpPolicy",
+        venv,
+        demonstrations=toy_demos,
+        bc_pretrain_steps=0,
+        n_steps=5,
+        seed=0,
+        disc_batch_size=256,
+        n_disc_updates=2,
+        disc_learning_rate=1e-3,
+    )
+    before = action_probs(model, make_vec_env(toy_factory, n_envs=16))
+    model.learn(6_000)
+    after = action_probs(model, make_vec_env(toy_factory, n_envs=16))
+    assert before < 0.45 and after > before + 0.3, (before, after)
+
+
+def test_bc_pretraining_imitates(toy_demos):
+    model = MAGAIL("MlpPolicy", make_vec_env(toy_factory, n_envs=4, seed=0), demonstrations=toy_demos, seed=0)
+    nll = model.pretrain_bc(300)
+    assert max(nll) < 0.2 and model.bc_done
+    assert action_probs(model, make_vec_env(toy_factory, n_envs=16)) > 0.8
+
+
+def test_logs_and_true_return(tmp_path, toy_demos):
+    model = MAGAIL(
+        "MlpPolicy",
+        make_vec_env(toy_factory, n_envs=4, seed=0),
+        demonstrations=toy_demos,
+        n_steps=5,
+        seed=0,
+        bc_pretrain_steps=10,
+    )
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(200)
+    with open(os.path.join(tmp_path, "progress.csv")) as f:
+        row = list(csv.DictReader(f))[-1]
+    for key in (
+        "train/disc_loss",
+        "train/disc_acc_expert",
+        "train/disc_acc_gen",
+        "train/disc_entropy",
+        "rollout/ep_rew_mean",
+        "rollout/ep_rew_wrapped_mean",
+        "rollout/player_0/ep_rew_mean",
+    ):
+        assert key in row and row[key] != "", key
+    assert 0 <= float(row["rollout/ep_rew_mean"]) <= 5  # the game's true return (0..5), not the wrapped one
+
+
+def test_save_load_predicts_identically_and_resumes(tmp_path, toy_demos):
+    venv = make_vec_env(toy_factory, n_envs=4, seed=0)
+    model = MAGAIL("MlpPolicy", venv, demonstrations=toy_demos, n_steps=5, seed=0, bc_pretrain_steps=20)
+    model.learn(100)
+    path = tmp_path / "magail.zip"
+    model.save(path)
+    with zipfile.ZipFile(path) as zf:
+        names = zf.namelist()
+        assert "discriminator.pth" in names and "disc_optimizer.pth" in names
+        data = json.loads(zf.read("data"))
+        assert "demonstrations" not in data and "_expert" not in data  # the dataset is not pickled into the zip
+        assert len(zf.read("data")) < 100_000
+    loaded = MAGAIL.load(path, env=venv, demonstrations=toy_demos)
+    obs = venv.reset()
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+    for a, b in zip(model.discriminator.state_dict().values(), loaded.discriminator.state_dict().values()):
+        th.testing.assert_close(a, b)
+    assert loaded.bc_done and isinstance(loaded.env, DiscriminatorRewardWrapper)
+    loaded.learn(100, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 200
+
+
+def test_default_demonstrations_and_budget_for_registered_task():
+    model = MAGAIL("MlpPolicy", "coop-comm", seed=0)
+    expert = model._resolve_demonstrations()
+    assert len(expert) == 200 * 50 * 2  # the bundled 200 episodes, 2 agents
+    assert model.demonstrations == "coop-comm"
+    from sb3_magail.magail.magail import _magail_hyperparams
+
+    assert float(_magail_hyperparams("coop-comm")["n_timesteps"]) > 0
+    assert model.agent_layout.n_games == int(_magail_hyperparams("coop-comm")["n_envs"])
+
+
+def test_bad_inputs(toy_demos):
+    venv = make_vec_env(toy_factory, n_envs=2, seed=0)
+    with pytest.raises(ValueError, match="needs demonstrations"):
+        MAGAIL("MlpPolicy", venv).learn(100)
+    with pytest.raises(ValueError, match="needs total_timesteps"):
+        MAGAIL("MlpPolicy", venv, demonstrations=toy_demos).learn()
+    with pytest.raises(DemonstrationError, match="task 'coop-nav' but the environment is task 'coop-comm'"):
+        MAGAIL("MlpPolicy", make_vec_env("coop-comm"), demonstrations=load_demonstrations("coop-nav", 1)).learn(10)
+    with pytest.raises(ValueError, match="unknown discriminator 'central'"):
+        MAGAIL("MlpPolicy", venv, discriminator="central")
+    with pytest.raises(ValueError, match="unknown reward transform"):
+        MAGAIL("MlpPolicy", venv, reward="log")
+    with pytest.raises(ValueError, match="task declares none"):
+        MAGAIL("MlpPolicy", make_vec_env("coop-nav"), discriminator="zero-sum")
+    with pytest.raises(TypeError, match="Demonstrations dataset"):
+        MAGAIL("MlpPolicy", venv, demonstrations=42).learn(10)
