@@ -338,6 +338,35 @@ def train_expert_cmd(args: argparse.Namespace) -> int:
     return 0
 
 
+def _demo_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--task", default="coop-comm")
+    p.add_argument("--timesteps", type=float, default=3e5, help="MAGAIL budget in joint environment steps")
+    p.add_argument("--demos", type=int, default=200, help="bundled demonstration episodes")
+    p.add_argument("--episodes", type=int, default=100, help="evaluation episodes")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--backend", default="batched")
+    p.add_argument("--discriminator", default="centralized")
+
+
+@command("demo", _demo_args)
+def demo_cmd(args: argparse.Namespace) -> int:
+    """The main job: MAGAIL on coop-comm from the bundled demonstrations, next to BC and the expert."""
+    from sb3_magail.demo import format_table, run_demo
+
+    rows = run_demo(
+        task=args.task,
+        timesteps=int(args.timesteps),
+        n_demos=args.demos,
+        episodes=args.episodes,
+        seed=args.seed,
+        backend=args.backend,
+        discriminator=args.discriminator,
+    )
+    print()
+    print(format_table(rows, args.episodes))
+    return 0
+
+
 # ------------------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sb3-magail", description="Multi-agent GAIL for Stable-Baselines3")

@@ -1,0 +1,79 @@
+"""The main job (``make demo``): centralized MAGAIL on cooperative communication, next to BC and the expert.
+
+Trains MAGAIL from the bundled 200 expert episodes, evaluates the actors right after their BC pretraining
+(the BC baseline: the same actors trained by behaviour cloning alone), after adversarial training, the
+analytic expert and the random policy, each over the same 100 evaluation episodes, and prints the table
+with normalized scores ``(R - R_random) / (R_expert - R_random)``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import torch as th
+
+from sb3_magail.evaluation import EvaluationResult, evaluate, normalized_score
+
+
+@dataclass
+class DemoRow:
+    method: str
+    result: EvaluationResult
+    normalized: float
+
+
+def run_demo(
+    task: str = "coop-comm",
+    timesteps: int = 300_000,
+    n_demos: int = 200,
+    episodes: int = 100,
+    seed: int = 0,
+    backend: str = "batched",
+    discriminator: str = "centralized",
+    verbose: int = 1,
+) -> list[DemoRow]:
+    """Run the demo and return its rows (expert, MAGAIL, BC, random)."""
+    from sb3_magail import MAGAIL
+    from sb3_magail.data import load_demonstrations
+    from sb3_magail.experts import make_expert
+
+    th.set_num_threads(1)
+    t0 = time.time()
+
+    def say(msg: str) -> None:
+        if verbose:
+            print(f"[{time.time() - t0:6.1f}s] {msg}", flush=True)
+
+    def score(policy) -> EvaluationResult:
+        return evaluate(policy, task, n_episodes=episodes, seed=10_000 + seed, backend=backend)
+
+    demos = load_demonstrations(task, n_episodes=n_demos)
+    say(f"{len(demos)} bundled expert episodes of {task!r} ({demos.n_transitions} joint steps)")
+    expert = score(make_expert(task, backend=backend))
+    random = score("random")
+    model = MAGAIL("MlpPolicy", task, demonstrations=demos, discriminator=discriminator, seed=seed)
+    model.pretrain_bc()
+    bc = score(model)
+    say(f"BC pretraining done: team score {bc.team_mean:.2f}")
+    say(f"MAGAIL ({discriminator}) for {timesteps:,} joint environment steps ...")
+    model.learn(timesteps)
+    magail = score(model)
+    say(f"done: team score {magail.team_mean:.2f}")
+    rows = [
+        DemoRow(name, result, normalized_score(result.team_mean, random.team_mean, expert.team_mean))
+        for name, result in (("expert", expert), (f"MAGAIL ({discriminator})", magail), ("BC", bc), ("random", random))
+    ]
+    return rows
+
+
+def format_table(rows: list[DemoRow], episodes: int) -> str:
+    lines = [
+        f"| method | team score (mean +- std over {episodes} episodes) | normalized score |",
+        "| --- | --- | --- |",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row.method} | {row.result.team_mean:.2f} +- {row.result.team_std:.2f} | {row.normalized:.3f} |"
+        )
+    return "\n".join(lines)
