@@ -29,7 +29,7 @@ $(VENV)/.core: setup.cfg pyproject.toml $(VENV)/.torch
 	touch $@
 
 $(VENV)/.full: setup.cfg pyproject.toml $(VENV)/.torch
-	$(PIP) install -e ".[dev,sisl,baselines,zoo]"
+	$(PIP) install -e ".[dev,sisl,baselines]"
 	$(PIP) install --no-deps "$(IMITATION_SPEC)"
 	touch $@
 
