@@ -336,7 +336,7 @@ def test_non_linear_params_get_momentum_sgd_and_state_dict_keys_unchanged() -> N
         loss.backward()
         grad = policy.log_std.grad.clone()
         buf = momentum * buf + grad
-        expected = expected - lr * buf
+        expected = expected - lr * (1 - momentum) * buf  # Baselines' convention: steady-state step lr * grad
         opt.step()
         assert torch.allclose(policy.log_std.detach(), expected, rtol=0, atol=1e-12)
     assert list(policy.state_dict().keys()) == list(unhooked.state_dict().keys())
@@ -414,7 +414,8 @@ def test_cold_iterations_are_plain_sgd(cold_lr: float | None) -> None:
     sgd_model = copy.deepcopy(model)
     lr, momentum, max_norm, cold_iters = 0.1, 0.9, 0.5, 3
     opt = KFAC(model, lr=lr, momentum=momentum, max_grad_norm=max_norm, cold_iters=cold_iters, cold_lr=cold_lr)
-    sgd = torch.optim.SGD(sgd_model.parameters(), lr=lr if cold_lr is None else cold_lr, momentum=momentum)
+    base_lr = lr if cold_lr is None else cold_lr
+    sgd = torch.optim.SGD(sgd_model.parameters(), lr=base_lr * (1 - momentum), momentum=momentum)
     for step in range(cold_iters + 1):
         x_BI, y_BO, noise_BO = make_data(seed=10 + step, dtype=torch.float32)
         stats_and_grad(opt, model, x_BI, y_BO, noise_BO)
@@ -623,7 +624,7 @@ def test_kfac_beats_sgd_on_ill_conditioned_regression() -> None:
         if use_kfac:
             opt = KFAC(model, lr=lr, cold_iters=0, kl_clip=0.01, max_grad_norm=None)
         else:
-            opt = torch.optim.SGD(model.parameters(), lr=lr, momentum=0.9)
+            opt = torch.optim.SGD(model.parameters(), lr=lr * (1 - 0.9), momentum=0.9)  # same step convention
         noise = torch.Generator().manual_seed(1)
         for _ in range(100):
             out_B1 = model(x_BI)

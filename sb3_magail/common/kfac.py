@@ -162,7 +162,8 @@ class KFAC(torch.optim.Optimizer):
     1. drops parameters with a non-finite gradient for this step (with a warning), then clips the global
        gradient norm to ``max_grad_norm`` (same formula as ``torch.nn.utils.clip_grad_norm_``) and adds
        ``weight_decay * p`` to the gradient (L2, preconditioned like the rest of the gradient);
-    2. during the first ``cold_iters`` steps, plain momentum SGD with ``cold_lr``, without preconditioning
+    2. during the first ``cold_iters`` steps, plain momentum SGD with ``cold_lr`` (same momentum convention as
+       step 5), without preconditioning
        or KL clipping. The momentum buffers are reset once, when preconditioning starts (as if cold SGD had
        been a separate optimizer, like in Baselines);
     3. otherwise, every ``Tf``-th preconditioned step recomputes the eigendecompositions of ``A`` and ``G``
@@ -171,9 +172,11 @@ class KFAC(torch.optim.Optimizer):
     4. KL clipping: ``vFv = sum_p lr_p^2 * <nat_p, grad_p>`` over all parameters, where ``grad_p`` is the
        clipped gradient and ``nat_p = grad_p`` for parameters that are not preconditioned. The step is
        scaled by ``min(1, sqrt(kl_clip / vFv))``;
-    5. momentum update, the same convention as ``torch.optim.SGD`` without dampening:
-       ``buf = momentum * buf + scale * nat`` (``buf`` starts at zero) and ``p -= lr * buf``. With
-       ``momentum=0`` this is plain natural-gradient descent ``p -= lr * scale * nat``.
+    5. momentum update as in OpenAI Baselines' K-FAC (a momentum optimizer run at ``lr * (1 - momentum)``):
+       ``buf = momentum * buf + scale * nat`` (``buf`` starts at zero) and ``p -= lr * (1 - momentum) * buf``,
+       i.e. ``torch.optim.SGD(lr=lr * (1 - momentum), momentum=momentum)``; the steady-state step is
+       ``lr * scale * nat``, the step the KL clip bounds. With ``momentum=0`` this is plain natural-gradient
+       descent ``p -= lr * scale * nat``.
 
     Robustness: if a factor or its eigendecomposition is non-finite, ``eigh`` fails, or a layer's natural
     gradient is non-finite, a warning names the layer and that layer uses its plain (clipped) gradient for
@@ -434,7 +437,10 @@ class KFAC(torch.optim.Optimizer):
         return nat_OI
 
     def _apply(self, param: nn.Parameter, direction: torch.Tensor, lr: float, momentum: float) -> None:
-        """Momentum-SGD update ``buf = momentum * buf + direction; p -= lr * buf``; skipped if non-finite."""
+        """Momentum update ``buf = momentum * buf + direction; p -= lr * (1 - momentum) * buf``; skipped if
+        non-finite. The ``(1 - momentum)`` factor (OpenAI Baselines' K-FAC runs its momentum optimizer at
+        ``lr * (1 - momentum)``) makes the steady-state step ``lr * direction``, so the KL clip bounds the
+        step actually taken rather than a tenth of it."""
         state = self.state[param]
         if momentum != 0.0:
             buf = state.get("momentum_buffer")
@@ -448,7 +454,7 @@ class KFAC(torch.optim.Optimizer):
             return
         if new_buf is not None:
             state["momentum_buffer"] = new_buf
-        param.add_(update, alpha=-lr)
+        param.add_(update, alpha=-lr * (1.0 - momentum))
 
     def _clipped_grads(self) -> tuple[dict[nn.Parameter, torch.Tensor], dict[nn.Parameter, dict[str, Any]]]:
         """Step (1): finite gradients, clipped to ``max_grad_norm`` globally, plus weight decay.
