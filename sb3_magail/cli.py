@@ -328,7 +328,11 @@ def train_expert_cmd(args: argparse.Namespace) -> int:
         if os.path.exists(path) and not args.overwrite:
             raise FileExistsError(f"{path} exists; pass --overwrite to replace it")
     model, curve = train_mack(
-        task, seed=args.seed, n_timesteps=None if args.timesteps is None else int(args.timesteps), verbose=args.verbose
+        task,
+        seed=args.seed,
+        n_timesteps=None if args.timesteps is None else int(args.timesteps),
+        verbose=args.verbose,
+        curve_path=curve_path,
     )
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     model.save(out, include_optimizer=False)

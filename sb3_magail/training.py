@@ -39,11 +39,13 @@ class CurveRecorder(BaseCallback):
     """Records per-agent mean episode returns every ``every`` joint steps (a learning curve).
 
     :param every: recording period in joint environment steps
+    :param path: CSV file rewritten at every record (``None``: only in memory)
     """
 
-    def __init__(self, every: int):
+    def __init__(self, every: int, path: str | os.PathLike | None = None):
         super().__init__()
         self.every = every
+        self.path = path
         self.rows: list[dict[str, float]] = []
         self._next = every
         self._start = time.time()
@@ -56,6 +58,8 @@ class CurveRecorder(BaseCallback):
                 if returns:
                     row[agent] = round(float(sum(returns) / len(returns)), 3)
             self.rows.append(row)
+            if self.path is not None:  # keep the curve on disk while a long run goes on
+                self.write_csv(self.path)
         return True
 
     def write_csv(self, path: str | os.PathLike) -> None:
@@ -76,6 +80,7 @@ def train_mack(
     hyperparams: dict[str, Any] | None = None,
     verbose: int = 0,
     curve_every: int | None = None,
+    curve_path: str | os.PathLike | None = None,
 ):
     """Train MACK on a task's true reward with its zoo hyperparameters.
 
@@ -85,6 +90,7 @@ def train_mack(
     :param hyperparams: override the hyperparameters (default: ``zoo_configs/mack.yml``)
     :param verbose: MACK verbosity
     :param curve_every: record a learning curve every this many steps (default: budget / 50)
+    :param curve_path: CSV the curve is written to as it grows
     :return: ``(model, curve)``
     """
     from sb3_magail.mack import MACK
@@ -100,6 +106,6 @@ def train_mack(
         **env_hp.get("env_kwargs", {}),
     )
     model = MACK(env_hp.get("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, **hp)
-    curve = CurveRecorder(curve_every or max(budget // 50, 1))
+    curve = CurveRecorder(curve_every or max(budget // 50, 1), path=curve_path)
     model.learn(budget, callback=curve)
     return model, curve
