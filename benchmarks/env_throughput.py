@@ -187,6 +187,47 @@ def throughput_section(
     return "\n".join(lines)
 
 
+def mack_section(games: int, seconds: float, repeats: int) -> str:
+    """End-to-end MACK training on coop-nav (rollouts + K-FAC updates): PettingZoo vs batched backend."""
+    from sb3_magail import MACK
+    from sb3_magail.training import load_hyperparams
+
+    hp = load_hyperparams("mack", "coop-nav")
+    n_steps = int(hp.get("n_steps", 25))
+    models = {
+        backend: MACK(
+            "MlpPolicy",
+            make_vec_env("coop-nav", n_envs=games, seed=0, backend=backend),
+            n_steps=n_steps,
+            gamma=hp.get("gamma", 0.99),
+            seed=0,
+        )
+        for backend in ("pettingzoo", "batched")
+    }
+    for model in models.values():  # first update (and K-FAC's first eigendecompositions) outside the timing
+        model.learn(n_steps * games)
+    steppers = {}
+    for backend, model in models.items():
+
+        def one_update(_: int, model=model) -> None:
+            model.learn(n_steps * games, reset_num_timesteps=False)
+
+        steppers[backend] = one_update
+    # each "step" is one rollout of n_steps per game plus one update: n_steps * games joint steps
+    rates = best_rates(steppers, {b: n_steps * games for b in models}, seconds, repeats)
+    ratio = rates["batched"].per_second / rates["pettingzoo"].per_second
+    return "\n".join(
+        [
+            "| backend | games | rollout length | joint steps/s incl. learning |",
+            "| --- | ---: | ---: | ---: |",
+            *(f"| {b} | {games} | {n_steps} | {_fmt(rates[b].per_second)} |" for b in ("pettingzoo", "batched")),
+            "",
+            f"batched / PettingZoo: {ratio:,.1f}x (issue 6's target: >= 20x; {'met' if ratio >= 20 else 'not met'}). "
+            "MACK with the coop-nav zoo hyperparameters, one K-FAC update per rollout, one CPU core.",
+        ]
+    )
+
+
 def machine() -> str:
     try:
         cpu = next(
@@ -227,6 +268,14 @@ def main(argv: list[str] | None = None) -> str:
     parser.add_argument("--repeats", type=int, default=3, help="interleaved rounds per measurement (best kept)")
     parser.add_argument("--max-mpe-games", type=int, default=64, help="real mpe2 games at most (memory)")
     parser.add_argument("--no-write", action="store_true", help=f"print only, do not write {DOC}")
+    parser.add_argument(
+        "--mack",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also measure end-to-end MACK training on coop-nav on both backends",
+    )
+    parser.add_argument("--mack-games", type=int, default=64, help="games of the MACK measurement")
+    parser.add_argument("--mack-seconds", type=float, default=20.0, help="time spent on each MACK measurement")
     args = parser.parse_args(argv)
     pin_to_one_cpu()
     started = datetime.datetime.now().astimezone()
@@ -252,6 +301,10 @@ def main(argv: list[str] | None = None) -> str:
             "",
         ]
     )
+    if args.mack:
+        doc += "\n".join(
+            ["", "## End-to-end MACK training (coop-nav)", "", mack_section(args.mack_games, args.mack_seconds, 2), ""]
+        )
     print()
     print(doc)
     if not args.no_write:

@@ -367,8 +367,10 @@ class KFAC(torch.optim.Optimizer):
             if not samples:
                 continue
             # Several calls of the same layer are stacked into one batch of N rows.
-            a_NI = torch.cat([a.reshape(-1, layer.module.in_features) for a, _ in samples]).to(_FACTOR_DTYPE)
-            g_NO = torch.cat([g.reshape(-1, layer.module.out_features) for _, g in samples]).to(_FACTOR_DTYPE)
+            # The outer products run in the model's precision (float32 halves their cost, the dominant one of
+            # an update for wide layers); the factors are accumulated in float64.
+            a_NI = torch.cat([a.reshape(-1, layer.module.in_features) for a, _ in samples])
+            g_NO = torch.cat([g.reshape(-1, layer.module.out_features) for _, g in samples])
             n_rows = a_NI.shape[0]
             if n_rows == 0:
                 continue
@@ -376,8 +378,8 @@ class KFAC(torch.optim.Optimizer):
                 a_NI = torch.cat([a_NI, a_NI.new_ones(n_rows, 1)], dim=1)
             # For a loss averaged over N rows, N * dL/ds is the per-sample gradient of the pre-activation.
             g_NO = g_NO * n_rows
-            A_new = a_NI.T @ a_NI / n_rows
-            G_new = g_NO.T @ g_NO / n_rows
+            A_new = (a_NI.T @ a_NI).to(_FACTOR_DTYPE) / n_rows
+            G_new = (g_NO.T @ g_NO).to(_FACTOR_DTYPE) / n_rows
             if not (torch.isfinite(A_new).all() and torch.isfinite(G_new).all()):
                 self._warn(f"non-finite curvature statistics for layer '{layer.name}'; skipping this stats update")
                 continue

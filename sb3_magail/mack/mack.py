@@ -271,6 +271,9 @@ class MACK(OnPolicyAlgorithm):
         The critic needs the whole game's terminal observation and the other agents' actions there, so the
         terminal state of each ended game is evaluated jointly, with actions sampled from the policy.
         """
+        values = np.zeros(len(infos), dtype=np.float32)
+        if not np.any(dones):
+            return values
         layout = self.agent_layout
         n = layout.n_agents
         truncated = np.array(
@@ -279,7 +282,6 @@ class MACK(OnPolicyAlgorithm):
                 for d, info in zip(dones, infos)
             ]
         )
-        values = np.zeros(len(infos), dtype=np.float32)
         games = np.unique(np.flatnonzero(truncated) // n)
         if len(games) == 0:
             return values
