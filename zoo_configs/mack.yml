@@ -20,7 +20,7 @@ keep-away:
 predator-prey:
   backend: batched
   n_envs: 64
-  n_timesteps: !!float 5e6
+  n_timesteps: !!float 3e6
   policy: MlpPolicy
   n_steps: 25
   gamma: 0.95
