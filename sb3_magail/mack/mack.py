@@ -171,15 +171,7 @@ class MACK(OnPolicyAlgorithm):
             raise ValueError("MACK needs an environment with an agent layout (or a saved model that has one)")
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
-        self.rollout_buffer = RolloutBuffer(
-            self.n_steps,
-            self.observation_space,  # type: ignore[arg-type]
-            self.action_space,
-            device=self.device,
-            gamma=self.gamma,
-            gae_lambda=self.gae_lambda,
-            n_envs=self.n_envs,
-        )
+        self.rollout_buffer = self._make_rollout_buffer()
         kwargs = dict(self.policy_kwargs)
         kwargs.setdefault("kfac_kwargs", self.kfac_kwargs)
         self.policy = self.policy_class(  # type: ignore[assignment]
@@ -192,6 +184,17 @@ class MACK(OnPolicyAlgorithm):
         )
         self.policy = self.policy.to(self.device)
         self._agent_ep_info = {agent: deque(maxlen=self._stats_window_size) for agent in self.agent_layout.agent_ids}
+
+    def _make_rollout_buffer(self) -> RolloutBuffer:
+        return RolloutBuffer(
+            self.n_steps,
+            self.observation_space,  # type: ignore[arg-type]
+            self.action_space,
+            device=self.device,
+            gamma=self.gamma,
+            gae_lambda=self.gae_lambda,
+            n_envs=self.n_envs,
+        )
 
     @property
     def n_games(self) -> int:
@@ -207,15 +210,7 @@ class MACK(OnPolicyAlgorithm):
         super().set_env(env, force_reset=force_reset)
         self.agent_layout = layout
         if self.rollout_buffer.n_envs != self.n_envs:
-            self.rollout_buffer = RolloutBuffer(
-                self.n_steps,
-                self.observation_space,  # type: ignore[arg-type]
-                self.action_space,
-                device=self.device,
-                gamma=self.gamma,
-                gae_lambda=self.gae_lambda,
-                n_envs=self.n_envs,
-            )
+            self.rollout_buffer = self._make_rollout_buffer()
 
     def save(self, path, exclude=None, include=None, include_optimizer: bool = True) -> None:  # type: ignore[override]
         """SB3's ``save``; ``include_optimizer=False`` leaves out the K-FAC state (factors and eigenbases, most
