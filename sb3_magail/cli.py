@@ -220,7 +220,7 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
     if args.random_json:
         with open(args.random_json) as f:
             random_ref = json.load(f)
-    rows, data = [], {}
+    rows, data, cross_rows = [], {}, []
     for task in args.tasks or PARTICLE_TASKS:
         task_id = get_task(task).task_id
         spec = expert_spec(task_id)
@@ -257,6 +257,29 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
         else:
             expert_cell = f"missing: `sb3-magail train-expert {task_id}`"
             gap_cell = agents_cell = "-"
+        sides = get_task(task_id).sides
+        if spec.available and sides:
+            # cross-play: each side's expert against uniformly random opponents, vs random against random
+            layout_roles = {r for side in sides for r in side}
+            for side in sides:
+                mapping = {r: (expert if r in side else "random") for r in layout_roles}
+                played = evaluate(
+                    mapping,
+                    task_id,
+                    n_episodes=args.episodes,
+                    seed=args.seed,
+                    backend=args.backend,
+                    deterministic=True,
+                )
+                side_agents = [a for a in played.agent_ids if get_task(task_id).role_of(a) in side]
+                expert_side = float(np.mean([played.per_agent_mean[a] for a in side_agents]))
+                random_side = float(np.mean([rand["per_agent"][a] for a in side_agents]))
+                entry.setdefault("cross_play", {})["/".join(side)] = {
+                    "expert_side_vs_random": expert_side,
+                    "random_vs_random": random_side,
+                }
+                who = f"{'/'.join(side)} ({', '.join(side_agents)})"
+                cross_rows.append(f"| {task_id} | {who} | {expert_side:.2f} | {random_side:.2f} |")
         data[task_id] = entry
         rows.append(
             f"| {task_id} | {spec.name} ({spec.kind}) | {expert_cell} | {rand['team_mean']:.2f} +- "
@@ -282,6 +305,13 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
             "| random per-agent mean return | MACK on the true reward |",
             "| --- | --- | --- | --- | --- | --- | --- | --- |",
             *rows,
+            "",
+            "Competitive tasks, cross-play: each side's expert against uniformly random opponents (mean return per",
+            "agent of that side, same episodes and seed), next to random against random:",
+            "",
+            "| task | expert side | expert side vs random opponents | random vs random |",
+            "| --- | --- | --- | --- |",
+            *cross_rows,
             "",
             "Experts: " + "; ".join(f"`{t}`: {expert_spec(t).description}" for t in data) + ".",
             "Analytic experts are in `sb3_magail/experts/analytic.py`; MACK experts are loaded from",
