@@ -39,7 +39,11 @@ coop-nav:
   policy: MlpPolicy
   n_steps: 25
   gamma: 0.95
-  learning_rate: 0.1
+  # larger natural steps than the authors' lr 0.1 / KL clip 0.001 (meant for 5.5e7-step runs), which learn
+  # markedly slower within the 1e6 steps of benchmarks/mack_vs_a2c.py (rerun it with these two keys removed)
+  learning_rate: 1.0
+  kfac_kwargs:
+    kl_clip: 0.1
   ent_coef: 0.0
 
 coop-comm:
