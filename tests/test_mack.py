@@ -247,3 +247,22 @@ def test_single_policy_baseline_still_runs_on_same_venv():
     """The VecEnv stays a plain SB3 VecEnv: PPO with one shared policy trains on it beside MACK."""
     venv = make_vec_env("coop-nav", n_envs=2, seed=0)
     PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0).learn(128)
+
+
+def test_vf_warmup_freezes_actors_only():
+    venv = make_vec_env("coop-comm", n_envs=2, seed=0)
+    model = MACK(
+        "MlpPolicy", venv, n_steps=10, seed=0, vf_warmup_updates=3, lr_decay="constant", kfac_kwargs={"cold_iters": 0}
+    )
+    nets = model.policy.group_nets[1]
+    actor = [p.detach().clone() for p in [*nets.actor.parameters(), *nets.action_head.parameters()]]
+    critic = [p.detach().clone() for p in nets.critic.parameters()]
+    model.learn(60)  # 3 updates: critics only
+    for a, b in zip(actor, [*nets.actor.parameters(), *nets.action_head.parameters()]):
+        th.testing.assert_close(a, b.detach())
+    assert any(not th.allclose(a, b.detach()) for a, b in zip(critic, nets.critic.parameters()))
+    model.learn(20, reset_num_timesteps=False)  # the 4th update moves the actor
+    assert any(
+        not th.allclose(a, b.detach())
+        for a, b in zip(actor, [*nets.actor.parameters(), *nets.action_head.parameters()])
+    )

@@ -76,6 +76,8 @@ class MACK(OnPolicyAlgorithm):
     :param lr_decay: ``"linear"`` or ``"constant"``, applied when ``learning_rate`` is a float
     :param vf_fisher_coef: weight of the sampled Gaussian Fisher of the value head (ACKTR)
     :param normalize_advantage: normalize advantages per group (the authors did not)
+    :param vf_warmup_updates: number of first updates that train only the critics (policy loss weight 0);
+        useful after pretraining the actors (MAGAIL's BC), so that the first policy steps use a fitted baseline
     :param stats_window_size: episodes averaged in ``rollout/`` logs
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: extra policy arguments (``net_arch=dict(pi=..., vf=...)``, ``activation_fn``, ...)
@@ -104,6 +106,7 @@ class MACK(OnPolicyAlgorithm):
         lr_decay: str = "linear",
         vf_fisher_coef: float = 1.0,
         normalize_advantage: bool = False,
+        vf_warmup_updates: int = 0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -136,6 +139,7 @@ class MACK(OnPolicyAlgorithm):
         self.kfac_kwargs.setdefault("max_grad_norm", max_grad_norm)
         self.vf_fisher_coef = vf_fisher_coef
         self.normalize_advantage = normalize_advantage
+        self.vf_warmup_updates = vf_warmup_updates
         super().__init__(
             policy,
             env,
@@ -372,7 +376,8 @@ class MACK(OnPolicyAlgorithm):
             policy_loss = -(adv * log_prob).mean()
             value_loss = F.mse_loss(values, ret)
             entropy_loss = -entropy.mean()
-            loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+            pg_coef = 0.0 if self._n_updates < self.vf_warmup_updates else 1.0
+            loss = pg_coef * (policy_loss + self.ent_coef * entropy_loss) + self.vf_coef * value_loss
 
             # ACKTR's sampled Fisher: -log pi(a) at actions drawn from the current policy, plus a Gaussian
             # Fisher for the value head (its output perturbed by unit noise)

@@ -84,6 +84,7 @@ class MAGAIL(MACK):
     :param kfac_kwargs: further K-FAC keywords
     :param policy_sharing: policy-sharing mode (see MACK)
     :param lr_decay: ``"linear"`` or ``"constant"``
+    :param vf_warmup_updates: first updates that train only the critics (see MACK)
     :param stats_window_size: episodes averaged in ``rollout/`` logs
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: extra policy arguments
@@ -125,6 +126,7 @@ class MAGAIL(MACK):
         kfac_kwargs: dict[str, Any] | None = None,
         policy_sharing: str | list[list[int]] = "task",
         lr_decay: str = "linear",
+        vf_warmup_updates: int = 0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -181,6 +183,7 @@ class MAGAIL(MACK):
             kfac_kwargs=kfac_kwargs,
             policy_sharing=policy_sharing,
             lr_decay=lr_decay,
+            vf_warmup_updates=vf_warmup_updates,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
