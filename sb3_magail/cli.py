@@ -200,6 +200,12 @@ def _experts_table_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="docs/experts.md", help="markdown table to write")
     p.add_argument("--json", default="docs/experts.json", help="machine-readable copy")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.add_argument(
+        "--mack-dir",
+        default="runs",
+        help="where `sb3-magail train-expert <task> --out <dir>/mack-<task>.zip` left MACK policies trained on the "
+        "true reward of the cooperative tasks (compared with the analytic experts when present)",
+    )
 
 
 def _fmt_agents(per_agent: dict[str, float]) -> str:
@@ -280,11 +286,27 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
                 }
                 who = f"{'/'.join(side)} ({', '.join(side_agents)})"
                 cross_rows.append(f"| {task_id} | {who} | {expert_side:.2f} | {random_side:.2f} |")
+        mack_cell = "n/a (the expert is MACK)"
+        mack_path = os.path.join(args.mack_dir, f"mack-{task_id}.zip") if args.mack_dir else None
+        if spec.kind == "analytic":
+            mack_cell = "not measured"
+            if mack_path and os.path.exists(mack_path):
+                from sb3_magail.mack import MACK
+
+                mack_model = MACK.load(mack_path, device="cpu")
+                mack = evaluate(mack_model, task_id, n_episodes=args.episodes, seed=args.seed, backend=args.backend)
+                entry["mack_true_reward"] = {
+                    "checkpoint": mack_path,
+                    "num_timesteps": int(mack_model.num_timesteps),
+                    "team_mean": mack.team_mean,
+                    "team_std": mack.team_std,
+                }
+                mack_cell = f"{mack.team_mean:.2f} +- {mack.team_std:.2f} ({mack_model.num_timesteps:,} steps)"
         data[task_id] = entry
         rows.append(
             f"| {task_id} | {spec.name} ({spec.kind}) | {expert_cell} | {rand['team_mean']:.2f} +- "
             f"{rand['team_std']:.2f} | {gap_cell} | {agents_cell} | {_fmt_agents(rand['per_agent'])} | "
-            f"{'not measured yet' if spec.kind == 'analytic' else 'n/a (the expert is MACK)'} |"
+            f"{mack_cell} |"
         )
         print(rows[-1], flush=True)
     text = "\n".join(
@@ -319,8 +341,9 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
             "For the competitive tasks the team score mixes both sides; read the per-agent returns.",
             "",
             "**MACK on the true reward** (issue 4: an analytic expert must be at least as good as a MACK policy",
-            "trained on the true reward with a generous budget): to be filled in by the MACK author with the",
-            "score of `sb3-magail train-expert <task>` on the cooperative tasks; not measured yet.",
+            "trained on the true reward with a generous budget): the policies of",
+            f"`sb3-magail train-expert <task> --timesteps 2e6 --out {args.mack_dir}/mack-<task>.zip`",
+            "(zoo_configs/mack.yml hyperparameters), evaluated like the experts but with stochastic actions.",
             "",
             _provenance(sys.argv[1:]),
             "",
