@@ -41,6 +41,7 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import numpy as np  # noqa: E402
+from _common import cpu_name  # noqa: E402  (sibling module of the benchmark scripts)
 
 from sb3_magail.envs import PARTICLE_TASKS, get_task, make_vec_env  # noqa: E402
 
@@ -229,14 +230,7 @@ def mack_section(games: int, seconds: float, repeats: int) -> str:
 
 
 def machine() -> str:
-    try:
-        cpu = next(
-            line.split(":", 1)[1].strip()
-            for line in Path("/proc/cpuinfo").read_text().splitlines()
-            if line.startswith("model name")
-        )
-    except (OSError, StopIteration):
-        cpu = platform.processor() or "unknown CPU"
+    cpu = cpu_name()
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=DOC.parent, check=False

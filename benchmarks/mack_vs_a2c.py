@@ -62,6 +62,7 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUME
 import numpy as np  # noqa: E402
 import stable_baselines3  # noqa: E402
 import torch  # noqa: E402
+from _common import cpu_name  # noqa: E402  (sibling module of the benchmark scripts)
 from stable_baselines3 import A2C, PPO  # noqa: E402
 from stable_baselines3.common.base_class import BaseAlgorithm  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
@@ -263,14 +264,7 @@ def report(runs: list[Run], methods: list[str], refs: tuple[float, float], heade
 
 
 def machine() -> str:
-    try:
-        cpu = next(
-            line.split(":", 1)[1].strip()
-            for line in Path("/proc/cpuinfo").read_text().splitlines()
-            if line.startswith("model name")
-        )
-    except (OSError, StopIteration):
-        cpu = platform.processor() or "unknown CPU"
+    cpu = cpu_name()
     return (
         f"{cpu}, nproc {os.cpu_count()}, one torch/BLAS thread; Python {platform.python_version()}, torch "
         f"{torch.__version__}, stable-baselines3 {stable_baselines3.__version__}; {platform.system()} "
