@@ -239,7 +239,9 @@ def train_run(
     """Build, BC-pretrain (then ``on_bc(model, bc_seconds, bc_fingerprint)`` is called), train, evaluate one run."""
     demos = load_demonstrations(task, n_episodes=n_demos)
     venv = make_vec_env(task, n_envs=args.n_envs, seed=seed, backend=backend)
-    model = MAGAIL("MlpPolicy", venv, demonstrations=demos, discriminator=DISCRIMINATORS[method], seed=seed)
+    model = MAGAIL(
+        "MlpPolicy", venv, demonstrations=demos, discriminator=DISCRIMINATORS[method], seed=seed, **args.magail_kwargs
+    )
     start = time.perf_counter()
     model.pretrain_bc()
     bc_seconds = time.perf_counter() - start
@@ -616,6 +618,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="also train coop-comm/200/centralized/seed 0 for budget/5 on both backends and compare",
     )
     parser.add_argument("--quick", action="store_true", help="smoke run: budget 3000, seed 0, 20 episodes")
+    parser.add_argument(
+        "--magail-kwargs",
+        type=json.loads,
+        default={},
+        help='JSON of MAGAIL keywords overriding the class defaults, e.g. \'{"reward": "logd"}\'',
+    )
     parser.add_argument("--out", type=Path, default=None, help="markdown output (the JSON goes next to it)")
     parser.add_argument("--resume", action="store_true", help="skip the runs already recorded in the JSON")
     parser.add_argument("--render-only", action="store_true", help="only rewrite the markdown from the JSON")
