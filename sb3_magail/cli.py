@@ -51,6 +51,13 @@ def write_text_safely(path: str, text: str, overwrite: bool) -> None:
     os.replace(tmp, path)
 
 
+def _write_outputs(args: argparse.Namespace, text: str, data: dict) -> None:
+    """A table command's markdown (``--out``) and its JSON copy (``--json``), refusing to overwrite unasked."""
+    write_text_safely(args.out, text, args.overwrite)
+    if args.json:
+        write_text_safely(args.json, json.dumps(data, indent=2) + "\n", args.overwrite)
+
+
 # ------------------------------------------------------------------------------------------------------
 def _tasks_args(p: argparse.ArgumentParser) -> None:
     pass
@@ -105,9 +112,7 @@ def random_scores_cmd(args: argparse.Namespace) -> int:
             "",
         ]
     )
-    write_text_safely(args.out, text, args.overwrite)
-    if args.json:
-        write_text_safely(args.json, json.dumps(data, indent=2) + "\n", args.overwrite)
+    _write_outputs(args, text, data)
     return 0
 
 
@@ -349,9 +354,7 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
             "",
         ]
     )
-    write_text_safely(args.out, text, args.overwrite)
-    if args.json:
-        write_text_safely(args.json, json.dumps(data, indent=2) + "\n", args.overwrite)
+    _write_outputs(args, text, data)
     return 0
 
 

@@ -187,6 +187,7 @@ class MACK(OnPolicyAlgorithm):
             **kwargs,
         )
         self.policy = self.policy.to(self.device)
+        self._rollout_tensors: tuple[th.Tensor, th.Tensor] | None = None
         self._agent_ep_info = {agent: deque(maxlen=self._stats_window_size) for agent in self.agent_layout.agent_ids}
 
     def _make_rollout_buffer(self) -> RolloutBuffer:
@@ -299,6 +300,7 @@ class MACK(OnPolicyAlgorithm):
         self.policy.set_training_mode(False)
         n_steps = 0
         rollout_buffer.reset()
+        self._rollout_tensors = None
         callback.on_rollout_start()
         n_games = self.n_games
         # gamma * V(terminal) added to each step's reward at time-limit ends; kept apart so that a subclass
@@ -343,6 +345,20 @@ class MACK(OnPolicyAlgorithm):
 
     # -------------------------------------------------------------------------------------------------
     # update
+    def rollout_samples(self) -> tuple[th.Tensor, th.Tensor]:
+        """The rollout buffer's observations and actions as flat slot tensors, (n_steps * n_slots, ...): each
+        block of ``n_agents`` rows is one joint sample. Converted once per rollout (the buffer's observations
+        and actions do not change after collection)."""
+        if self._rollout_tensors is None:
+            buf = self.rollout_buffer
+            obs = th.as_tensor(buf.observations.reshape(-1, buf.observations.shape[-1]), device=self.device)
+            if isinstance(self.action_space, spaces.Discrete):
+                actions = th.as_tensor(buf.actions.reshape(-1), device=self.device).long()
+            else:
+                actions = th.as_tensor(buf.actions.reshape(obs.shape[0], -1), device=self.device)
+            self._rollout_tensors = (obs, actions)
+        return self._rollout_tensors
+
     def train(self) -> None:
         """One K-FAC natural-gradient step per policy group on the whole rollout (ACKTR)."""
         self.policy.set_training_mode(True)
@@ -351,11 +367,7 @@ class MACK(OnPolicyAlgorithm):
         n_rows = buf.buffer_size * self.n_games  # joint samples: (step, game) pairs
         n_agents = self.agent_layout.n_agents
         # (n_steps, n_slots, ...) -> (n_rows * n_agents, ...): each block of n_agents rows is one joint sample
-        obs = th.as_tensor(buf.observations.reshape(n_rows * n_agents, -1), device=self.device)
-        if isinstance(self.action_space, spaces.Discrete):
-            actions = th.as_tensor(buf.actions.reshape(-1), device=self.device).long()
-        else:
-            actions = th.as_tensor(buf.actions.reshape(n_rows * n_agents, -1), device=self.device)
+        obs, actions = self.rollout_samples()
         advantages = th.as_tensor(buf.advantages.reshape(n_rows, n_agents), device=self.device)
         returns = th.as_tensor(buf.returns.reshape(n_rows, n_agents), device=self.device)
 
@@ -432,4 +444,10 @@ class MACK(OnPolicyAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_agent_ep_info", "_rollout_bootstrap", "_rollout_last"]
+        return [
+            *super()._excluded_save_params(),
+            "_agent_ep_info",
+            "_rollout_bootstrap",
+            "_rollout_last",
+            "_rollout_tensors",
+        ]

@@ -375,13 +375,7 @@ class MAGAIL(MACK):
         super().dump_logs(iteration)
 
     def _generator_samples(self) -> JointSamples:
-        buf = self.rollout_buffer
-        obs = th.as_tensor(buf.observations.reshape(-1, buf.observations.shape[-1]), device=self.device)
-        if self.agent_layout.discrete:
-            actions = th.as_tensor(buf.actions.reshape(-1), device=self.device).long()
-        else:
-            actions = th.as_tensor(buf.actions.reshape(obs.shape[0], -1), device=self.device)
-        return JointSamples(obs, actions)
+        return JointSamples(*self.rollout_samples())
 
     def _disc_batches(self, current: JointSamples) -> list[tuple[JointSamples, JointSamples]]:
         """(expert, generator) minibatches for this iteration's discriminator updates."""
