@@ -51,6 +51,13 @@ def write_text_safely(path: str, text: str, overwrite: bool) -> None:
     os.replace(tmp, path)
 
 
+def _refuse_existing(args: argparse.Namespace) -> None:
+    """Fail before any work when ``--out`` / ``--json`` exist and ``--overwrite`` was not given."""
+    for path in (args.out, args.json):
+        if path and os.path.exists(path) and not args.overwrite:
+            raise FileExistsError(f"{path} exists; pass --overwrite to replace it")
+
+
 def _write_outputs(args: argparse.Namespace, text: str, data: dict) -> None:
     """A table command's markdown (``--out``) and its JSON copy (``--json``), refusing to overwrite unasked."""
     write_text_safely(args.out, text, args.overwrite)
@@ -89,6 +96,7 @@ def random_scores_cmd(args: argparse.Namespace) -> int:
     from sb3_magail.envs import PARTICLE_TASKS
     from sb3_magail.evaluation import evaluate
 
+    _refuse_existing(args)
     tasks = args.tasks or list(PARTICLE_TASKS)
     rows, data = [], {}
     for task in tasks:
@@ -224,9 +232,7 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
     from sb3_magail.evaluation import evaluate
     from sb3_magail.experts import expert_spec, make_expert
 
-    for path in (args.out, args.json):
-        if path and os.path.exists(path) and not args.overwrite:
-            raise FileExistsError(f"{path} exists; pass --overwrite to replace it")
+    _refuse_existing(args)
     random_ref = None
     if args.random_json:
         with open(args.random_json) as f:
