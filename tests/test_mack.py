@@ -266,3 +266,63 @@ def test_vf_warmup_freezes_actors_only():
         not th.allclose(a, b.detach())
         for a, b in zip(actor, [*nets.actor.parameters(), *nets.action_head.parameters()])
     )
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_fast_sampling_matches_the_distribution(continuous):
+    """The rollout's sampler (no torch Distribution) draws from, and scores with, the actor's distribution."""
+    th.manual_seed(0)
+    venv = make_vec_env("multiwalker-easy" if continuous else "coop-nav", n_envs=1, seed=0)
+    nets = MACK("MlpPolicy", venv, seed=0).policy.group_nets[0]
+    d = nets.actor[0].in_features
+    obs = th.randn(4, d).repeat_interleave(5000, dim=0)
+    if not continuous:
+        with th.no_grad():  # sharper logits than the near-uniform initial head, so frequencies are informative
+            nets.action_head.weight.mul_(300.0)
+    with th.no_grad():
+        actions, log_prob = nets.sample(obs)
+        dist = nets.distribution(obs)
+        th.testing.assert_close(log_prob, dist.log_prob(actions), rtol=1e-5, atol=1e-5)
+        det, _ = nets.sample(obs, deterministic=True)
+        th.testing.assert_close(det.float(), dist.get_actions(deterministic=True).float())
+    if continuous:
+        mean = dist.distribution.mean.view(4, 5000, -1)
+        noise = (actions.view(4, 5000, -1) - mean) / dist.distribution.stddev.view(4, 5000, -1)
+        assert noise.mean().abs() < 0.02 and (noise.std() - 1).abs() < 0.02
+    else:
+        probs = dist.distribution.probs.view(4, 5000, -1)[:, 0]
+        freq = th.nn.functional.one_hot(actions.view(4, 5000), probs.shape[-1]).float().mean(1)
+        assert probs.max() > 0.5  # the check below is not between two uniform distributions
+        assert (freq - probs).abs().max() < 0.03
+
+
+def test_rollout_values_are_the_same_step_centralized_values():
+    """Values are computed once per rollout; each step's entry is V_i(s_t, a_-i,t) of that step's actions."""
+    venv = make_vec_env("predator-prey", n_envs=3, seed=0)
+    model = MACK("MlpPolicy", venv, n_steps=6, seed=0)
+    _, callback = model._setup_learn(18, callback=None)
+    assert model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=6)
+    buf = model.rollout_buffer
+    for t in range(6):
+        obs = th.as_tensor(buf.observations[t])
+        actions = th.as_tensor(buf.actions[t].reshape(-1)).long()
+        with th.no_grad():
+            expected = model.policy.values(obs, actions).numpy()
+        np.testing.assert_allclose(buf.values[t], expected, rtol=1e-5, atol=1e-6)
+    assert np.abs(buf.values).max() > 0
+
+
+def test_fisher_subsample_estimates_the_full_batch_factors():
+    venv = make_vec_env("coop-nav", n_envs=64, seed=0, backend="batched")
+    factors = {}
+    for size in (None, 1024):
+        model = MACK("MlpPolicy", venv, n_steps=25, fisher_batch_size=size, seed=0)
+        model.learn(64 * 25)
+        opt = model.policy.optimizer.optimizers[0]
+        factors[size] = {name: opt.factors(name) for name in opt.layer_names}
+    for name, (A_full, G_full) in factors[None].items():
+        A_sub, G_sub = factors[1024][name]
+        assert th.linalg.matrix_norm(A_sub - A_full) < 0.2 * th.linalg.matrix_norm(A_full), name  # 16 rows: 0.4-0.9
+        assert th.linalg.matrix_norm(G_sub - G_full) < 0.35 * th.linalg.matrix_norm(G_full), name
+    with pytest.raises(ValueError, match="fisher_batch_size"):
+        MACK("MlpPolicy", venv, fisher_batch_size=0)

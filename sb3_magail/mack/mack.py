@@ -75,6 +75,10 @@ class MACK(OnPolicyAlgorithm):
         ``"none"`` or explicit groups of agent indices
     :param lr_decay: ``"linear"`` or ``"constant"``, applied when ``learning_rate`` is a float
     :param vf_fisher_coef: weight of the sampled Gaussian Fisher of the value head (ACKTR)
+    :param fisher_batch_size: agent samples per group drawn at random from the rollout for K-FAC's sampled
+        Fisher (statistics) pass, or ``None`` for the whole rollout as in ACKTR. The factors are running
+        averages over many updates (``stats_decay`` 0.99), so a subsample estimates them almost as well at a
+        fraction of the cost of a second backward over the whole batch (``docs/results-mack.md``).
     :param normalize_advantage: normalize advantages per group (the authors did not)
     :param vf_warmup_updates: number of first updates that train only the critics (policy loss weight 0);
         useful after pretraining the actors (MAGAIL's BC), so that the first policy steps use a fitted baseline
@@ -105,6 +109,7 @@ class MACK(OnPolicyAlgorithm):
         policy_sharing: str | list[list[int]] = "task",
         lr_decay: str = "linear",
         vf_fisher_coef: float = 1.0,
+        fisher_batch_size: int | None = 1024,
         normalize_advantage: bool = False,
         vf_warmup_updates: int = 0,
         stats_window_size: int = 100,
@@ -137,7 +142,10 @@ class MACK(OnPolicyAlgorithm):
         if "lr" in self.kfac_kwargs:
             raise ValueError("set the K-FAC learning rate with learning_rate=..., not kfac_kwargs['lr']")
         self.kfac_kwargs.setdefault("max_grad_norm", max_grad_norm)
+        if fisher_batch_size is not None and fisher_batch_size < 1:
+            raise ValueError(f"fisher_batch_size must be >= 1 or None (the whole rollout), got {fisher_batch_size}")
         self.vf_fisher_coef = vf_fisher_coef
+        self.fisher_batch_size = fisher_batch_size
         self.normalize_advantage = normalize_advantage
         self.vf_warmup_updates = vf_warmup_updates
         super().__init__(
@@ -306,10 +314,11 @@ class MACK(OnPolicyAlgorithm):
         # gamma * V(terminal) added to each step's reward at time-limit ends; kept apart so that a subclass
         # relabelling the rewards (MAGAIL) can add it back
         self._rollout_bootstrap = np.zeros((n_rollout_steps, env.num_envs), dtype=np.float32)
+        no_values = th.zeros(env.num_envs)
         while n_steps < n_rollout_steps:
             with th.no_grad():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)
-                actions, values, log_probs = self.policy(obs_tensor)
+                actions, log_probs = self.policy.sample_actions(obs_tensor)
             actions = actions.cpu().numpy()
             clipped_actions = actions
             if isinstance(self.action_space, spaces.Box):
@@ -326,10 +335,17 @@ class MACK(OnPolicyAlgorithm):
             # time-limit ends bootstrap from the terminal state's value (SB3 issue #633), evaluated jointly
             self._rollout_bootstrap[n_steps - 1] = self.gamma * self._terminal_values(infos, dones)
             rewards = rewards + self._rollout_bootstrap[n_steps - 1]
-            rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts, values, log_probs)
+            # values are filled in below, for the whole rollout at once
+            rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts, no_values, log_probs)
             self._last_obs = new_obs
             self._last_episode_starts = dones
         with th.no_grad():
+            # V_i(s_t, a_-i,t) of every step in one batched pass per group (the parameters do not change
+            # during the rollout, so this equals evaluating them step by step)
+            obs_all, actions_all = self.rollout_samples()
+            rollout_buffer.values[:] = self.policy.values(obs_all, actions_all).cpu().numpy().reshape(
+                rollout_buffer.values.shape
+            )
             values = self.policy.predict_values(obs_as_tensor(new_obs, self.device))
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
         self._rollout_last = (values, dones)
@@ -359,6 +375,21 @@ class MACK(OnPolicyAlgorithm):
             self._rollout_tensors = (obs, actions)
         return self._rollout_tensors
 
+    def _fisher_loss(self, nets, group_obs: th.Tensor, critic_in: th.Tensor) -> th.Tensor:
+        """ACKTR's sampled-Fisher loss on (a random subset of) a group's rollout samples: -log pi(a) at actions
+        drawn from the current policy, plus a Gaussian Fisher for the value head (its output perturbed by unit
+        noise). Its backward, inside ``accumulate_stats()``, feeds K-FAC's Kronecker factors."""
+        n = group_obs.shape[0]
+        if self.fisher_batch_size is not None and self.fisher_batch_size < n:
+            rows = th.randperm(n, device=group_obs.device)[: self.fisher_batch_size]
+            group_obs, critic_in = group_obs[rows], critic_in[rows]
+        dist = nets.distribution(group_obs)
+        values = nets.value(critic_in)
+        with th.no_grad():
+            sampled = dist.get_actions(deterministic=False)
+            value_target = values + th.randn_like(values)
+        return -dist.log_prob(sampled).mean() - self.vf_fisher_coef * ((values - value_target) ** 2).mean()
+
     def train(self) -> None:
         """One K-FAC natural-gradient step per policy group on the whole rollout (ACKTR)."""
         self.policy.set_training_mode(True)
@@ -376,10 +407,15 @@ class MACK(OnPolicyAlgorithm):
             zip(self.policy.groups, self.policy.group_nets, self.policy.optimizer.optimizers)
         ):
             members = list(members)
-            dist = nets.distribution(self.policy.group_observations(obs, g))
+            group_obs = self.policy.group_observations(obs, g)
+            critic_in = self.policy.critic_inputs(obs, actions, g)
+            if opt.stats_due:
+                with opt.accumulate_stats():
+                    self._fisher_loss(nets, group_obs, critic_in).backward()
+            dist = nets.distribution(group_obs)
             log_prob = dist.log_prob(self.policy._group_actions(actions, n_rows, g))
             entropy = dist.entropy()
-            values = nets.value(self.policy.critic_inputs(obs, actions, g))
+            values = nets.value(critic_in)
             adv = advantages[:, members].reshape(-1)
             ret = returns[:, members].reshape(-1)
             if self.normalize_advantage and adv.numel() > 1:
@@ -391,15 +427,6 @@ class MACK(OnPolicyAlgorithm):
             pg_coef = 0.0 if self._n_updates < self.vf_warmup_updates else 1.0
             loss = pg_coef * (policy_loss + self.ent_coef * entropy_loss) + self.vf_coef * value_loss
 
-            # ACKTR's sampled Fisher: -log pi(a) at actions drawn from the current policy, plus a Gaussian
-            # Fisher for the value head (its output perturbed by unit noise)
-            with th.no_grad():
-                sampled = dist.get_actions(deterministic=False)
-                value_target = values.detach() + th.randn_like(values)
-            pg_fisher = -dist.log_prob(sampled).mean()
-            vf_fisher = -self.vf_fisher_coef * ((values - value_target) ** 2).mean()
-            with opt.accumulate_stats():
-                (pg_fisher + vf_fisher).backward(retain_graph=True)
             opt.zero_grad()
             loss.backward()
             opt.step()

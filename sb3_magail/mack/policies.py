@@ -29,6 +29,8 @@ from sb3_magail.common.joint import joint_rows
 from sb3_magail.common.kfac import KFAC
 from sb3_magail.envs.layout import AgentLayout
 
+_HALF_LOG_2PI = 0.5 * float(np.log(2.0 * np.pi))
+
 
 def mlp(in_dim: int, hidden: Sequence[int], activation_fn: type[nn.Module]) -> tuple[nn.Sequential, int]:
     """A plain MLP trunk; returns it and its output size."""
@@ -82,6 +84,29 @@ class GroupNetworks(nn.Module):
         if self.log_std is None:
             return self.action_dist.proba_distribution(action_logits=out)
         return self.action_dist.proba_distribution(out, self.log_std)
+
+    def sample(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
+        """Actions and their log-probabilities for a batch of the group's own observations.
+
+        The same distribution as :meth:`distribution`, sampled without building a torch ``Distribution``
+        (whose construction and argument checks cost more than the network on the rollout path): categorical
+        actions by inverse-CDF sampling, Gaussian ones as ``mean + std * noise``.
+        """
+        out = self.action_head(self.actor(obs))
+        if self.log_std is None:
+            log_p = th.log_softmax(out, dim=-1)
+            if deterministic:
+                actions = out.argmax(dim=-1)
+            else:
+                cdf = log_p.exp().cumsum(dim=-1)
+                u = th.rand(out.shape[0], 1, device=out.device, dtype=cdf.dtype) * cdf[:, -1:]
+                actions = (cdf <= u).sum(dim=-1).clamp_max(out.shape[-1] - 1)
+            return actions, log_p.gather(-1, actions[:, None]).squeeze(-1)
+        log_std = self.log_std.expand_as(out)
+        if deterministic:
+            return out, (-log_std - _HALF_LOG_2PI).sum(-1)
+        noise = th.randn_like(out)
+        return out + log_std.exp() * noise, (-0.5 * noise * noise - log_std - _HALF_LOG_2PI).sum(-1)
 
     def value(self, critic_in: th.Tensor) -> th.Tensor:
         return self.value_head(self.critic(critic_in)).squeeze(-1)
@@ -264,7 +289,7 @@ class MACKPolicy(BasePolicy):
             out[:, list(members)] = values.view(n_games, len(members), *trailing).to(dtype)
         return out.view(n_games * self._n_agents, *trailing)
 
-    def _pad_actions(self, actions: th.Tensor, group: int) -> th.Tensor:
+    def _pad_actions(self, actions: th.Tensor) -> th.Tensor:
         if self._discrete:
             return actions
         padded = th.zeros((actions.shape[0], self._act_pad), dtype=th.float32, device=actions.device)
@@ -291,10 +316,10 @@ class MACKPolicy(BasePolicy):
         """Actions (padded, slot order) and their log-probabilities."""
         n_games = self._n_games(obs)
         acts, logps = [], []
-        for g, dist in enumerate(self.distributions(obs)):
-            a = dist.get_actions(deterministic=deterministic)
-            logps.append(dist.log_prob(a))
-            acts.append(self._pad_actions(a, g))
+        for g, nets in enumerate(self.group_nets):
+            a, logp = nets.sample(self.group_observations(obs, g), deterministic)
+            logps.append(logp)
+            acts.append(self._pad_actions(a))
         dtype = th.long if self._discrete else th.float32
         return (
             self._scatter(acts, n_games, self._action_trailing(), dtype),
