@@ -343,8 +343,8 @@ class MACK(OnPolicyAlgorithm):
             # V_i(s_t, a_-i,t) of every step in one batched pass per group (the parameters do not change
             # during the rollout, so this equals evaluating them step by step)
             obs_all, actions_all = self.rollout_samples()
-            rollout_buffer.values[:] = self.policy.values(obs_all, actions_all).cpu().numpy().reshape(
-                rollout_buffer.values.shape
+            rollout_buffer.values[:] = (
+                self.policy.values(obs_all, actions_all).cpu().numpy().reshape(rollout_buffer.values.shape)
             )
             values = self.policy.predict_values(obs_as_tensor(new_obs, self.device))
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
