@@ -54,9 +54,21 @@ from torch import nn
 
 __all__ = ["KFAC"]
 
-# Factors, eigendecompositions and the preconditioning itself run in float64 even for float32 models. This
-# costs little for RL-sized layers and keeps the small-eigenvalue directions accurate, because damping is small.
+# Factors and eigendecompositions run in float64 even for float32 models: this keeps the small-eigenvalue
+# directions accurate, because damping is small. The rotations of the preconditioner then run in the gradient's
+# dtype with float32 copies of the eigenbases (made once per eigendecomposition), which halves their cost and
+# stays within 1e-5 of the exact float64 natural gradient (tests/test_kfac.py).
 _FACTOR_DTYPE = torch.float64
+
+
+def _all_finite(*tensors: torch.Tensor) -> bool:
+    """Whether every element of the tensors is finite, with one reduction per tensor and one host sync: a
+    float64 sum is NaN or infinite when some element is, and otherwise finite unless elements approach 1e308,
+    far beyond any factor, gradient or update K-FAC produces (those would be flagged as non-finite)."""
+    total = tensors[0].sum(dtype=torch.float64)
+    for t in tensors[1:]:
+        total = total + t.sum(dtype=torch.float64)
+    return bool(torch.isfinite(total))
 
 
 @dataclass(eq=False)
@@ -81,6 +93,9 @@ class _KFACLayer:
     e_A: torch.Tensor | None = None
     Q_G: torch.Tensor | None = None
     e_G: torch.Tensor | None = None
+    # Working copies for the preconditioner, in the weight's dtype: (Q_G, Q_A, 1 / (e_G e_A^T + damping),
+    # damping). Derived from the eigendecompositions (never saved); rebuilt after each one.
+    precond: tuple[torch.Tensor, torch.Tensor, torch.Tensor, float] | None = None
 
     @property
     def a_dim(self) -> int:
@@ -96,6 +111,7 @@ class _KFACLayer:
 
     def clear_eigen(self) -> None:
         self.Q_A = self.e_A = self.Q_G = self.e_G = None
+        self.precond = None
 
 
 class _ForwardHook:
@@ -380,10 +396,10 @@ class KFAC(torch.optim.Optimizer):
             g_NO = g_NO * n_rows
             A_new = (a_NI.T @ a_NI).to(_FACTOR_DTYPE) / n_rows
             G_new = (g_NO.T @ g_NO).to(_FACTOR_DTYPE) / n_rows
-            if not (torch.isfinite(A_new).all() and torch.isfinite(G_new).all()):
+            if not _all_finite(A_new, G_new):
                 self._warn(f"non-finite curvature statistics for layer '{layer.name}'; skipping this stats update")
                 continue
-            if not layer.initialized or not (torch.isfinite(layer.A).all() and torch.isfinite(layer.G).all()):
+            if not layer.initialized or not _all_finite(layer.A, layer.G):
                 if layer.initialized:
                     self._warn(
                         f"running factors of layer '{layer.name}' are non-finite; re-initializing them from the "
@@ -404,7 +420,7 @@ class KFAC(torch.optim.Optimizer):
         """Recompute the eigendecompositions of a layer's factors. Returns whether they are usable."""
         layer.clear_eigen()
         assert layer.A is not None and layer.G is not None
-        if not (torch.isfinite(layer.A).all() and torch.isfinite(layer.G).all()):
+        if not _all_finite(layer.A, layer.G):
             self._warn(f"non-finite Kronecker factor in layer '{layer.name}'; using the plain gradient this step")
             return False
         try:
@@ -413,7 +429,7 @@ class KFAC(torch.optim.Optimizer):
         except RuntimeError as error:  # torch.linalg.LinAlgError is a RuntimeError
             self._warn(f"eigendecomposition failed for layer '{layer.name}' ({error}); using the plain gradient")
             return False
-        if not all(torch.isfinite(t).all() for t in (e_A, Q_A, e_G, Q_G)):
+        if not _all_finite(e_A, Q_A, e_G, Q_G):
             self._warn(f"non-finite eigendecomposition for layer '{layer.name}'; using the plain gradient")
             return False
         layer.e_A, layer.Q_A = e_A.clamp_min(0.0), Q_A
@@ -421,7 +437,8 @@ class KFAC(torch.optim.Optimizer):
         return True
 
     def _precondition(self, layer: _KFACLayer, V_OI: torch.Tensor, refresh: bool) -> torch.Tensor | None:
-        """Natural gradient ``(A ⊗ G + damping I)^{-1} vec(V)`` of a layer (float64), or ``None`` to fall back."""
+        """Natural gradient ``(A ⊗ G + damping I)^{-1} vec(V)`` of a layer (in V's dtype), or ``None`` to fall
+        back to the plain gradient."""
         if not layer.initialized:
             self._warn(
                 f"no curvature statistics for layer '{layer.name}' (use accumulate_stats()); using the plain gradient"
@@ -430,10 +447,15 @@ class KFAC(torch.optim.Optimizer):
         if (refresh or layer.Q_A is None) and not self._eigendecompose(layer):
             return None
         assert layer.Q_A is not None and layer.e_A is not None and layer.Q_G is not None and layer.e_G is not None
-        V_rot = layer.Q_G.T @ V_OI @ layer.Q_A
-        V_rot = V_rot / (layer.e_G[:, None] * layer.e_A[None, :] + self.damping)
-        nat_OI = layer.Q_G @ V_rot @ layer.Q_A.T
-        if not torch.isfinite(nat_OI).all():
+        if layer.precond is None or layer.precond[3] != self.damping or layer.precond[0].dtype != V_OI.dtype:
+            # the rotations and the damped inverse eigenvalues, in the gradient's dtype: computed once per
+            # eigendecomposition rather than at every step (the factors themselves stay float64)
+            inverse = 1.0 / (layer.e_G[:, None] * layer.e_A[None, :] + self.damping)
+            dtype = V_OI.dtype
+            layer.precond = (layer.Q_G.to(dtype), layer.Q_A.to(dtype), inverse.to(dtype), self.damping)
+        Q_G, Q_A, inverse, _ = layer.precond
+        nat_OI = Q_G @ ((Q_G.T @ V_OI @ Q_A) * inverse) @ Q_A.T
+        if not _all_finite(nat_OI):
             self._warn(f"non-finite natural gradient for layer '{layer.name}'; using the plain gradient")
             return None
         return nat_OI
@@ -451,7 +473,7 @@ class KFAC(torch.optim.Optimizer):
         else:
             new_buf = None
             update = direction
-        if not torch.isfinite(update).all() or not math.isfinite(lr):
+        if not math.isfinite(lr) or not _all_finite(update):
             self._warn(f"non-finite update for parameter '{self._param_names.get(param, '?')}'; skipping it")
             return
         if new_buf is not None:
@@ -471,7 +493,7 @@ class KFAC(torch.optim.Optimizer):
                     continue
                 if param.grad.is_sparse:
                     raise RuntimeError("KFAC does not support sparse gradients")
-                if not torch.isfinite(param.grad).all():
+                if not _all_finite(param.grad):
                     self._warn(
                         f"non-finite gradient for parameter '{self._param_names.get(param, '?')}'; "
                         "not updating it this step"
@@ -502,10 +524,10 @@ class KFAC(torch.optim.Optimizer):
             bias_grad = None if layer.bias is None else grads.get(layer.bias)
             if layer.bias is not None and bias_grad is None and layer.bias.grad is not None:
                 continue  # the bias gradient was dropped as non-finite: the weight keeps its plain gradient
-            V_OI = grads[layer.weight].to(_FACTOR_DTYPE)
+            V_OI = grads[layer.weight]
             if layer.bias is not None:
                 # A bias without gradient contributes a zero column (and is not updated).
-                b_O = V_OI.new_zeros(V_OI.shape[0]) if bias_grad is None else bias_grad.to(_FACTOR_DTYPE)
+                b_O = V_OI.new_zeros(V_OI.shape[0]) if bias_grad is None else bias_grad.to(V_OI.dtype)
                 V_OI = torch.cat([V_OI, b_O[:, None]], dim=1)
             nat_OI = self._precondition(layer, V_OI, refresh)
             if nat_OI is None:
@@ -643,6 +665,7 @@ class KFAC(torch.optim.Optimizer):
             for key in expected_shapes:
                 value = entry[key]
                 setattr(layer, key, None if value is None else value.detach().to(device, _FACTOR_DTYPE).clone())
+            layer.precond = None
             if not entry["initialized"]:
                 layer.A = layer.G = None
                 layer.clear_eigen()
