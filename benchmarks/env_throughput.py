@@ -18,8 +18,9 @@ Every mpe2 game allocates a 700x700 pygame surface (2 MB), so mpe2 and the Petti
 most ``--max-mpe-games`` real games (64); their cost is one Python step per game whatever the number of games,
 so the larger rows reuse that figure (marked in the table).
 
-The script is a list of measurements rendered as markdown sections; the end-to-end MACK training row (issue 6)
-belongs in a ``measure_mack`` function behind a ``--mack`` flag that appends its own section.
+The end-to-end MACK section (issue 6, ``--mack``, on by default) trains MACK on coop-nav on both backends with
+the zoo's networks and with SB3's default 64-64 widths, at 64 and 1024 games (``--mack-games``); PettingZoo
+rows at 1024 games hold 1024 real mpe2 games (about 2 GB).
 """
 
 from __future__ import annotations
@@ -188,45 +189,74 @@ def throughput_section(
     return "\n".join(lines)
 
 
-def mack_section(games: int, seconds: float, repeats: int) -> str:
-    """End-to-end MACK training on coop-nav (rollouts + K-FAC updates): PettingZoo vs batched backend."""
+#: network widths of the end-to-end MACK rows: the zoo's (the authors') and SB3's default MlpPolicy widths
+MACK_NETS = {"authors' 128-128 / 256-256": None, "SB3's 64-64": {"pi": [64, 64], "vf": [64, 64]}}
+
+
+def mack_section(game_counts: tuple[int, ...], seconds: float, repeats: int) -> str:
+    """End-to-end MACK training on coop-nav (rollouts + K-FAC updates): PettingZoo vs batched backend, for the
+    zoo's networks and SB3's default widths, at each number of games."""
     from sb3_magail import MACK
     from sb3_magail.training import load_hyperparams
 
     hp = load_hyperparams("mack", "coop-nav")
+    for key in ("backend", "n_envs", "n_timesteps", "policy", "env_kwargs"):
+        hp.pop(key, None)
     n_steps = int(hp.get("n_steps", 25))
-    models = {
-        backend: MACK(
-            "MlpPolicy",
-            make_vec_env("coop-nav", n_envs=games, seed=0, backend=backend),
-            n_steps=n_steps,
-            gamma=hp.get("gamma", 0.99),
-            seed=0,
-        )
-        for backend in ("pettingzoo", "batched")
-    }
-    for model in models.values():  # first update (and K-FAC's first eigendecompositions) outside the timing
-        model.learn(n_steps * games)
-    steppers = {}
-    for backend, model in models.items():
+    lines = [
+        "| networks | games | PettingZoo | batched | batched / PettingZoo |",
+        "| --- | ---: | ---: | ---: | ---: |",
+    ]
+    ratios = []
+    for net_name, net_arch in MACK_NETS.items():
+        kwargs = dict(hp)
+        if net_arch is not None:
+            kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "net_arch": net_arch}
+        for games in game_counts:
+            models = {
+                backend: MACK(
+                    "MlpPolicy", make_vec_env("coop-nav", n_envs=games, seed=0, backend=backend), seed=0, **kwargs
+                )
+                for backend in ("pettingzoo", "batched")
+            }
+            for model in models.values():  # K-FAC's cold-start SGD updates (cheaper) and first eigh untimed
+                warmup = model.policy.optimizer.optimizers[0].cold_iters + 1
+                model.learn(n_steps * games * warmup)
+            steppers = {}
+            for backend, model in models.items():
 
-        def one_update(_: int, model=model) -> None:
-            model.learn(n_steps * games, reset_num_timesteps=False)
+                def one_update(_: int, model=model, games=games) -> None:
+                    model.learn(n_steps * games, reset_num_timesteps=False)
 
-        steppers[backend] = one_update
-    # each "step" is one rollout of n_steps per game plus one update: n_steps * games joint steps
-    rates = best_rates(steppers, {b: n_steps * games for b in models}, seconds, repeats)
-    ratio = rates["batched"].per_second / rates["pettingzoo"].per_second
-    return "\n".join(
-        [
-            "| backend | games | rollout length | joint steps/s incl. learning |",
-            "| --- | ---: | ---: | ---: |",
-            *(f"| {b} | {games} | {n_steps} | {_fmt(rates[b].per_second)} |" for b in ("pettingzoo", "batched")),
-            "",
-            f"batched / PettingZoo: {ratio:,.1f}x (issue 6's target: >= 20x; {'met' if ratio >= 20 else 'not met'}). "
-            "MACK with the coop-nav zoo hyperparameters, one K-FAC update per rollout, one CPU core.",
-        ]
-    )
+                steppers[backend] = one_update
+            # each "step" is one rollout of n_steps per game plus one update: n_steps * games joint steps
+            rates = best_rates(steppers, {b: n_steps * games for b in models}, seconds, repeats)
+            for model in models.values():
+                model.env.close()
+            ratio = rates["batched"].per_second / rates["pettingzoo"].per_second
+            ratios.append((ratio, net_name, games))
+            lines.append(
+                f"| {net_name} | {games} | {_fmt(rates['pettingzoo'].per_second)} | "
+                f"{_fmt(rates['batched'].per_second)} | {ratio:,.1f}x |"
+            )
+    best, best_net, best_games = max(ratios)
+    lines += [
+        "",
+        "Joint steps/s including learning: MACK with the coop-nav zoo hyperparameters "
+        f"(`zoo_configs/mack.yml`: {n_steps}-step rollouts, one K-FAC update per rollout), one CPU core, each "
+        "figure the best of the interleaved rounds. The PettingZoo backend steps the real mpe2 games one by "
+        "one, so its rate is bounded by mpe2's (~3,700/s, above) whatever MACK costs; the batched backend's "
+        "rate is bounded by MACK's own learning cost.",
+        "",
+        f"Issue 6's target, batched / PettingZoo >= 20x: best {best:,.1f}x ({best_net}, {best_games} games); "
+        f"{'met' if best >= 20 else 'not met'} there, "
+        + (
+            "not met by every configuration above."
+            if min(r for r, _, _ in ratios) < 20
+            else "and by every configuration above."
+        ),
+    ]
+    return "\n".join(lines)
 
 
 def machine() -> str:
@@ -268,8 +298,10 @@ def main(argv: list[str] | None = None) -> str:
         default=True,
         help="also measure end-to-end MACK training on coop-nav on both backends",
     )
-    parser.add_argument("--mack-games", type=int, default=64, help="games of the MACK measurement")
-    parser.add_argument("--mack-seconds", type=float, default=20.0, help="time spent on each MACK measurement")
+    parser.add_argument(
+        "--mack-games", type=int, nargs="+", default=[64, 1024], help="game counts of the MACK measurement"
+    )
+    parser.add_argument("--mack-seconds", type=float, default=30.0, help="time spent on each MACK measurement")
     args = parser.parse_args(argv)
     pin_to_one_cpu()
     started = datetime.datetime.now().astimezone()
@@ -297,7 +329,13 @@ def main(argv: list[str] | None = None) -> str:
     )
     if args.mack:
         doc += "\n".join(
-            ["", "## End-to-end MACK training (coop-nav)", "", mack_section(args.mack_games, args.mack_seconds, 2), ""]
+            [
+                "",
+                "## End-to-end MACK training (coop-nav)",
+                "",
+                mack_section(tuple(args.mack_games), args.mack_seconds, 2),
+                "",
+            ]
         )
     print()
     print(doc)

@@ -312,3 +312,19 @@ def test_bad_inputs(toy_demos):
         MAGAIL("MlpPolicy", make_vec_env("coop-nav"), discriminator="zero-sum")
     with pytest.raises(TypeError, match="Demonstrations dataset"):
         MAGAIL("MlpPolicy", venv, demonstrations=42).learn(10)
+
+
+def test_magail_takes_every_mack_keyword(toy_demos):
+    """MAGAIL's generator is MACK: each of MACK's constructor keywords is accepted and reaches the model."""
+    import inspect
+
+    from sb3_magail import MACK
+
+    mack_params = set(inspect.signature(MACK.__init__).parameters) - {"self"}
+    magail_params = set(inspect.signature(MAGAIL.__init__).parameters)
+    assert mack_params <= magail_params, sorted(mack_params - magail_params)
+    venv = make_vec_env(toy_factory, n_envs=2, seed=0)
+    model = MAGAIL(
+        "MlpPolicy", venv, demonstrations=toy_demos, normalize_advantage=True, fisher_batch_size=32, vf_fisher_coef=0.5
+    )
+    assert model.normalize_advantage and model.fisher_batch_size == 32 and model.vf_fisher_coef == 0.5

@@ -85,6 +85,9 @@ class MAGAIL(MACK):
     :param policy_sharing: policy-sharing mode (see MACK)
     :param lr_decay: ``"linear"`` or ``"constant"``
     :param vf_warmup_updates: first updates that train only the critics (see MACK)
+    :param vf_fisher_coef: weight of the value head's sampled Fisher (see MACK)
+    :param fisher_batch_size: agent samples of K-FAC's sampled-Fisher pass (see MACK)
+    :param normalize_advantage: normalize advantages per group (see MACK)
     :param stats_window_size: episodes averaged in ``rollout/`` logs
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: extra policy arguments
@@ -127,6 +130,9 @@ class MAGAIL(MACK):
         policy_sharing: str | list[list[int]] = "task",
         lr_decay: str = "linear",
         vf_warmup_updates: int = 0,
+        vf_fisher_coef: float = 1.0,
+        fisher_batch_size: int | None = 1024,
+        normalize_advantage: bool = False,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -184,6 +190,9 @@ class MAGAIL(MACK):
             policy_sharing=policy_sharing,
             lr_decay=lr_decay,
             vf_warmup_updates=vf_warmup_updates,
+            vf_fisher_coef=vf_fisher_coef,
+            fisher_batch_size=fisher_batch_size,
+            normalize_advantage=normalize_advantage,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
