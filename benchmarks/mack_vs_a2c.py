@@ -10,8 +10,7 @@ number of *joint* environment steps, for every seed, all in one run::
 Methods and the choices that make them comparable:
 
 - ``MACK``: the zoo's ``coop-nav`` entry (``zoo_configs/mack.yml``: the authors' gamma 0.95, n_steps 25,
-  ent_coef 0, actor 128-128 and centralized critic 256-256; K-FAC lr 1.0 with linear decay, KL clip 0.1 and
-  eigendecompositions every 5 updates),
+  ent_coef 0, actor 128-128 and centralized critic 256-256; K-FAC lr 1.0 with linear decay and KL clip 0.1),
   role sharing (one actor for the three identical agents), MACK's other defaults (e.g. the sampled Fisher on
   1024 random agent samples per update). ``num_timesteps`` counts joint steps, so it learns ``budget``.
 - ``MACK-small``: MACK as above with actor and critic of SB3's default ``MlpPolicy`` widths (64-64), so that
@@ -20,8 +19,8 @@ Methods and the choices that make them comparable:
 - ``A2C``: SB3's A2C, one ``MlpPolicy`` shared by every slot (each agent slot is an SB3 env, the critic sees only
   the agent's own observation), SB3 defaults except ``n_steps=25``: one update then sees
   ``25 x 3G`` agent samples, exactly MACK's batch (``25 x G`` joint samples x 3 agents).
-- ``MACK-Tf1``: MACK as above with K-FAC's eigendecompositions at every update (the class default and the
-  authors' setting) instead of the zoo's every 5 updates: the speed and score cost of that amortization.
+- ``MACK-Tf5``: MACK as above with K-FAC's eigendecompositions every 5 updates instead of every update (the
+  class default, the authors' setting): what amortizing them gains in speed and costs in score.
 - ``A2C-wide``: A2C as above with MACK's widths (actor 128-128, critic 256-256), the like-for-like speed
   reference for MACK.
 - ``PPO``: SB3's PPO, the same sharing, SB3 defaults except ``n_steps=25`` (the same 4,800-sample rollout at
@@ -42,7 +41,7 @@ Measurements per (method, seed):
   expert of ``docs/experts.json``;
 - env-steps/s: joint steps learned / wall time of ``learn()``, split into rollout and update time by a callback.
 
-Methods run interleaved within each seed (MACK, A2C, PPO, MACK-small, A2C-wide, MACK-Tf1 for seed 0, then seed 1,
+Methods run interleaved within each seed (MACK, A2C, PPO, MACK-small, A2C-wide, MACK-Tf5 for seed 0, then seed 1,
 ...), so slow phases of a shared machine hit them alike; torch, BLAS and OpenMP use one thread.
 """
 
@@ -81,7 +80,7 @@ from sb3_magail.training import load_hyperparams  # noqa: E402
 TASK = "coop-nav"
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "results-mack.md"
-METHODS = ("MACK", "A2C", "PPO", "MACK-small", "A2C-wide", "MACK-Tf1")
+METHODS = ("MACK", "A2C", "PPO", "MACK-small", "A2C-wide", "MACK-Tf5")
 #: MACK-small: SB3's default MlpPolicy widths (64-64) for actor and critic, A2C's networks
 SMALL_NET_ARCH = {"pi": [64, 64], "vf": [64, 64]}
 #: A2C-wide: the authors' MACK widths (actor 128-128, critic 256-256), MACK's networks
@@ -144,12 +143,12 @@ def mack_kwargs() -> tuple[int, dict]:
 def build(method: str, venv, seed: int, n_games: int) -> tuple[BaseAlgorithm, int]:
     """The model of ``method`` on ``venv`` and its ``learn()`` budget factor (slots per joint step)."""
     n_agents = venv.agent_layout.n_agents
-    if method in ("MACK", "MACK-small", "MACK-Tf1"):
+    if method in ("MACK", "MACK-small", "MACK-Tf5"):
         _, hp = mack_kwargs()
         if method == "MACK-small":
             hp["policy_kwargs"] = {**hp.get("policy_kwargs", {}), "net_arch": SMALL_NET_ARCH}
-        if method == "MACK-Tf1":
-            hp["kfac_kwargs"] = {**hp.get("kfac_kwargs", {}), "Tf": 1}
+        if method == "MACK-Tf5":
+            hp["kfac_kwargs"] = {**hp.get("kfac_kwargs", {}), "Tf": 5}
         return MACK("MlpPolicy", venv, seed=seed, **hp), 1
     if method == "A2C":
         return A2C("MlpPolicy", venv, n_steps=N_STEPS, seed=seed), n_agents

@@ -44,10 +44,6 @@ coop-nav:
   learning_rate: 1.0
   kfac_kwargs:
     kl_clip: 0.1
-    # eigendecompositions every 5 updates instead of every update: the factors are running averages (decay
-    # 0.99) that move ~1% per update, and Baselines' ACKTR, whose "every step" the class default keeps, ran
-    # them asynchronously, off the update's critical path (MACK-Tf1 in docs/results-mack.md: the cost of Tf 1)
-    Tf: 5
   ent_coef: 0.0
 
 coop-comm:
