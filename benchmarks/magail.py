@@ -274,12 +274,22 @@ def train_run(
     return record, model
 
 
-def run_cell(results: Results, task: str, n_demos: int, seed: int, args: argparse.Namespace) -> None:
-    """The centralized run (and the BC row from it) and the decentralized run of one (task, demos, seed)."""
+def cell_records(
+    task: str, n_demos: int, seed: int, args: argparse.Namespace, recorded: set[str], on_record=None
+) -> dict[str, dict[str, Any]]:
+    """The records of one (task, demos, seed) not in ``recorded``: the centralized run (and the BC row from it)
+    and the decentralized run. ``on_record(key, record)`` is called as each one is finished."""
+    out: dict[str, dict[str, Any]] = {}
+
+    def add(key: str, record: dict[str, Any]) -> None:
+        out[key] = record
+        if on_record is not None:
+            on_record(key, record)
+
     for method in ("centralized MAGAIL", "decentralized MAGAIL"):
         key = run_key(task, n_demos, method, seed)
         needed = [key] if method != "centralized MAGAIL" else [key, run_key(task, n_demos, "BC", seed)]
-        if all(k in results.runs for k in needed):
+        if all(k in recorded for k in needed):
             continue
 
         def record_bc(model: MAGAIL, bc_seconds: float, bc_fingerprint: str) -> None:
@@ -288,40 +298,70 @@ def run_cell(results: Results, task: str, n_demos: int, seed: int, args: argpars
             rng_state = th.random.get_rng_state()
             bc, eval_seconds = score(model, task, seed, args)
             th.random.set_rng_state(rng_state)
-            results.runs[run_key(task, n_demos, "BC", seed)] = {
-                "task": task,
-                "n_demos": n_demos,
-                "method": "BC",
-                "seed": seed,
-                "backend": args.backend,
-                **bc,
-                "timesteps": 0,
-                "bc_seconds": bc_seconds,
-                "train_seconds": bc_seconds,
-                "eval_seconds": eval_seconds,
-                "bc_fingerprint": bc_fingerprint,
-                "hyperparameters": hyperparameters(model),
-            }
-            results.save()
+            add(
+                run_key(task, n_demos, "BC", seed),
+                {
+                    "task": task,
+                    "n_demos": n_demos,
+                    "method": "BC",
+                    "seed": seed,
+                    "backend": args.backend,
+                    **bc,
+                    "timesteps": 0,
+                    "bc_seconds": bc_seconds,
+                    "train_seconds": bc_seconds,
+                    "eval_seconds": eval_seconds,
+                    "bc_fingerprint": bc_fingerprint,
+                    "hyperparameters": hyperparameters(model),
+                },
+            )
             say(f"{task} {n_demos} demos seed {seed} BC: {bc['team_mean']:.2f} ({bc_seconds:.0f} s)")
 
         on_bc = record_bc if method == "centralized MAGAIL" else None
         record, _ = train_run(task, n_demos, method, seed, args.budget, args.backend, args, on_bc=on_bc)
-        results.runs[key] = record
-        results.save()
-        results.run_seconds.append(record["train_seconds"] + record["eval_seconds"])
-        remaining = sum(
-            run_key(t, d, m, s) not in results.runs
-            for t in args.tasks
-            for d in args.demos
-            for s in args.seeds
-            for m in DISCRIMINATORS
-        )
+        add(key, record)
         say(
             f"{task} {n_demos} demos seed {seed} {method}: {record['team_mean']:.2f} "
-            f"({record['learn_seconds']:.0f} s, {record['steps_per_second']:,.0f} steps/s); "
-            f"{remaining} MAGAIL runs left, ~{np.mean(results.run_seconds) * remaining / 60:.0f} min"
+            f"({record['learn_seconds']:.0f} s, {record['steps_per_second']:,.0f} steps/s)"
         )
+    return out
+
+
+def _cell_worker(task: str, n_demos: int, seed: int, args: argparse.Namespace, recorded: set[str]):
+    """``cell_records`` in a worker process of ``--jobs`` (one torch thread, like the parent)."""
+    th.set_num_threads(1)
+    return cell_records(task, n_demos, seed, args, recorded)
+
+
+def run_cells(results: Results, args: argparse.Namespace) -> None:
+    """Every (task, demos, seed) cell, ``--jobs`` at a time; results are saved as they arrive."""
+    cells = [(t, d, s) for t in args.tasks for d in args.demos for s in args.seeds]
+
+    def remaining() -> int:
+        return sum(run_key(t, d, m, s) not in results.runs for t, d, s in cells for m in DISCRIMINATORS)
+
+    def store(key: str, record: dict[str, Any]) -> None:
+        results.runs[key] = record
+        results.save()
+        args.out.write_text(render(results, args))
+        if "learn_seconds" in record:
+            results.run_seconds.append(record["train_seconds"] + record["eval_seconds"])
+            left = remaining()
+            eta = np.mean(results.run_seconds) * left / 60 / max(1, args.jobs)
+            say(f"{left} MAGAIL runs left, ~{eta:.0f} min")
+
+    if args.jobs <= 1:
+        for task, n_demos, seed in cells:
+            cell_records(task, n_demos, seed, args, set(results.runs), on_record=store)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_cell_worker, *cell, args, set(results.runs)) for cell in cells]
+        for future in as_completed(futures):
+            for key, record in future.result().items():
+                store(key, record)
 
 
 def backend_check(results: Results, args: argparse.Namespace) -> None:
@@ -626,6 +666,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--out", type=Path, default=None, help="markdown output (the JSON goes next to it)")
     parser.add_argument("--resume", action="store_true", help="skip the runs already recorded in the JSON")
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="(task, demos, seed) cells trained at once in worker processes, one core each (steps/s then "
+        "reflect the shared machine)",
+    )
     parser.add_argument("--render-only", action="store_true", help="only rewrite the markdown from the JSON")
     args = parser.parse_args(argv)
     if args.quick:
@@ -659,10 +706,7 @@ def main(argv: list[str] | None = None) -> int:
         for task in args.tasks:
             for seed in args.seeds:
                 measure_references(results, task, seed, args)
-            for n_demos in args.demos:
-                for seed in args.seeds:
-                    run_cell(results, task, n_demos, seed, args)
-                    args.out.write_text(render(results, args))
+        run_cells(results, args)
         if args.backend_check:
             backend_check(results, args)
     finally:

@@ -71,7 +71,9 @@ class MAGAIL(MACK):
     :param gradient_penalty: zero-centred gradient-penalty coefficient (0 disables)
     :param bc_pretrain_steps: behaviour-cloning (Adam) steps before adversarial training (0 disables). The
         authors used 500; on coop-comm with 200 demonstrations 500 steps of 256 samples leave the listener
-        underfit (NLL 0.77, normalized score 0.94) while 2000-5000 reach 0.99, so the default is 3000
+        underfit (NLL 0.77, normalized score 0.94) while 2000-5000 reach 0.99; on coop-nav 3000 steps are
+        still underfit (0.46 against 0.56 at 10000 steps with 200 demonstrations), so the default is 10000
+        (``docs/magail.md``)
     :param bc_batch_size: BC minibatch size (joint samples)
     :param bc_learning_rate: BC (Adam) learning rate
     :param learning_rate: MACK's K-FAC learning rate (see :class:`~sb3_magail.mack.MACK`)
@@ -116,7 +118,7 @@ class MAGAIL(MACK):
         gen_buffer_size: int | None = None,
         label_smoothing: float = 0.0,
         gradient_penalty: float = 0.0,
-        bc_pretrain_steps: int = 3000,
+        bc_pretrain_steps: int = 10000,
         bc_batch_size: int = 256,
         bc_learning_rate: float = 1e-3,
         learning_rate: float | Schedule = 0.1,
