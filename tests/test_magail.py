@@ -111,6 +111,29 @@ def test_centralized_shares_reward_decentralized_does_not():
     assert not th.allclose(r1[:, 1], r2[:, 1])
 
 
+@pytest.mark.parametrize("cls", [CentralizedDiscriminator, DecentralizedDiscriminator])
+def test_state_only_discriminator_ignores_actions_and_learns_states(cls):
+    layout = make_vec_env("coop-comm").agent_layout
+    disc = cls(layout, use_actions=False)
+    batch = samples(layout, 64, 0)
+    other_actions = samples(layout, 64, 2)
+    other_actions = JointSamples(batch.obs, other_actions.actions)
+    th.testing.assert_close(disc.logits(batch), disc.logits(other_actions))  # actions are not an input
+    first = disc.nets[0][0][0] if cls is DecentralizedDiscriminator else disc.net[0][0]
+    assert first.in_features == (3 if cls is DecentralizedDiscriminator else 3 + 11)
+    # expert and generator differ only in where they are: a state-only discriminator still separates them
+    expert = JointSamples(batch.obs + 1.0, batch.actions)
+    opt = th.optim.Adam(disc.parameters(), lr=1e-2)
+    losses = []
+    for _ in range(100):
+        loss, metrics = disc.loss(expert, batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert losses[-1] < 0.5 * losses[0] and metrics["disc_acc_expert"] > 0.9
+
+
 def test_decentralized_role_sharing_with_agent_indicator():
     layout = make_vec_env("predator-prey").agent_layout
     disc = DecentralizedDiscriminator(layout, sharing="task")

@@ -187,14 +187,22 @@ class CentralizedDiscriminator(MultiAgentDiscriminator):
     :param layout: the game's agent layout
     :param hidden: hidden layer sizes
     :param activation_fn: activation between hidden layers
+    :param use_actions: ``False`` for a state-only discriminator ``D(o_1..o_N)``: it can only tell the policy's
+        occupancy from the expert's by *where* the agents are, not by which actions they take there (as in
+        state-only adversarial imitation, e.g. Torabi et al. 2018's GAIfO); the actions then matter only
+        through the states they lead to
     """
 
     kind = "centralized"
 
-    def __init__(self, layout: AgentLayout, hidden: Sequence[int] = (128, 128), activation_fn=nn.ReLU):
+    def __init__(
+        self, layout: AgentLayout, hidden: Sequence[int] = (128, 128), activation_fn=nn.ReLU, use_actions: bool = True
+    ):
         super().__init__(layout, hidden, activation_fn)
         n = layout.n_agents
-        self.register_buffer("index", th.as_tensor(layout.feature_index(range(n), range(n))), persistent=False)
+        self.use_actions = bool(use_actions)
+        index = layout.feature_index(range(n), range(n) if self.use_actions else [])
+        self.register_buffer("index", th.as_tensor(index), persistent=False)
         trunk, out = mlp(int(self.index.numel()), self.hidden, activation_fn)
         self.net = nn.Sequential(trunk, nn.Linear(out, 1))
 
@@ -216,6 +224,7 @@ class DecentralizedDiscriminator(MultiAgentDiscriminator):
     :param activation_fn: activation between hidden layers
     :param sharing: ``"none"`` (one network per agent, the paper) or any policy-sharing mode of
         :meth:`AgentLayout.groups_for` (``"task"``, ``"role"``, ...)
+    :param use_actions: ``False`` for state-only discriminators ``D_i(o_i)`` (see :class:`CentralizedDiscriminator`)
     """
 
     kind = "decentralized"
@@ -226,12 +235,16 @@ class DecentralizedDiscriminator(MultiAgentDiscriminator):
         hidden: Sequence[int] = (128, 128),
         activation_fn=nn.ReLU,
         sharing: str | Sequence[Sequence[int]] = "none",
+        use_actions: bool = True,
     ):
         super().__init__(layout, hidden, activation_fn)
         self.groups = layout.groups_for(sharing)
+        self.use_actions = bool(use_actions)
         self.nets = nn.ModuleList()
         for g, members in enumerate(self.groups):
-            index = th.stack([th.as_tensor(layout.feature_index([i], [i])) for i in members])
+            index = th.stack(
+                [th.as_tensor(layout.feature_index([i], [i] if self.use_actions else [])) for i in members]
+            )
             self.register_buffer(f"index_{g}", index, persistent=False)
             indicator = len(members) if len(members) > 1 else 0
             trunk, out = mlp(int(index.shape[1]) + indicator, self.hidden, activation_fn)
@@ -277,6 +290,7 @@ class ZeroSumDiscriminator(CentralizedDiscriminator):
         hidden: Sequence[int] = (128, 128),
         activation_fn=nn.ReLU,
     ):
+        # no use_actions here: the zero-sum labels are defined by whose actions are paired on expert states
         super().__init__(layout, hidden, activation_fn)
         sides = [sorted(int(i) for i in side) for side in sides]
         if len(sides) != 2 or sorted(sides[0] + sides[1]) != list(range(layout.n_agents)) or not all(sides):

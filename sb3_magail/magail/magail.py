@@ -62,8 +62,9 @@ class MAGAIL(MACK):
     :param disc_batch_size: joint samples per side (expert / generator) in a discriminator minibatch
     :param disc_learning_rate: discriminator learning rate
     :param disc_optimizer: ``"adam"`` or ``"kfac"``
-    :param disc_kwargs: discriminator keywords (``hidden=[128, 128]``, ``sharing`` for decentralized, ``sides``
-        for zero-sum; sides default to the task's declaration)
+    :param disc_kwargs: discriminator keywords (``hidden=[128, 128]``, ``use_actions=False`` for a state-only
+        centralized or decentralized discriminator, ``sharing`` for decentralized, ``sides`` for zero-sum; sides
+        default to the task's declaration)
     :param gen_buffer_freshness: fraction of generator samples drawn from the current rollout; the rest come
         from a FIFO of earlier rollouts (the authors' code: 0.1; default 1.0 = current rollout only)
     :param gen_buffer_size: capacity of that FIFO in joint samples (default: 10 rollouts)
