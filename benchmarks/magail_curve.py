@@ -14,6 +14,11 @@ evaluated on the same seed once, at the start, and every row carries its normali
 touch the training env or torch's global random state (it is saved and restored around each evaluation), so a
 run with a curve trains exactly as one without. Torch, BLAS and OpenMP use one thread.
 
+``--true-reward`` is the oracle diagnostic: after the same BC, the actors are handed to a plain MACK with the
+same generator hyperparameters (the MAGAIL-only keywords dropped) that learns from the environment's true
+reward instead of the discriminator's. If that curve climbs where MAGAIL's does not, the learned reward is
+what limits MAGAIL; if both stall, the generator's RL is.
+
 The CSV (``--out``) has one row per evaluation: ``joint_steps, seconds, team_score, team_std, normalized``
 (``seconds`` is training wall time, evaluations excluded) and a comment header with the command, the
 hyperparameters and the references. An existing output is refused unless ``--overwrite`` is given.
@@ -22,6 +27,7 @@ hyperparameters and the references. An existing output is refused unless ``--ove
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import shlex
@@ -36,7 +42,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
-from sb3_magail import MAGAIL  # noqa: E402
+from sb3_magail import MACK, MAGAIL  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
@@ -85,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--discriminator", default="centralized")
     parser.add_argument("--magail-kwargs", default="{}", help="JSON of further MAGAIL(...) keywords")
+    parser.add_argument(
+        "--true-reward", action="store_true", help="oracle: MACK from the same BC actors on the true reward"
+    )
     parser.add_argument("--out", type=Path, default=None, help="CSV output (default: print only)")
     parser.add_argument("--overwrite", action="store_true")
     args = parser.parse_args(argv)
@@ -126,6 +135,12 @@ def main(argv: list[str] | None = None) -> int:
     model.pretrain_bc()
     print(f"BC ({model.bc_pretrain_steps} steps) took {time.perf_counter() - start:.1f} s", flush=True)
     measure(model, 0, 0.0)
+    if args.true_reward:
+        mack_keys = set(inspect.signature(MACK.__init__).parameters) - {"self", "policy", "env"}
+        mack_kwargs = {k: v for k, v in extra.items() if k in mack_keys}
+        oracle = MACK("MlpPolicy", venv, seed=args.seed, **mack_kwargs)
+        oracle.policy.load_state_dict(model.policy.state_dict())  # the BC actors (and untrained critics)
+        model = oracle
     curve = Curve(int(args.eval_every), measure)
     model.learn(int(args.budget), callback=curve)
     measure(model, model.num_timesteps, curve.train_seconds)
@@ -134,7 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         header = [
             f"# command: python benchmarks/magail_curve.py {shlex.join(sys.argv[1:] if argv is None else argv)}",
-            f"# {args.task}, {args.demos} demonstrations, seed {args.seed}, {args.discriminator} discriminator, "
+            f"# {args.task}, {args.demos} demonstrations, seed {args.seed}, "
+            f"{'true reward (oracle)' if args.true_reward else args.discriminator + ' discriminator'}, "
             f"{args.n_envs} games, batched backend; MAGAIL keywords {json.dumps(extra)}",
             f"# references on evaluation seed {eval_seed} ({args.episodes} episodes): random {random_score:.4f}, "
             f"expert {expert_score:.4f}; joint_steps 0 = right after BC",

@@ -246,6 +246,7 @@ def test_end_to_end_moves_policy_towards_expert(toy_demos):
         disc_learning_rate=1e-3,
         learning_rate=1.0,  # large natural steps (KL clip 0.1) so that a small budget shows the trend
         kfac_kwargs={"kl_clip": 0.1},
+        vf_warmup_updates=0,  # no BC here, so no fitted actors to protect while the critic warms up
     )
     before = action_probs(model, make_vec_env(toy_factory, n_envs=16))
     model.learn(6_000)

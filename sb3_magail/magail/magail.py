@@ -37,6 +37,8 @@ _log = logging.getLogger(__name__)
 
 #: bundled demonstration episodes used when none are given for a registered task
 DEFAULT_DEMO_EPISODES = 200
+#: MAGAIL's K-FAC KL clip unless ``kfac_kwargs`` sets one (MACK's, the authors', is 0.001)
+DEFAULT_KL_CLIP = 0.01
 
 
 def _magail_hyperparams(task_id: str) -> dict[str, Any]:
@@ -50,6 +52,12 @@ class MAGAIL(MACK):
 
     Paper: https://arxiv.org/abs/1807.09936
 
+    The generator defaults differ from MACK's (the authors'): many small updates (``n_steps=10``, constant
+    K-FAC lr 0.25 with KL clip 0.01, the critics fitted alone for the first 100 updates after BC), the bounded
+    ``logd`` reward and 5 discriminator steps at 1e-3 per iteration. With the authors' settings MAGAIL did
+    not move away from its BC start on coop-nav within this project's budgets; these are the settings that
+    did (``docs/magail.md``, "Choosing the defaults").
+
     :param policy: ``"MlpPolicy"`` or a MACK policy class
     :param env: a multi-agent VecEnv or a registered task id (then its ``zoo_configs/magail.yml`` entry picks
         the number of games and the backend)
@@ -57,7 +65,8 @@ class MAGAIL(MACK):
         task name; ``None`` uses the task's bundled set (first ``DEFAULT_DEMO_EPISODES`` episodes) for a
         registered task and raises at ``learn()`` otherwise
     :param discriminator: ``"centralized"``, ``"decentralized"`` or ``"zero-sum"``
-    :param reward: reward transform of the logits: ``"gail"`` (-log(1-D)), ``"logd"``, ``"2d-1"``, ``"airl"``
+    :param reward: reward transform of the logits: ``"logd"`` (log D, default), ``"gail"`` (-log(1-D)),
+        ``"2d-1"``, ``"airl"``
     :param n_disc_updates: discriminator minibatch steps per iteration
     :param disc_batch_size: joint samples per side (expert / generator) in a discriminator minibatch
     :param disc_learning_rate: discriminator learning rate
@@ -84,7 +93,7 @@ class MAGAIL(MACK):
     :param ent_coef: entropy coefficient
     :param vf_coef: value-loss coefficient
     :param max_grad_norm: gradient-norm clipping inside K-FAC
-    :param kfac_kwargs: further K-FAC keywords
+    :param kfac_kwargs: further K-FAC keywords; ``kl_clip`` defaults to ``DEFAULT_KL_CLIP`` (0.01) unless set
     :param policy_sharing: policy-sharing mode (see MACK)
     :param lr_decay: ``"linear"`` or ``"constant"``
     :param vf_warmup_updates: first updates that train only the critics (see MACK)
@@ -109,10 +118,10 @@ class MAGAIL(MACK):
         env: GymEnv | str | None = None,
         demonstrations: Any = None,
         discriminator: str = "centralized",
-        reward: str = "gail",
-        n_disc_updates: int = 1,
+        reward: str = "logd",
+        n_disc_updates: int = 5,
         disc_batch_size: int = 1000,
-        disc_learning_rate: float = 3e-4,
+        disc_learning_rate: float = 1e-3,
         disc_optimizer: str = "adam",
         disc_kwargs: dict[str, Any] | None = None,
         gen_buffer_freshness: float = 1.0,
@@ -122,8 +131,8 @@ class MAGAIL(MACK):
         bc_pretrain_steps: int = 10000,
         bc_batch_size: int = 256,
         bc_learning_rate: float = 1e-3,
-        learning_rate: float | Schedule = 0.1,
-        n_steps: int = 50,
+        learning_rate: float | Schedule = 0.25,
+        n_steps: int = 10,
         gamma: float = 0.99,
         gae_lambda: float = 1.0,
         ent_coef: float = 0.0,
@@ -131,8 +140,8 @@ class MAGAIL(MACK):
         max_grad_norm: float = 0.5,
         kfac_kwargs: dict[str, Any] | None = None,
         policy_sharing: str | list[list[int]] = "task",
-        lr_decay: str = "linear",
-        vf_warmup_updates: int = 0,
+        lr_decay: str = "constant",
+        vf_warmup_updates: int = 100,
         vf_fisher_coef: float = 1.0,
         fisher_batch_size: int | None = 1024,
         normalize_advantage: bool = False,
@@ -189,7 +198,7 @@ class MAGAIL(MACK):
             ent_coef=ent_coef,
             vf_coef=vf_coef,
             max_grad_norm=max_grad_norm,
-            kfac_kwargs=kfac_kwargs,
+            kfac_kwargs={"kl_clip": DEFAULT_KL_CLIP, **(kfac_kwargs or {})},
             policy_sharing=policy_sharing,
             lr_decay=lr_decay,
             vf_warmup_updates=vf_warmup_updates,
