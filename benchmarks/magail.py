@@ -1,9 +1,9 @@
 """MAGAIL vs BC on the cooperative particle tasks: issue 5's acceptance benchmark (writes ``docs/results-magail.md``).
 
 For every task (``coop-comm``, ``coop-nav``), number of bundled demonstration episodes (100, 200) and seed
-(0, 1, 2), all in one process::
+(0, 1, 2), in one process (or ``--jobs`` worker processes)::
 
-    python benchmarks/magail.py                       # the full run (30-40 min on 2 shared cores), writes docs/
+    python benchmarks/magail.py --jobs 2              # the full run (~35 min on 2 cores), writes docs/
     python benchmarks/magail.py --quick               # smoke run: tiny budget, 1 seed, 20 episodes, /tmp output
     python benchmarks/magail.py --resume              # skip the runs already in docs/results-magail.json
     python benchmarks/magail.py --render-only         # rewrite docs/results-magail.md from the JSON
@@ -33,11 +33,12 @@ Backend check (``--backend-check``, on by default): coop-comm, 200 demonstration
 backends are step-for-step identical given the same seed, so the two scores (and the trained weights) should
 match up to floating-point noise.
 
-Default budget, 3e5 joint steps per MAGAIL run (the paper: 5.5e7; issue 5 allows up to 5e6): on this 2-core
-machine, shared with other trainings (load average ~7), MAGAIL learned at ~3,400 joint steps/s in ``--quick``
-measurements, so the 24 runs take ~37 min plus ~2 min of BC, evaluations and the backend check; 5e5 would have
-been ~1 h, too close to the time allowed for the whole benchmark. The recorded full run took 28 min (load ~3,
-~5,200 steps/s).
+Default budget, 3e5 joint steps per MAGAIL run (the paper: 5.5e7; issue 5 allows up to 5e6). With the
+class defaults (10-step rollouts: many small updates) MAGAIL learns at ~2,500-3,000 joint steps/s on one core
+of this machine, so a run takes ~2 min plus ~20 s of BC per policy group and its evaluation; ``--jobs 2``
+trains two (task, demos, seed) cells at once, which puts the 24 runs at ~35 min. The curves of
+``benchmarks/magail_curve.py`` (``docs/magail.md``) show coop-nav's MAGAIL flat from ~2e5 to 2e6 steps, so a
+larger budget would not change this table's conclusions.
 
 Results are written to ``<out>.json`` after every finished run, and the markdown is re-rendered from it, so a
 crash or kill loses at most the run in progress; ``--resume`` skips the runs already recorded there (with the
