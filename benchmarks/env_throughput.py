@@ -245,8 +245,8 @@ def mack_section(game_counts: tuple[int, ...], seconds: float, repeats: int) -> 
         "Joint steps/s including learning: MACK with the coop-nav zoo hyperparameters "
         f"(`zoo_configs/mack.yml`: {n_steps}-step rollouts, one K-FAC update per rollout), one CPU core, each "
         "figure the best of the interleaved rounds. The PettingZoo backend steps the real mpe2 games one by "
-        "one, so its rate is bounded by mpe2's (~3,700/s, above) whatever MACK costs; the batched backend's "
-        "rate is bounded by MACK's own learning cost.",
+        "one, so its rate is bounded by the PettingZoo VecEnv row of the table above whatever MACK costs; the "
+        "batched backend's rate is bounded by MACK's own learning cost.",
         "",
         f"Issue 6's target, batched / PettingZoo >= 20x: best {best:,.1f}x ({best_net}, {best_games} games); "
         f"{'met' if best >= 20 else 'not met'} there, "
