@@ -315,14 +315,26 @@ def test_rollout_values_are_the_same_step_centralized_values():
 def test_fisher_subsample_estimates_the_full_batch_factors():
     venv = make_vec_env("coop-nav", n_envs=64, seed=0, backend="batched")
     factors = {}
-    for size in (None, 1024):
+    for size in (None, 1024, 16):
         model = MACK("MlpPolicy", venv, n_steps=25, fisher_batch_size=size, seed=0)
         model.learn(64 * 25)
         opt = model.policy.optimizer.optimizers[0]
         factors[size] = {name: opt.factors(name) for name in opt.layer_names}
-    for name, (A_full, G_full) in factors[None].items():
-        A_sub, G_sub = factors[1024][name]
-        assert th.linalg.matrix_norm(A_sub - A_full) < 0.2 * th.linalg.matrix_norm(A_full), name  # 16 rows: 0.4-0.9
-        assert th.linalg.matrix_norm(G_sub - G_full) < 0.35 * th.linalg.matrix_norm(G_full), name
+
+    def relative_errors(size):
+        errors = {}
+        for name, (A_full, G_full) in factors[None].items():
+            A_sub, G_sub = factors[size][name]
+            errors[name] = (
+                float(th.linalg.matrix_norm(A_sub - A_full) / th.linalg.matrix_norm(A_full)),
+                float(th.linalg.matrix_norm(G_sub - G_full) / th.linalg.matrix_norm(G_full)),
+            )
+        return errors
+
+    for name, (a_err, g_err) in relative_errors(1024).items():
+        assert a_err < 0.2 and g_err < 0.35, (name, a_err, g_err)
+    # the bounds discriminate: 16 samples per update miss them on every hidden layer's A
+    tiny = relative_errors(16)
+    assert all(tiny[name][0] > 0.2 for name in ("actor.0", "actor.2", "critic.0", "critic.2")), tiny
     with pytest.raises(ValueError, match="fisher_batch_size"):
         MACK("MlpPolicy", venv, fisher_batch_size=0)

@@ -79,8 +79,8 @@ class MACK(OnPolicyAlgorithm):
         Fisher (statistics) pass, or ``None`` for the whole rollout as in ACKTR. The factors are running
         averages over many updates (``stats_decay`` 0.99), so a subsample estimates them almost as well at a
         fraction of the cost of a second backward over the whole batch (``tests/test_mack.py`` compares one
-        update's factors with the whole-rollout ones: within 20% for A, 35% for G, against 40-140% at 16
-        samples).
+        update's factors with the whole-rollout ones: within 20% for A and 35% for G, bounds that 16 samples
+        miss on every hidden layer's A).
     :param normalize_advantage: normalize advantages per group (the authors did not)
     :param vf_warmup_updates: number of first updates that train only the critics (policy loss weight 0);
         useful after pretraining the actors (MAGAIL's BC), so that the first policy steps use a fitted baseline
