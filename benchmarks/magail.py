@@ -34,8 +34,9 @@ backends are step-for-step identical given the same seed, so the two scores (and
 match up to floating-point noise.
 
 Default budget, 3e5 joint steps per MAGAIL run (the paper: 5.5e7; issue 5 allows up to 5e6). With the
-class defaults (10-step rollouts: many small updates) MAGAIL learns at ~2,500-3,000 joint steps/s on one core
-of this machine, so a run takes ~2 min plus ~20 s of BC per policy group and its evaluation; ``--jobs 2``
+class defaults (10-step rollouts: many small updates) MAGAIL learned at ~1,900-2,900 joint steps/s per job
+in the recorded ``--jobs 2`` run (decentralized and coop-comm runs the slower), so a run takes 2-3 min plus
+~20-30 s of BC and its evaluation; ``--jobs 2``
 trains two (task, demos, seed) cells at once, which puts the 24 runs at ~35 min. The curves of
 ``benchmarks/magail_curve.py`` (``docs/magail.md``) show coop-nav's MAGAIL flat from ~2e5 to 2e6 steps, so a
 larger budget would not change this table's conclusions.
