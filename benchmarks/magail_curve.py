@@ -19,6 +19,12 @@ same generator hyperparameters (the MAGAIL-only keywords dropped) that learns fr
 reward instead of the discriminator's. If that curve climbs where MAGAIL's does not, the learned reward is
 what limits MAGAIL; if both stall, the generator's RL is.
 
+``--expert-model PATH`` is the paper's protocol for a task whose shipped expert is analytic: the expert is a
+MACK checkpoint (e.g. from ``sb3-magail train-expert coop-nav --out runs/mack-coop-nav.zip``), its ``--demos``
+demonstrations are collected here (deterministic actions, batched backend, the bundled set's collection seed)
+instead of loading the bundled ones, and normalized scores use that expert's score with the same deterministic
+actions (as ``docs/experts.md`` measures the shipped MACK experts).
+
 The CSV (``--out``) has one row per evaluation: ``joint_steps, seconds, team_score, team_std, normalized``
 (``seconds`` is training wall time, evaluations excluded) and a comment header with the command, the
 hyperparameters and the references. An existing output is refused unless ``--overwrite`` is given.
@@ -43,7 +49,8 @@ import torch as th  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 from sb3_magail import MACK, MAGAIL  # noqa: E402
-from sb3_magail.data import load_demonstrations  # noqa: E402
+from sb3_magail.cli import BUNDLED_SEEDS  # noqa: E402
+from sb3_magail.data import collect_demonstrations, load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
@@ -94,6 +101,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--true-reward", action="store_true", help="oracle: MACK from the same BC actors on the true reward"
     )
+    parser.add_argument(
+        "--expert-model", type=Path, default=None, help="a MACK checkpoint as the expert (demos collected from it)"
+    )
     parser.add_argument("--out", type=Path, default=None, help="CSV output (default: print only)")
     parser.add_argument("--overwrite", action="store_true")
     args = parser.parse_args(argv)
@@ -109,10 +119,22 @@ def main(argv: list[str] | None = None) -> int:
 
     eval_seed = EVAL_SEED_OFFSET + args.seed
 
-    def score(policy):
-        return evaluate(policy, args.task, n_episodes=args.episodes, seed=eval_seed, backend="batched")
+    def score(policy, deterministic=False):
+        return evaluate(
+            policy, args.task, n_episodes=args.episodes, seed=eval_seed, backend="batched", deterministic=deterministic
+        )
 
-    random_score, expert_score = score("random").team_mean, score(make_expert(args.task)).team_mean
+    if args.expert_model is not None:
+        if not args.expert_model.is_file():
+            parser.error(f"--expert-model {args.expert_model} is not a file")
+        expert = MACK.load(args.expert_model, device="cpu")
+        demos = collect_demonstrations(
+            expert, args.task, args.demos, seed=BUNDLED_SEEDS[args.task], backend="batched", deterministic=True
+        )
+    else:
+        expert = make_expert(args.task)
+        demos = load_demonstrations(args.task, n_episodes=args.demos)
+    random_score, expert_score = score("random").team_mean, score(expert, deterministic=True).team_mean
     rows: list[tuple[int, float, float, float, float]] = []
 
     def measure(model, steps: int, seconds: float) -> None:
@@ -123,7 +145,6 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((int(steps), seconds, result.team_mean, result.team_std, norm))
         print(f"{steps:>9,} steps {seconds:7.1f} s  team {result.team_mean:7.2f}  normalized {norm:.3f}", flush=True)
 
-    demos = load_demonstrations(args.task, n_episodes=args.demos)
     venv = make_vec_env(args.task, n_envs=args.n_envs, seed=args.seed, backend="batched")
     model = MAGAIL("MlpPolicy", venv, demonstrations=demos, discriminator=args.discriminator, seed=args.seed, **extra)
     print(
@@ -151,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
             f"# command: python benchmarks/magail_curve.py {shlex.join(sys.argv[1:] if argv is None else argv)}",
             f"# {args.task}, {args.demos} demonstrations, seed {args.seed}, "
             f"{'true reward (oracle)' if args.true_reward else args.discriminator + ' discriminator'}, "
-            f"{args.n_envs} games, batched backend; MAGAIL keywords {json.dumps(extra)}",
+            f"{args.n_envs} games, batched backend; MAGAIL keywords {json.dumps(extra)}; expert "
+            f"{args.expert_model or 'shipped'}",
             f"# references on evaluation seed {eval_seed} ({args.episodes} episodes): random {random_score:.4f}, "
             f"expert {expert_score:.4f}; joint_steps 0 = right after BC",
             "joint_steps,seconds,team_score,team_std,normalized",
