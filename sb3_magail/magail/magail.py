@@ -31,6 +31,7 @@ from sb3_magail.magail.discriminators import (
     task_sides,
 )
 from sb3_magail.magail.reward_wrapper import DiscriminatorRewardWrapper
+from sb3_magail.magail.symmetries import task_symmetries
 
 SelfMAGAIL = TypeVar("SelfMAGAIL", bound="MAGAIL")
 _log = logging.getLogger(__name__)
@@ -84,6 +85,10 @@ class MAGAIL(MACK):
         underfit (NLL 0.77, normalized score 0.94) while 2000-5000 reach 0.99; on coop-nav 3000 steps are
         still underfit (0.46 against 0.56 at 10000 steps with 200 demonstrations), so the default is 10000
         (``docs/magail.md``)
+    :param augment: ``"symmetries"`` applies a random element of the task's symmetry group to every joint sample
+        of every BC and discriminator minibatch (expert and generator samples alike; see
+        :mod:`sb3_magail.magail.symmetries`, coop-nav only); ``None`` (default, the paper) trains on the samples
+        as they are
     :param bc_batch_size: BC minibatch size (joint samples)
     :param bc_learning_rate: BC (Adam) learning rate
     :param learning_rate: MACK's K-FAC learning rate (see :class:`~sb3_magail.mack.MACK`)
@@ -129,6 +134,7 @@ class MAGAIL(MACK):
         label_smoothing: float = 0.0,
         gradient_penalty: float = 0.0,
         bc_pretrain_steps: int = 10000,
+        augment: str | None = None,
         bc_batch_size: int = 256,
         bc_learning_rate: float = 1e-3,
         learning_rate: float | Schedule = 0.25,
@@ -165,6 +171,8 @@ class MAGAIL(MACK):
             raise ValueError(f"gen_buffer_freshness must be in (0, 1], got {gen_buffer_freshness}")
         if n_disc_updates < 0 or disc_batch_size < 1 or bc_pretrain_steps < 0:
             raise ValueError("n_disc_updates and bc_pretrain_steps must be >= 0 and disc_batch_size >= 1")
+        if augment not in (None, "symmetries"):
+            raise ValueError(f"augment must be None or 'symmetries', got {augment!r}")
         self._task_budget: int | None = None
         if isinstance(env, str):
             task = get_task(env)
@@ -185,6 +193,7 @@ class MAGAIL(MACK):
         self.label_smoothing = label_smoothing
         self.gradient_penalty = gradient_penalty
         self.bc_pretrain_steps = bc_pretrain_steps
+        self.augment = augment
         self.bc_batch_size = bc_batch_size
         self.bc_learning_rate = bc_learning_rate
         self.bc_done = False
@@ -226,6 +235,7 @@ class MAGAIL(MACK):
             self.disc_optimizer = KFAC(self.discriminator, lr=self.disc_learning_rate, kl_clip=None)
         else:
             self.disc_optimizer = th.optim.Adam(self.discriminator.parameters(), lr=self.disc_learning_rate)
+        self._augment_fn = task_symmetries(self.agent_layout) if self.augment == "symmetries" else None
         self._gen_fifo: list[JointSamples] = []
         self._expert: JointSamples | None = None
         self._disc_ep_info: list[float] = []
@@ -254,6 +264,7 @@ class MAGAIL(MACK):
             "_expert",
             "_gen_fifo",
             "_disc_ep_info",
+            "_augment_fn",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -339,7 +350,7 @@ class MAGAIL(MACK):
             loss = th.zeros(())
             for _ in range(n_steps):
                 rows = th.randint(0, n_samples, (min(batch_size, n_samples),), generator=generator).to(self.device)
-                batch = expert.select(rows, n_agents)
+                batch = self._augmented(expert.select(rows, n_agents))
                 dist = nets.distribution(self.policy.group_observations(batch.obs, g))
                 loss = -dist.log_prob(self.policy._group_actions(batch.actions, len(rows), g)).mean()
                 opt.zero_grad()
@@ -426,6 +437,9 @@ class MAGAIL(MACK):
                 self._gen_fifo.pop(0)
         return batches
 
+    def _augmented(self, samples: JointSamples) -> JointSamples:
+        return samples if self._augment_fn is None else self._augment_fn(samples)
+
     def _policy_sampler(self, obs: th.Tensor) -> th.Tensor:
         return self.policy.sample_actions(obs)[0]
 
@@ -434,6 +448,7 @@ class MAGAIL(MACK):
         self.discriminator.train()
         metrics_all: list[dict[str, float]] = []
         for expert, gen in self._disc_batches(self._generator_samples()):
+            expert, gen = self._augmented(expert), self._augmented(gen)
             loss, metrics = self.discriminator.loss(
                 expert,
                 gen,

@@ -1,0 +1,142 @@
+"""Symmetry augmentation of joint samples: the task's exact symmetries applied to demonstrations.
+
+A few hundred expert episodes are few for a network to generalize from: behaviour cloning on cooperative
+navigation reaches 0.59 of the expert after 100000 steps with its training NLL at 0.09, and MAGAIL's
+discriminator memorizes the expert's episodes (``benchmarks/disc_generalization.py``). When the game is
+symmetric, every transformed sample is as valid a demonstration as the original, so each minibatch can be
+drawn from the whole orbit of the data instead of the data alone.
+
+``MAGAIL(..., augment="symmetries")`` applies a fresh random element of the task's group to every joint
+sample of every behaviour-cloning and discriminator minibatch (expert and generator samples alike, so the
+discriminator also becomes invariant). Only tasks declared in :data:`TASK_SYMMETRIES` have one.
+
+Cooperative navigation (``simple_spread``, ``N`` agents and ``N`` landmarks) has three symmetries:
+
+- the square's 8 rotations and reflections (dihedral group D4) about the origin: mpe2 has no walls, draws the
+  initial positions uniformly from ``[-1, 1]^2``, moves the agents with isotropic dynamics and scores them with
+  Euclidean distances, and its 4 movement actions map onto each other;
+- relabelling the landmarks (the reward covers every landmark alike);
+- relabelling the agents (all agents share role, reward and dynamics).
+
+Each agent observes ``[v, p, l_1 - p, .., l_N - p, o_1 - p, .., o_{N-1} - p, c_1, .., c_{N-1}]`` (mpe2's
+``simple_spread.observation``: own velocity and position, landmarks, the *other* agents in index order, and their
+2-d communication, which navigation agents never use). A transformed joint sample rotates every spatial vector
+(not the communication), permutes the landmark blocks of every agent the same way, moves agent ``pi(i)``'s
+observation to slot ``i`` with its other-agent blocks re-ordered for its new index, and maps each action to the
+one pushing in the rotated direction. The analytic expert is equivariant under all of them up to ties, which is
+what ``tests/test_magail.py`` checks the transform against.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch as th
+
+from sb3_magail.envs.layout import AgentLayout
+from sb3_magail.magail.discriminators import JointSamples
+
+#: unit force direction of mpe2's discrete movement actions [no_action, left, right, down, up]
+_MOVE_DIRECTIONS = th.tensor([[0.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+
+
+def _dihedral_matrices() -> th.Tensor:
+    """(8, 2, 2): the rotations and reflections of the square (diagonal sign flips, with and without the swap)."""
+    mats = []
+    for swap in (False, True):
+        for sx in (1.0, -1.0):
+            for sy in (1.0, -1.0):
+                m = th.tensor([[sx, 0.0], [0.0, sy]])
+                mats.append(m @ th.tensor([[0.0, 1.0], [1.0, 0.0]]) if swap else m)
+    return th.stack(mats)
+
+
+def _action_maps(mats: th.Tensor) -> th.Tensor:
+    """(8, 5): the action whose force is ``M e(a)`` for each matrix ``M`` and action ``a``."""
+    out = th.empty(len(mats), len(_MOVE_DIRECTIONS), dtype=th.long)
+    for k, m in enumerate(mats):
+        moved = _MOVE_DIRECTIONS @ m.T
+        match = (moved[:, None, :] - _MOVE_DIRECTIONS[None, :, :]).abs().sum(-1) < 1e-6  # (5, 5)
+        out[k] = match.float().argmax(dim=1)
+    return out
+
+
+def _random_permutations(n_samples: int, n: int, device) -> th.Tensor:
+    """(n_samples, n) uniformly random permutations of ``0..n-1`` (from the global torch RNG)."""
+    return th.rand(n_samples, n, device=device).argsort(dim=1)
+
+
+class SpreadSymmetries:
+    """Random D4 x landmark-relabelling x agent-relabelling transforms of cooperative-navigation joint samples.
+
+    :param layout: the game's agent layout: ``N`` agents with ``6 N``-dimensional observations and 5 discrete
+        actions (mpe2's ``simple_spread`` with ``continuous_actions=False``)
+    :raises ValueError: for any other layout
+    """
+
+    def __init__(self, layout: AgentLayout) -> None:
+        n = layout.n_agents
+        if not layout.discrete or any(d != 6 * n for d in layout.obs_dims) or any(a != 5 for a in layout.action_dims):
+            raise ValueError(
+                "the navigation symmetries need N agents with 6N-dimensional observations and 5 discrete actions "
+                f"(simple_spread), got {n} agents with observation sizes {list(layout.obs_dims)} and action sizes "
+                f"{list(layout.action_dims)}"
+            )
+        self.n = n
+        self.mats = _dihedral_matrices()
+        self.action_maps = _action_maps(self.mats)
+        # other-agent position lookup: in agent q's observation, agent r != q is block r - (r > q)
+        q = th.arange(n)[:, None]
+        r = th.arange(n)[None, :]
+        self.other_block = r - (r > q).long()  # (n, n); the diagonal is unused
+
+    def __call__(self, samples: JointSamples) -> JointSamples:
+        n = self.n
+        device = samples.obs.device
+        n_samples = len(samples) // n
+        obs = samples.obs.reshape(n_samples, n, 3 * n, 2)
+        actions = samples.actions.reshape(n_samples, n)
+        mats = self.mats.to(device=device, dtype=obs.dtype)
+        k = th.randint(0, len(mats), (n_samples,), device=device)
+        n_spatial = 2 + n + (n - 1)  # velocity, position, landmarks, other agents
+        spatial = th.einsum("bij,banj->bani", mats[k], obs[:, :, :n_spatial])
+        vel_pos, landmarks, others = spatial[:, :, :2], spatial[:, :, 2 : 2 + n], spatial[:, :, 2 + n :]
+        comm = obs[:, :, n_spatial:]
+        # landmarks: block j of every agent becomes old block sigma(j)
+        sigma = _random_permutations(n_samples, n, device)
+        landmarks = th.gather(landmarks, 2, sigma[:, None, :, None].expand(-1, n, -1, 2))
+        # agents: slot i gets old agent pi(i); its other agents, new indices j != i ascending, are old pi(j)
+        pi = _random_permutations(n_samples, n, device)
+        rows = th.arange(n_samples, device=device)[:, None]
+        vel_pos, landmarks, others, comm = (x[rows, pi] for x in (vel_pos, landmarks, others, comm))
+        new_j = th.stack([th.cat([th.arange(i), th.arange(i + 1, n)]) for i in range(n)]).to(device)  # (n, n-1)
+        old_self = pi[:, :, None].expand(-1, -1, n - 1)  # (B, n, n-1): old index of slot i's own agent
+        old_other = th.gather(pi, 1, new_j.reshape(1, -1).expand(n_samples, -1)).reshape(n_samples, n, n - 1)
+        block = self.other_block.to(device)[old_self, old_other]  # position of old_other in old_self's list
+        index = block[..., None].expand(-1, -1, -1, 2)
+        others, comm = th.gather(others, 2, index), th.gather(comm, 2, index)
+        new_obs = th.cat([vel_pos, landmarks, others, comm], dim=2).reshape(n_samples * n, 6 * n)
+        new_actions = self.action_maps.to(device)[k[:, None], actions[rows, pi]].reshape(-1)
+        return JointSamples(new_obs.to(samples.obs.dtype), new_actions.to(samples.actions.dtype))
+
+
+#: task id -> factory of its symmetry augmentation ``JointSamples -> JointSamples``
+TASK_SYMMETRIES: dict[str, Callable[[AgentLayout], Callable[[JointSamples], JointSamples]]] = {
+    "coop-nav": SpreadSymmetries,
+}
+
+
+def task_symmetries(layout: AgentLayout) -> Callable[[JointSamples], JointSamples]:
+    """The symmetry augmentation of the layout's registered task.
+
+    :raises ValueError: for a game that is not a registered task, or a task without declared symmetries
+    """
+    task = layout.task_id
+    if task not in TASK_SYMMETRIES:
+        known = ", ".join(sorted(TASK_SYMMETRIES))
+        where = "a game that is not a registered task" if task is None else f"task {task!r}"
+        raise ValueError(f"augment='symmetries' needs a task with declared symmetries ({known}); got {where}")
+    return TASK_SYMMETRIES[task](layout)
+
+
+__all__ = ["TASK_SYMMETRIES", "SpreadSymmetries", "task_symmetries"]

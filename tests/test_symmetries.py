@@ -1,0 +1,103 @@
+"""Symmetry augmentation: cooperative navigation's D4 x landmark x agent relabelling transforms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_magail import MAGAIL
+from sb3_magail.data import load_demonstrations, to_flat_arrays
+from sb3_magail.envs import make_vec_env
+from sb3_magail.experts import make_expert
+from sb3_magail.magail import JointSamples, SpreadSymmetries, task_symmetries
+
+
+@pytest.fixture(scope="module")
+def nav_samples():
+    demos = load_demonstrations("coop-nav", n_episodes=20)
+    flat = to_flat_arrays(demos)
+    obs = flat.padded_observations().reshape(len(flat) * 3, -1)
+    actions = flat.joint_actions().reshape(-1)
+    return demos.layout(), JointSamples(th.as_tensor(obs), th.as_tensor(actions))
+
+
+def entities(obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """Absolute agent and landmark positions, (B, 3, 2) each, as every agent sees them: (B, viewer, ...)."""
+    o = obs.reshape(-1, 3, 18)
+    pos = o[:, :, 2:4]
+    landmarks = pos[:, :, None, :] + o[:, :, 4:10].reshape(-1, 3, 3, 2)
+    others = pos[:, :, None, :] + o[:, :, 10:14].reshape(-1, 3, 2, 2)
+    return pos, landmarks, others
+
+
+def test_transformed_samples_are_consistent_games(nav_samples):
+    """Every agent of a transformed sample sees the same landmarks and the others where they are; distances kept."""
+    layout, samples = nav_samples
+    th.manual_seed(0)
+    out = SpreadSymmetries(layout)(samples)
+    assert out.obs.shape == samples.obs.shape and out.actions.shape == samples.actions.shape
+    pos, landmarks, others = entities(out.obs)
+    th.testing.assert_close(landmarks, landmarks[:, :1].expand_as(landmarks), atol=1e-5, rtol=0)
+    expected_others = th.stack([pos[:, [1, 2]], pos[:, [0, 2]], pos[:, [0, 1]]], dim=1)
+    th.testing.assert_close(others, expected_others, atol=1e-5, rtol=0)
+    # an isometry: the multiset of agent-landmark distances of each sample is unchanged
+    p0, l0, _ = entities(samples.obs)
+
+    def distances(p, lm):
+        return th.cdist(p, lm[:, 0]).reshape(len(p), -1).sort(dim=1).values
+
+    th.testing.assert_close(distances(pos, landmarks), distances(p0, l0), atol=1e-5, rtol=0)
+    assert not th.allclose(out.obs, samples.obs)  # something moved
+
+
+def test_analytic_expert_is_equivariant(nav_samples):
+    """The expert's action on a transformed observation is the transformed expert action."""
+    layout, samples = nav_samples
+    expert = make_expert("coop-nav")
+    assert (expert(samples.obs.numpy()) == samples.actions.numpy()).all()  # the demonstrations are the expert's
+    th.manual_seed(1)
+    out = SpreadSymmetries(layout)(samples)
+    assert (expert(out.obs.numpy()) == out.actions.numpy()).mean() > 0.99
+
+
+def test_every_group_element_is_drawn(nav_samples):
+    """Over many draws each of the 8 rotations/reflections and 6 x 6 relabellings shows up."""
+    layout, samples = nav_samples
+    one = JointSamples(samples.obs[:3].repeat(4000, 1), samples.actions[:3].repeat(4000))
+    th.manual_seed(2)
+    out = SpreadSymmetries(layout)(one)
+    images = {tuple(np.round(row, 4)) for row in out.obs.reshape(4000, -1).numpy()}
+    assert len(images) == 8 * 6 * 6
+
+
+def test_layout_and_task_checks():
+    with pytest.raises(ValueError, match="6N-dimensional observations"):
+        SpreadSymmetries(make_vec_env("coop-comm").agent_layout)
+    with pytest.raises(ValueError, match="task 'coop-comm'"):
+        task_symmetries(make_vec_env("coop-comm").agent_layout)
+    with pytest.raises(ValueError, match="augment='symmetries' needs a task with declared symmetries"):
+        MAGAIL("MlpPolicy", make_vec_env("coop-comm"), augment="symmetries")
+    with pytest.raises(ValueError, match="augment must be None or 'symmetries'"):
+        MAGAIL("MlpPolicy", make_vec_env("coop-nav"), augment="flip")
+
+
+def test_magail_trains_on_augmented_batches(tmp_path):
+    """BC and discriminator minibatches go through the augmentation; the setting survives save/load."""
+    venv = make_vec_env("coop-nav", n_envs=2, seed=0, backend="batched")
+    demos = load_demonstrations("coop-nav", n_episodes=4)
+    model = MAGAIL("MlpPolicy", venv, demonstrations=demos, augment="symmetries", bc_pretrain_steps=3, seed=0)
+    seen = []
+    inner = model._augment_fn
+
+    def spy(samples):
+        seen.append(len(samples))
+        return inner(samples)
+
+    model._augment_fn = spy
+    model.learn(40)  # 3 BC steps, then 2 iterations of 5 discriminator steps (expert and generator each)
+    assert len(seen) == 3 + 2 * 5 * 2
+    path = tmp_path / "m.zip"
+    model.save(path)
+    loaded = MAGAIL.load(path, env=venv, demonstrations=demos)
+    assert loaded.augment == "symmetries" and isinstance(loaded._augment_fn, SpreadSymmetries)
