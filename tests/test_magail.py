@@ -254,6 +254,35 @@ def test_end_to_end_moves_policy_towards_expert(toy_demos):
     assert before < 0.45 and after > before + 0.3, (before, after)
 
 
+def test_bc_coef_pulls_the_actors_to_the_demonstrations(tmp_path, toy_demos):
+    """With an untrained discriminator (no discriminator steps) only the BC term can move the actors to the expert."""
+
+    def run(bc_coef):
+        model = MAGAIL(
+            "MlpPolicy",
+            make_vec_env(toy_factory, n_envs=8, seed=0),
+            demonstrations=toy_demos,
+            bc_pretrain_steps=0,
+            bc_coef=bc_coef,
+            n_disc_updates=0,
+            n_steps=5,
+            seed=0,
+            vf_warmup_updates=0,
+        )
+        model.set_logger(configure(str(tmp_path / str(bc_coef)), ["csv"]))
+        model.learn(2_000)
+        return model, action_probs(model, make_vec_env(toy_factory, n_envs=16))
+
+    _, without = run(0.0)
+    model, with_bc = run(1.0)
+    assert with_bc > without + 0.3 and with_bc > 0.8, (without, with_bc)
+    with open(tmp_path / "1.0" / "progress.csv") as f:
+        row = list(csv.DictReader(f))[-1]
+    assert float(row["train/bc_nll_group_0"]) < 0.5
+    with pytest.raises(ValueError, match="bc_coef must be >= 0"):
+        MAGAIL("MlpPolicy", make_vec_env(toy_factory, n_envs=2), bc_coef=-1.0)
+
+
 def test_bc_pretraining_imitates(toy_demos):
     model = MAGAIL("MlpPolicy", make_vec_env(toy_factory, n_envs=4, seed=0), demonstrations=toy_demos, seed=0)
     nll = model.pretrain_bc(300)

@@ -392,6 +392,10 @@ class MACK(OnPolicyAlgorithm):
             value_target = values + th.randn_like(values)
         return -dist.log_prob(sampled).mean() - self.vf_fisher_coef * ((values - value_target) ** 2).mean()
 
+    def _actor_regularizer(self, group: int, nets) -> th.Tensor | float:
+        """Extra actor loss of policy group ``group`` added to the policy-gradient loss (none in MACK)."""
+        return 0.0
+
     def train(self) -> None:
         """One K-FAC natural-gradient step per policy group on the whole rollout (ACKTR)."""
         self.policy.set_training_mode(True)
@@ -427,7 +431,10 @@ class MACK(OnPolicyAlgorithm):
             value_loss = F.mse_loss(values, ret)
             entropy_loss = -entropy.mean()
             pg_coef = 0.0 if self._n_updates < self.vf_warmup_updates else 1.0
-            loss = pg_coef * (policy_loss + self.ent_coef * entropy_loss) + self.vf_coef * value_loss
+            actor_loss = policy_loss + self.ent_coef * entropy_loss
+            if pg_coef > 0.0:
+                actor_loss = actor_loss + self._actor_regularizer(g, nets)
+            loss = pg_coef * actor_loss + self.vf_coef * value_loss
 
             opt.zero_grad()
             loss.backward()

@@ -89,6 +89,10 @@ class MAGAIL(MACK):
         of every BC and discriminator minibatch (expert and generator samples alike; see
         :mod:`sb3_magail.magail.symmetries`, coop-nav only); ``None`` (default, the paper) trains on the samples
         as they are
+    :param bc_coef: weight of a behaviour-cloning term (the NLL of a ``bc_batch_size`` expert minibatch, after
+        augmentation) added to every actor's loss in each MACK step after the critic warm-up; keeps the actors
+        near the demonstrations while the adversarial reward corrects where BC's errors compound (0 disables,
+        the paper)
     :param bc_batch_size: BC minibatch size (joint samples)
     :param bc_learning_rate: BC (Adam) learning rate
     :param learning_rate: MACK's K-FAC learning rate (see :class:`~sb3_magail.mack.MACK`)
@@ -135,6 +139,7 @@ class MAGAIL(MACK):
         gradient_penalty: float = 0.0,
         bc_pretrain_steps: int = 10000,
         augment: str | None = None,
+        bc_coef: float = 0.0,
         bc_batch_size: int = 256,
         bc_learning_rate: float = 1e-3,
         learning_rate: float | Schedule = 0.25,
@@ -169,6 +174,8 @@ class MAGAIL(MACK):
             raise ValueError(f"disc_optimizer must be 'adam' or 'kfac', got {disc_optimizer!r}")
         if not 0.0 < gen_buffer_freshness <= 1.0:
             raise ValueError(f"gen_buffer_freshness must be in (0, 1], got {gen_buffer_freshness}")
+        if bc_coef < 0:
+            raise ValueError(f"bc_coef must be >= 0, got {bc_coef}")
         if n_disc_updates < 0 or disc_batch_size < 1 or bc_pretrain_steps < 0:
             raise ValueError("n_disc_updates and bc_pretrain_steps must be >= 0 and disc_batch_size >= 1")
         if augment not in (None, "symmetries"):
@@ -194,6 +201,7 @@ class MAGAIL(MACK):
         self.gradient_penalty = gradient_penalty
         self.bc_pretrain_steps = bc_pretrain_steps
         self.augment = augment
+        self.bc_coef = bc_coef
         self.bc_batch_size = bc_batch_size
         self.bc_learning_rate = bc_learning_rate
         self.bc_done = False
@@ -350,9 +358,7 @@ class MAGAIL(MACK):
             loss = th.zeros(())
             for _ in range(n_steps):
                 rows = th.randint(0, n_samples, (min(batch_size, n_samples),), generator=generator).to(self.device)
-                batch = self._augmented(expert.select(rows, n_agents))
-                dist = nets.distribution(self.policy.group_observations(batch.obs, g))
-                loss = -dist.log_prob(self.policy._group_actions(batch.actions, len(rows), g)).mean()
+                loss = self._expert_nll(g, nets, self._augmented(expert.select(rows, n_agents)))
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
@@ -436,6 +442,23 @@ class MAGAIL(MACK):
             while sum(len(s) for s in self._gen_fifo) // n_agents > capacity:
                 self._gen_fifo.pop(0)
         return batches
+
+    def _expert_nll(self, group: int, nets, batch: JointSamples) -> th.Tensor:
+        """Mean negative log-likelihood of the batch's expert actions under policy group ``group``."""
+        n_samples = len(batch) // self.agent_layout.n_agents
+        dist = nets.distribution(self.policy.group_observations(batch.obs, group))
+        return -dist.log_prob(self.policy._group_actions(batch.actions, n_samples, group)).mean()
+
+    def _actor_regularizer(self, group: int, nets) -> th.Tensor | float:
+        if self.bc_coef == 0.0:
+            return 0.0
+        expert = self._resolve_demonstrations()
+        n_agents = self.agent_layout.n_agents
+        n_samples = len(expert) // n_agents
+        rows = th.randint(0, n_samples, (min(self.bc_batch_size, n_samples),), device=self.device)
+        nll = self._expert_nll(group, nets, self._augmented(expert.select(rows, n_agents)))
+        self.logger.record(f"train/bc_nll_group_{group}", float(nll.item()))
+        return self.bc_coef * nll
 
     def _augmented(self, samples: JointSamples) -> JointSamples:
         return samples if self._augment_fn is None else self._augment_fn(samples)
