@@ -1,11 +1,13 @@
 """Behaviour cloning: team score against the number of BC steps (why MAGAIL pretrains for 3000 steps).
 
 python benchmarks/bc_steps.py                  # coop-comm, 200 demonstrations, 500/2000/5000 steps
+python benchmarks/bc_steps.py --task coop-nav --steps 10000 40000 --magail-kwargs '{"augment": "symmetries"}'
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -26,6 +28,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, nargs="+", default=[500, 2000, 5000])
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--magail-kwargs", type=json.loads, default={}, help="JSON of MAGAIL keywords (e.g. augment)")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
     demos = load_demonstrations(args.task, n_episodes=args.demos)
@@ -41,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
     print("| ---: | --- | ---: | ---: | ---: |")
     for steps in args.steps:
         venv = make_vec_env(args.task, n_envs=4, seed=args.seed, backend="batched")
-        model = MAGAIL("MlpPolicy", venv, demonstrations=demos, seed=args.seed)
+        model = MAGAIL("MlpPolicy", venv, demonstrations=demos, seed=args.seed, **args.magail_kwargs)
         nll = model.pretrain_bc(steps)
         r, rd = score(model), score(model, deterministic=True)
         print(

@@ -90,9 +90,9 @@ def test_magail_trains_on_augmented_batches(tmp_path):
     seen = []
     inner = model._augment_fn
 
-    def spy(samples):
+    def spy(samples, generator=None):
         seen.append(len(samples))
-        return inner(samples)
+        return inner(samples, generator)
 
     model._augment_fn = spy
     model.learn(40)  # 3 BC steps, then 2 iterations of 5 discriminator steps (expert and generator each)
@@ -101,3 +101,18 @@ def test_magail_trains_on_augmented_batches(tmp_path):
     model.save(path)
     loaded = MAGAIL.load(path, env=venv, demonstrations=demos)
     assert loaded.augment == "symmetries" and isinstance(loaded._augment_fn, SpreadSymmetries)
+
+
+def test_augmented_bc_does_not_depend_on_the_discriminator():
+    """BC's transforms come from its own generator: the same actors whichever discriminator is built first."""
+    demos = load_demonstrations("coop-nav", n_episodes=4)
+
+    def actors(kind):
+        venv = make_vec_env("coop-nav", n_envs=2, seed=0, backend="batched")
+        model = MAGAIL("MlpPolicy", venv, demonstrations=demos, discriminator=kind, augment="symmetries", seed=0)
+        model.pretrain_bc(5)
+        return model.policy.state_dict()
+
+    a, b = actors("centralized"), actors("decentralized")
+    for key in a:
+        th.testing.assert_close(a[key], b[key], msg=key)

@@ -88,7 +88,8 @@ class MAGAIL(MACK):
     :param augment: ``"symmetries"`` applies a random element of the task's symmetry group to every joint sample
         of every BC and discriminator minibatch (expert and generator samples alike; see
         :mod:`sb3_magail.magail.symmetries`, coop-nav only); ``None`` (default, the paper) trains on the samples
-        as they are
+        as they are. The augmented data wants a longer BC: on coop-nav with 200 demonstrations, 40000 steps
+        reach 0.862 of the expert against 0.619 at 10000 (``benchmarks/bc_steps.py``, ``docs/magail.md``)
     :param bc_coef: weight of a behaviour-cloning term (the NLL of a ``bc_batch_size`` expert minibatch, after
         augmentation) added to every actor's loss in each MACK step after the critic warm-up; keeps the actors
         near the demonstrations while the adversarial reward corrects where BC's errors compound (0 disables,
@@ -358,7 +359,8 @@ class MAGAIL(MACK):
             loss = th.zeros(())
             for _ in range(n_steps):
                 rows = th.randint(0, n_samples, (min(batch_size, n_samples),), generator=generator).to(self.device)
-                loss = self._expert_nll(g, nets, self._augmented(expert.select(rows, n_agents)))
+                # BC draws its rows and transforms from its own generator: the same actors whatever the discriminator
+                loss = self._expert_nll(g, nets, self._augmented(expert.select(rows, n_agents), generator))
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
@@ -460,8 +462,8 @@ class MAGAIL(MACK):
         self.logger.record(f"train/bc_nll_group_{group}", float(nll.item()))
         return self.bc_coef * nll
 
-    def _augmented(self, samples: JointSamples) -> JointSamples:
-        return samples if self._augment_fn is None else self._augment_fn(samples)
+    def _augmented(self, samples: JointSamples, generator: th.Generator | None = None) -> JointSamples:
+        return samples if self._augment_fn is None else self._augment_fn(samples, generator)
 
     def _policy_sampler(self, obs: th.Tensor) -> th.Tensor:
         return self.policy.sample_actions(obs)[0]

@@ -61,9 +61,9 @@ def _action_maps(mats: th.Tensor) -> th.Tensor:
     return out
 
 
-def _random_permutations(n_samples: int, n: int, device) -> th.Tensor:
-    """(n_samples, n) uniformly random permutations of ``0..n-1`` (from the global torch RNG)."""
-    return th.rand(n_samples, n, device=device).argsort(dim=1)
+def _random_permutations(n_samples: int, n: int, generator: th.Generator | None) -> th.Tensor:
+    """(n_samples, n) uniformly random permutations of ``0..n-1``, drawn on the CPU."""
+    return th.rand(n_samples, n, generator=generator).argsort(dim=1)
 
 
 class SpreadSymmetries:
@@ -90,23 +90,28 @@ class SpreadSymmetries:
         r = th.arange(n)[None, :]
         self.other_block = r - (r > q).long()  # (n, n); the diagonal is unused
 
-    def __call__(self, samples: JointSamples) -> JointSamples:
+    def __call__(self, samples: JointSamples, generator: th.Generator | None = None) -> JointSamples:
+        """A random transform per joint sample.
+
+        :param samples: joint samples in slot form
+        :param generator: a CPU random generator (default: torch's global one)
+        """
         n = self.n
         device = samples.obs.device
         n_samples = len(samples) // n
         obs = samples.obs.reshape(n_samples, n, 3 * n, 2)
         actions = samples.actions.reshape(n_samples, n)
         mats = self.mats.to(device=device, dtype=obs.dtype)
-        k = th.randint(0, len(mats), (n_samples,), device=device)
+        k = th.randint(0, len(mats), (n_samples,), generator=generator).to(device)
         n_spatial = 2 + n + (n - 1)  # velocity, position, landmarks, other agents
         spatial = th.einsum("bij,banj->bani", mats[k], obs[:, :, :n_spatial])
         vel_pos, landmarks, others = spatial[:, :, :2], spatial[:, :, 2 : 2 + n], spatial[:, :, 2 + n :]
         comm = obs[:, :, n_spatial:]
         # landmarks: block j of every agent becomes old block sigma(j)
-        sigma = _random_permutations(n_samples, n, device)
+        sigma = _random_permutations(n_samples, n, generator).to(device)
         landmarks = th.gather(landmarks, 2, sigma[:, None, :, None].expand(-1, n, -1, 2))
         # agents: slot i gets old agent pi(i); its other agents, new indices j != i ascending, are old pi(j)
-        pi = _random_permutations(n_samples, n, device)
+        pi = _random_permutations(n_samples, n, generator).to(device)
         rows = th.arange(n_samples, device=device)[:, None]
         vel_pos, landmarks, others, comm = (x[rows, pi] for x in (vel_pos, landmarks, others, comm))
         new_j = th.stack([th.cat([th.arange(i), th.arange(i + 1, n)]) for i in range(n)]).to(device)  # (n, n-1)
@@ -121,12 +126,12 @@ class SpreadSymmetries:
 
 
 #: task id -> factory of its symmetry augmentation ``JointSamples -> JointSamples``
-TASK_SYMMETRIES: dict[str, Callable[[AgentLayout], Callable[[JointSamples], JointSamples]]] = {
+TASK_SYMMETRIES: dict[str, Callable[[AgentLayout], Callable[..., JointSamples]]] = {
     "coop-nav": SpreadSymmetries,
 }
 
 
-def task_symmetries(layout: AgentLayout) -> Callable[[JointSamples], JointSamples]:
+def task_symmetries(layout: AgentLayout) -> Callable[..., JointSamples]:
     """The symmetry augmentation of the layout's registered task.
 
     :raises ValueError: for a game that is not a registered task, or a task without declared symmetries
