@@ -130,14 +130,14 @@ def main(argv: list[str] | None = None) -> int:
         expert = MACK.load(args.expert_model, device="cpu")
         seed = BUNDLED_SEEDS[args.task]
 
+        # deterministic demonstrations, as collected for MAGAIL; but when the frozen generator plays the
+        # expert's stochastic policy, demonstrations of that same stochastic policy
+        deterministic = args.generator != "expert"
+
         def collect(n: int, s: int) -> Demonstrations:
-            return collect_demonstrations(expert, args.task, n, seed=s, backend="batched", deterministic=True)
+            return collect_demonstrations(expert, args.task, n, seed=s, backend="batched", deterministic=deterministic)
 
         demos, heldout = collect(args.demos, seed), collect(args.heldout, seed + 1000)
-        if args.generator == "expert":
-            # the frozen generator plays the expert's stochastic policy: demonstrations of that same policy
-            demos = collect_demonstrations(expert, args.task, args.demos, seed=seed, backend="batched")
-            heldout = collect_demonstrations(expert, args.task, args.heldout, seed=seed + 1000, backend="batched")
 
     venv = make_vec_env(args.task, n_envs=args.n_envs, seed=args.seed, backend="batched")
     model = MAGAIL(
