@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import json
 import platform
 from pathlib import Path
 
@@ -16,3 +18,14 @@ def cpu_name() -> str:
         )
     except (OSError, StopIteration):
         return platform.processor() or "unknown CPU"
+
+
+def json_object(text: str) -> dict:
+    """``argparse`` type of a ``--magail-kwargs``-style option: a JSON object, with a clear error otherwise."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({error}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
+    return value

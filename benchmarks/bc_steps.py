@@ -7,12 +7,12 @@ python benchmarks/bc_steps.py --task coop-nav --steps 10000 40000 --magail-kwarg
 from __future__ import annotations
 
 import argparse
-import json
 import os
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch as th
+from _common import json_object  # sibling module of the benchmark scripts
 
 from sb3_magail import MAGAIL
 from sb3_magail.data import load_demonstrations
@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, nargs="+", default=[500, 2000, 5000])
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--magail-kwargs", type=json.loads, default={}, help="JSON of MAGAIL keywords (e.g. augment)")
+    parser.add_argument("--magail-kwargs", type=json_object, default={}, help="JSON of MAGAIL keywords (e.g. augment)")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
     demos = load_demonstrations(args.task, n_episodes=args.demos)

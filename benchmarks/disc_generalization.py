@@ -28,7 +28,6 @@ Torch, BLAS and OpenMP use one thread.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -39,6 +38,7 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUME
 
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
+from _common import json_object  # noqa: E402  (sibling module of the benchmark scripts)
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 from sb3_magail import MACK, MAGAIL  # noqa: E402
@@ -102,16 +102,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--n-envs", type=int, default=20)
     parser.add_argument("--discriminator", default="centralized")
-    parser.add_argument("--magail-kwargs", default="{}", help="JSON of further MAGAIL(...) keywords")
+    parser.add_argument("--magail-kwargs", type=json_object, default={}, help="JSON of further MAGAIL(...) keywords")
     parser.add_argument("--expert-model", type=Path, default=None, help="a MACK checkpoint as the expert")
     parser.add_argument("--generator", choices=("bc", "expert"), default="bc", help="frozen generator")
     args = parser.parse_args(argv)
-    try:
-        extra = json.loads(args.magail_kwargs)
-    except json.JSONDecodeError as error:
-        parser.error(f"--magail-kwargs is not valid JSON ({error}): {args.magail_kwargs!r}")
-    if not isinstance(extra, dict):
-        parser.error(f"--magail-kwargs must be a JSON object, got {args.magail_kwargs!r}")
+    extra = args.magail_kwargs
     if "learning_rate" in extra:
         parser.error("--magail-kwargs may not set learning_rate: the generator is frozen (learning_rate=0)")
     if args.generator == "expert" and args.expert_model is None:

@@ -46,6 +46,7 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUME
 
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
+from _common import json_object  # noqa: E402  (sibling module of the benchmark scripts)
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 from sb3_magail import MACK, MAGAIL  # noqa: E402
@@ -97,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-envs", type=int, default=20, help="games per training VecEnv")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--discriminator", default="centralized")
-    parser.add_argument("--magail-kwargs", default="{}", help="JSON of further MAGAIL(...) keywords")
+    parser.add_argument("--magail-kwargs", type=json_object, default={}, help="JSON of further MAGAIL(...) keywords")
     parser.add_argument(
         "--true-reward", action="store_true", help="oracle: MACK from the same BC actors on the true reward"
     )
@@ -109,12 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.out is not None and args.out.exists() and not args.overwrite:
         parser.error(f"{args.out} exists; pass --overwrite to replace it")
-    try:
-        extra = json.loads(args.magail_kwargs)
-    except json.JSONDecodeError as error:
-        parser.error(f"--magail-kwargs is not valid JSON ({error}): {args.magail_kwargs!r}")
-    if not isinstance(extra, dict):
-        parser.error(f"--magail-kwargs must be a JSON object, got {args.magail_kwargs!r}")
+    extra = args.magail_kwargs
     th.set_num_threads(1)
 
     eval_seed = EVAL_SEED_OFFSET + args.seed
