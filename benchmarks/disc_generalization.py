@@ -53,12 +53,8 @@ FRESH_SEED_OFFSET = 6000
 def joint_samples(model: MAGAIL, demos: Demonstrations) -> tuple[JointSamples, np.ndarray]:
     """Slot-form samples of a demonstration set (as MAGAIL builds its expert batch) and the team reward."""
     flat = to_flat_arrays(demos)
-    n_agents = model.agent_layout.n_agents
-    obs = flat.padded_observations().reshape(len(flat) * n_agents, -1)
-    actions = flat.joint_actions()
-    actions = actions.reshape(len(flat) * n_agents, *actions.shape[2:])
     team = np.mean([flat.rewards[a] for a in flat.agent_ids], axis=0)
-    return JointSamples(th.as_tensor(obs, device=model.device), th.as_tensor(actions, device=model.device)), team
+    return JointSamples.from_flat(flat, device=model.device), team
 
 
 def auc(pos: th.Tensor, neg: th.Tensor) -> float:

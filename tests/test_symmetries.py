@@ -16,10 +16,7 @@ from sb3_magail.magail import JointSamples, SpreadSymmetries, task_symmetries
 @pytest.fixture(scope="module")
 def nav_samples():
     demos = load_demonstrations("coop-nav", n_episodes=20)
-    flat = to_flat_arrays(demos)
-    obs = flat.padded_observations().reshape(len(flat) * 3, -1)
-    actions = flat.joint_actions().reshape(-1)
-    return demos.layout(), JointSamples(th.as_tensor(obs), th.as_tensor(actions))
+    return demos.layout(), JointSamples.from_flat(to_flat_arrays(demos))
 
 
 def entities(obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:

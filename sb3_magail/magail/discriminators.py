@@ -79,6 +79,17 @@ class JointSamples:
     def __len__(self) -> int:
         return int(self.obs.shape[0])
 
+    @classmethod
+    def from_flat(cls, flat, device: th.device | str = "cpu") -> JointSamples:
+        """Slot-form samples of flattened demonstrations (:func:`~sb3_magail.data.to_flat_arrays`): each
+        transition becomes ``n_agents`` rows of padded observations and actions, as the VecEnv holds them."""
+        n_slots = len(flat) * len(flat.agent_ids)
+        actions = flat.joint_actions()
+        return cls(
+            th.as_tensor(flat.padded_observations().reshape(n_slots, -1), device=device),
+            th.as_tensor(actions.reshape(n_slots, *actions.shape[2:]), device=device),
+        )
+
     def select(self, rows: th.Tensor, n_agents: int) -> JointSamples:
         """The joint samples ``rows`` (indices of joint samples, not slots)."""
         slots = (rows[:, None] * n_agents + th.arange(n_agents, device=rows.device)[None, :]).reshape(-1)

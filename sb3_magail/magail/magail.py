@@ -326,11 +326,7 @@ class MAGAIL(MACK):
                 f"{type(demos).__name__}"
             )
         check_compatible(demos, layout)
-        flat = to_flat_arrays(demos)
-        obs = flat.padded_observations().reshape(len(flat) * layout.n_agents, -1)
-        actions = flat.joint_actions()
-        actions = actions.reshape(len(flat) * layout.n_agents, *actions.shape[2:])
-        self._expert = JointSamples(th.as_tensor(obs, device=self.device), th.as_tensor(actions, device=self.device))
+        self._expert = JointSamples.from_flat(to_flat_arrays(demos), device=self.device)
         return self._expert
 
     # -------------------------------------------------------------------------------------------------

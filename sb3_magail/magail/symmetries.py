@@ -24,7 +24,7 @@ Each agent observes ``[v, p, l_1 - p, .., l_N - p, o_1 - p, .., o_{N-1} - p, c_1
 (not the communication), permutes the landmark blocks of every agent the same way, moves agent ``pi(i)``'s
 observation to slot ``i`` with its other-agent blocks re-ordered for its new index, and maps each action to the
 one pushing in the rotated direction. The analytic expert is equivariant under all of them up to ties, which is
-what ``tests/test_magail.py`` checks the transform against.
+what ``tests/test_symmetries.py`` checks the transform against.
 """
 
 from __future__ import annotations
@@ -34,10 +34,11 @@ from collections.abc import Callable
 import torch as th
 
 from sb3_magail.envs.layout import AgentLayout
+from sb3_magail.experts.analytic import MOVE_DIRECTIONS
 from sb3_magail.magail.discriminators import JointSamples
 
 #: unit force direction of mpe2's discrete movement actions [no_action, left, right, down, up]
-_MOVE_DIRECTIONS = th.tensor([[0.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+_MOVE_DIRECTIONS = th.as_tensor(MOVE_DIRECTIONS, dtype=th.float32)
 
 
 def _dihedral_matrices() -> th.Tensor:
@@ -89,6 +90,8 @@ class SpreadSymmetries:
         q = th.arange(n)[:, None]
         r = th.arange(n)[None, :]
         self.other_block = r - (r > q).long()  # (n, n); the diagonal is unused
+        # slot i's other agents, by new index: j != i, ascending
+        self.others_of = th.stack([th.cat([th.arange(i), th.arange(i + 1, n)]) for i in range(n)])  # (n, n-1)
 
     def __call__(self, samples: JointSamples, generator: th.Generator | None = None) -> JointSamples:
         """A random transform per joint sample.
@@ -114,7 +117,7 @@ class SpreadSymmetries:
         pi = _random_permutations(n_samples, n, generator).to(device)
         rows = th.arange(n_samples, device=device)[:, None]
         vel_pos, landmarks, others, comm = (x[rows, pi] for x in (vel_pos, landmarks, others, comm))
-        new_j = th.stack([th.cat([th.arange(i), th.arange(i + 1, n)]) for i in range(n)]).to(device)  # (n, n-1)
+        new_j = self.others_of.to(device)
         old_self = pi[:, :, None].expand(-1, -1, n - 1)  # (B, n, n-1): old index of slot i's own agent
         old_other = th.gather(pi, 1, new_j.reshape(1, -1).expand(n_samples, -1)).reshape(n_samples, n, n - 1)
         block = self.other_block.to(device)[old_self, old_other]  # position of old_other in old_self's list
