@@ -23,8 +23,8 @@ Each agent observes ``[v, p, l_1 - p, .., l_N - p, o_1 - p, .., o_{N-1} - p, c_1
 2-d communication, which navigation agents never use). A transformed joint sample rotates every spatial vector
 (not the communication), permutes the landmark blocks of every agent the same way, moves agent ``pi(i)``'s
 observation to slot ``i`` with its other-agent blocks re-ordered for its new index, and maps each action to the
-one pushing in the rotated direction. The analytic expert is equivariant under all of them up to ties, which is
-what ``tests/test_symmetries.py`` checks the transform against.
+one pushing in the rotated direction. The analytic expert is equivariant under them up to ties;
+``tests/test_symmetries.py`` checks the transform against it on randomly drawn transforms.
 """
 
 from __future__ import annotations
