@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--demos", type=int, default=200)
     parser.add_argument("--steps", type=int, nargs="+", default=[500, 2000, 5000])
     parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="BC seeds (networks and minibatches)")
     parser.add_argument("--magail-kwargs", type=json_object, default={}, help="JSON of MAGAIL keywords (e.g. augment)")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
@@ -40,18 +40,19 @@ def main(argv: list[str] | None = None) -> None:
 
     random, expert = score("random"), score(make_expert(args.task))
     print(f"random {random:.2f}, expert {expert:.2f}")
-    print("| BC steps | NLL per policy group | team score | normalized | normalized (deterministic) |")
-    print("| ---: | --- | ---: | ---: | ---: |")
+    print("| BC steps | seed | NLL per policy group | team score | normalized | normalized (deterministic) |")
+    print("| ---: | ---: | --- | ---: | ---: | ---: |")
     for steps in args.steps:
-        venv = make_vec_env(args.task, n_envs=4, seed=args.seed, backend="batched")
-        model = MAGAIL("MlpPolicy", venv, demonstrations=demos, seed=args.seed, **args.magail_kwargs)
-        nll = model.pretrain_bc(steps)
-        r, rd = score(model), score(model, deterministic=True)
-        print(
-            f"| {steps} | {', '.join(f'{x:.3g}' for x in nll)} | {r:.2f} | "
-            f"{normalized_score(r, random, expert):.3f} | {normalized_score(rd, random, expert):.3f} |",
-            flush=True,
-        )
+        for seed in args.seeds:
+            venv = make_vec_env(args.task, n_envs=4, seed=seed, backend="batched")
+            model = MAGAIL("MlpPolicy", venv, demonstrations=demos, seed=seed, **args.magail_kwargs)
+            nll = model.pretrain_bc(steps)
+            r, rd = score(model), score(model, deterministic=True)
+            print(
+                f"| {steps} | {seed} | {', '.join(f'{x:.3g}' for x in nll)} | {r:.2f} | "
+                f"{normalized_score(r, random, expert):.3f} | {normalized_score(rd, random, expert):.3f} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -290,6 +290,26 @@ def test_bc_pretraining_imitates(toy_demos):
     assert action_probs(model, make_vec_env(toy_factory, n_envs=16)) > 0.8
 
 
+@pytest.mark.parametrize("decay", ["constant", "linear"])
+def test_bc_learning_rate_schedule(monkeypatch, toy_demos, decay):
+    """``bc_lr_decay="linear"`` takes BC's Adam step size from ``bc_learning_rate`` down towards 0."""
+    seen = []
+    step = th.optim.Adam.step
+
+    def spy(self, *args, **kwargs):
+        seen.append(self.param_groups[0]["lr"])
+        return step(self, *args, **kwargs)
+
+    monkeypatch.setattr(th.optim.Adam, "step", spy)
+    venv = make_vec_env(toy_factory, n_envs=2, seed=0)
+    model = MAGAIL("MlpPolicy", venv, demonstrations=toy_demos, seed=0, bc_learning_rate=0.01, bc_lr_decay=decay)
+    model.pretrain_bc(4)
+    expected = [0.01, 0.0075, 0.005, 0.0025] if decay == "linear" else [0.01] * 4
+    np.testing.assert_allclose(seen, expected * len(model.policy.group_nets))
+    with pytest.raises(ValueError, match="bc_lr_decay must be 'linear' or 'constant', got 'cosine'"):
+        MAGAIL("MlpPolicy", venv, bc_lr_decay="cosine")
+
+
 def test_logs_and_true_return(tmp_path, toy_demos):
     model = MAGAIL(
         "MlpPolicy",

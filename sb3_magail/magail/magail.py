@@ -96,6 +96,8 @@ class MAGAIL(MACK):
         the paper)
     :param bc_batch_size: BC minibatch size (joint samples)
     :param bc_learning_rate: BC (Adam) learning rate
+    :param bc_lr_decay: ``"constant"`` (default) or ``"linear"``: the BC learning rate falls linearly to 0 over
+        the ``pretrain_bc()`` steps, so BC ends at a converged point rather than wherever Adam's noise left it
     :param learning_rate: MACK's K-FAC learning rate (see :class:`~sb3_magail.mack.MACK`)
     :param n_steps: steps per game between updates
     :param gamma: discount factor (the authors: 0.99 for MAGAIL)
@@ -143,6 +145,7 @@ class MAGAIL(MACK):
         bc_coef: float = 0.0,
         bc_batch_size: int = 256,
         bc_learning_rate: float = 1e-3,
+        bc_lr_decay: str = "constant",
         learning_rate: float | Schedule = 0.25,
         n_steps: int = 10,
         gamma: float = 0.99,
@@ -175,6 +178,8 @@ class MAGAIL(MACK):
             raise ValueError(f"disc_optimizer must be 'adam' or 'kfac', got {disc_optimizer!r}")
         if not 0.0 < gen_buffer_freshness <= 1.0:
             raise ValueError(f"gen_buffer_freshness must be in (0, 1], got {gen_buffer_freshness}")
+        if bc_lr_decay not in ("linear", "constant"):
+            raise ValueError(f"bc_lr_decay must be 'linear' or 'constant', got {bc_lr_decay!r}")
         if bc_coef < 0:
             raise ValueError(f"bc_coef must be >= 0, got {bc_coef}")
         if n_disc_updates < 0 or disc_batch_size < 1 or bc_pretrain_steps < 0:
@@ -205,6 +210,7 @@ class MAGAIL(MACK):
         self.bc_coef = bc_coef
         self.bc_batch_size = bc_batch_size
         self.bc_learning_rate = bc_learning_rate
+        self.bc_lr_decay = bc_lr_decay
         self.bc_done = False
         super().__init__(
             policy,
@@ -353,7 +359,10 @@ class MAGAIL(MACK):
                 params.append(nets.log_std)
             opt = th.optim.Adam(params, lr=lr)
             loss = th.zeros(())
-            for _ in range(n_steps):
+            for step in range(n_steps):
+                if self.bc_lr_decay == "linear":
+                    for param_group in opt.param_groups:
+                        param_group["lr"] = lr * (1.0 - step / n_steps)
                 rows = th.randint(0, n_samples, (min(batch_size, n_samples),), generator=generator).to(self.device)
                 # BC draws its rows and transforms from its own generator: the same actors whatever the discriminator
                 loss = self._expert_nll(g, nets, self._augmented(expert.select(rows, n_agents), generator))
