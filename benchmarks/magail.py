@@ -120,6 +120,7 @@ HYPERPARAMETERS = (
     "bc_coef",
     "bc_batch_size",
     "bc_learning_rate",
+    "bc_lr_decay",
     "learning_rate",
     "lr_decay",
     "n_steps",
