@@ -1,7 +1,12 @@
-"""Behaviour cloning: team score against the number of BC steps (why MAGAIL pretrains for 3000 steps).
+"""Behaviour cloning: team score against the number of BC steps and the BC settings (MAGAIL's BC pretraining).
 
-python benchmarks/bc_steps.py                  # coop-comm, 200 demonstrations, 500/2000/5000 steps
+python benchmarks/bc_steps.py                  # coop-comm, 200 demonstrations, 500/2000/5000 steps, seed 0
 python benchmarks/bc_steps.py --task coop-nav --steps 10000 40000 --magail-kwargs '{"augment": "symmetries"}'
+python benchmarks/bc_steps.py --task coop-nav --steps 100000 --seeds 0 1 2 --magail-kwargs \
+    '{"augment": "symmetries", "bc_lr_decay": "linear", "policy_kwargs": {"net_arch": {"pi": [256, 256]}}}'
+
+Each row is one BC run (``MAGAIL.pretrain_bc``) of a fresh model with that seed, evaluated on the same
+``--episodes`` games (evaluation seed 1000) with stochastic and with deterministic actions.
 """
 
 from __future__ import annotations

@@ -369,6 +369,22 @@ def test_default_demonstrations_and_budget_for_registered_task():
     assert model.agent_layout.n_games == int(_magail_hyperparams("coop-comm")["n_envs"])
 
 
+def test_task_id_takes_the_tasks_zoo_keywords(monkeypatch):
+    """A task id fills the keywords not passed from its zoo_configs/magail.yml entry; a passed keyword wins."""
+    import importlib
+
+    model = MAGAIL("MlpPolicy", "keep-away", seed=0)  # the file: keep-away trains a decentralized discriminator
+    assert model.discriminator_kind == "decentralized" and model.task_keywords == {"discriminator": "decentralized"}
+    model = MAGAIL("MlpPolicy", "keep-away", discriminator="centralized", seed=0)
+    assert model.discriminator_kind == "centralized" and model.task_keywords == {}
+    model = MAGAIL("MlpPolicy", make_vec_env("keep-away", n_envs=2, backend="batched"), seed=0)
+    assert model.discriminator_kind == "centralized" and model.task_keywords == {}  # a VecEnv: class defaults
+    module = importlib.import_module("sb3_magail.magail.magail")
+    monkeypatch.setattr(module, "_magail_hyperparams", lambda task: {"n_envs": 2, "bc_coeff": 1.0, "bc_coef": 0.5})
+    with pytest.raises(ValueError, match=r"entry 'coop-nav' has keys that are not MAGAIL keywords: \['bc_coeff'\]"):
+        MAGAIL("MlpPolicy", "coop-nav")
+
+
 def test_bad_inputs(toy_demos):
     venv = make_vec_env(toy_factory, n_envs=2, seed=0)
     with pytest.raises(ValueError, match="needs demonstrations"):

@@ -1,5 +1,5 @@
 # MAGAIL per task (rl-zoo style): the games, backend and budget `MAGAIL("MlpPolicy", "<task>").learn()` uses.
-# Keys other than n_envs / n_timesteps / backend / policy go to MAGAIL(...) when trained from this file.
+# The other keys are the task's tuned MAGAIL keywords: MAGAIL("MlpPolicy", "<task>") takes each one it is not passed.
 coop-comm:
   backend: batched
   n_envs: 20

@@ -9,6 +9,8 @@ Actors are first pretrained by behaviour cloning on the demonstrations (the pape
 
 from __future__ import annotations
 
+import functools
+import inspect
 import logging
 import os
 from typing import Any, ClassVar, TypeVar
@@ -48,6 +50,36 @@ def _magail_hyperparams(task_id: str) -> dict[str, Any]:
     return load_hyperparams("magail", task_id)
 
 
+def _task_keywords(init):
+    """``MAGAIL(policy, "<task id>", ...)``: the task's MAGAIL keywords in ``zoo_configs/magail.yml`` fill in the
+    keywords the caller did not pass (a passed keyword always wins; a VecEnv gets the class defaults)."""
+    from sb3_magail.training import _ENV_KEYS
+
+    signature = inspect.signature(init)
+
+    @functools.wraps(init)
+    def wrapper(self, *args, **kwargs):
+        bound = signature.bind(self, *args, **kwargs)
+        env = bound.arguments.get("env")
+        taken: dict[str, Any] = {}
+        if isinstance(env, str):
+            task_id = get_task(env).task_id
+            keywords = {k: v for k, v in _magail_hyperparams(task_id).items() if k not in _ENV_KEYS}
+            unknown = sorted(set(keywords) - set(signature.parameters) - {"self"})
+            if unknown:
+                raise ValueError(
+                    f"zoo_configs/magail.yml entry {task_id!r} has keys that are not MAGAIL keywords: {unknown}"
+                )
+            taken = {k: v for k, v in keywords.items() if k not in bound.arguments}
+            bound.arguments.update(taken)
+        init(*bound.args, **bound.kwargs)
+        self.task_keywords = taken
+        if taken and self.verbose >= 1:
+            print(f"MAGAIL: task {env!r} uses its zoo_configs/magail.yml keywords {taken}")
+
+    return wrapper
+
+
 class MAGAIL(MACK):
     """Multi-agent GAIL with a MACK generator.
 
@@ -60,8 +92,10 @@ class MAGAIL(MACK):
     did (``docs/magail.md``, "Choosing the defaults").
 
     :param policy: ``"MlpPolicy"`` or a MACK policy class
-    :param env: a multi-agent VecEnv or a registered task id (then its ``zoo_configs/magail.yml`` entry picks
-        the number of games and the backend)
+    :param env: a multi-agent VecEnv or a registered task id. A task id builds the task's games from its
+        ``zoo_configs/magail.yml`` entry (number of games, backend), and that entry's other keys are the task's
+        tuned MAGAIL keywords: each one the caller does not pass is taken from there (recorded in
+        ``task_keywords``). A VecEnv gets the class defaults below
     :param demonstrations: a :class:`~sb3_magail.data.Demonstrations`, a path to a saved set, or a bundled
         task name; ``None`` uses the task's bundled set (first ``DEFAULT_DEMO_EPISODES`` episodes) for a
         registered task and raises at ``learn()`` otherwise
@@ -124,6 +158,7 @@ class MAGAIL(MACK):
     policy_aliases: ClassVar[dict[str, type[MACKPolicy]]] = {"MlpPolicy": MACKPolicy}  # type: ignore[assignment]
     discriminator: MultiAgentDiscriminator
 
+    @_task_keywords
     def __init__(
         self,
         policy: str | type[MACKPolicy] = "MlpPolicy",
