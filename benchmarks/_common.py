@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
+import threading
+import time
 from pathlib import Path
 
 
@@ -29,3 +32,19 @@ def json_object(text: str) -> dict:
     if not isinstance(value, dict):
         raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
     return value
+
+
+def exit_with_parent(parent_pid: int, period: float = 5.0) -> None:
+    """Process-pool initializer: the worker exits once the benchmark that started it is gone.
+
+    A killed benchmark otherwise leaves its workers running as orphans: they hold the cores, and nobody
+    records what they compute.
+    """
+
+    def watch() -> None:
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()

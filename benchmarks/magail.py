@@ -68,6 +68,7 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUME
 
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
+from _common import exit_with_parent, json_object  # noqa: E402  (sibling module of the benchmark scripts)
 
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
@@ -364,7 +365,10 @@ def run_cells(results: Results, args: argparse.Namespace) -> None:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        args.jobs, mp_context=spawn, initializer=exit_with_parent, initargs=(os.getpid(),)
+    ) as pool:
         futures = [pool.submit(_cell_worker, *cell, args, set(results.runs)) for cell in cells]
         for future in as_completed(futures):
             for key, record in future.result().items():
@@ -669,7 +673,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--quick", action="store_true", help="smoke run: budget 3000, seed 0, 20 episodes")
     parser.add_argument(
         "--magail-kwargs",
-        type=json.loads,
+        type=json_object,
         default={},
         help='JSON of MAGAIL keywords overriding the class defaults, e.g. \'{"reward": "logd"}\'',
     )
