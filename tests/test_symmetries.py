@@ -1,4 +1,5 @@
-"""Symmetry augmentation: cooperative navigation's D4 x landmark x agent relabelling transforms."""
+"""Symmetry augmentation: coop-nav's D4 x landmark x agent relabellings, coop-comm's D4 x landmark-and-message
+relabellings."""
 
 from __future__ import annotations
 
@@ -10,12 +11,18 @@ from sb3_magail import MAGAIL
 from sb3_magail.data import load_demonstrations, to_flat_arrays
 from sb3_magail.envs import make_vec_env
 from sb3_magail.experts import make_expert
-from sb3_magail.magail import JointSamples, SpreadSymmetries, task_symmetries
+from sb3_magail.magail import JointSamples, SpeakerListenerSymmetries, SpreadSymmetries, task_symmetries
 
 
 @pytest.fixture(scope="module")
 def nav_samples():
     demos = load_demonstrations("coop-nav", n_episodes=20)
+    return demos.layout(), JointSamples.from_flat(to_flat_arrays(demos))
+
+
+@pytest.fixture(scope="module")
+def comm_samples():
+    demos = load_demonstrations("coop-comm", n_episodes=20)
     return demos.layout(), JointSamples.from_flat(to_flat_arrays(demos))
 
 
@@ -48,14 +55,40 @@ def test_transformed_samples_are_consistent_games(nav_samples):
     assert not th.allclose(out.obs, samples.obs)  # something moved
 
 
-def test_analytic_expert_is_equivariant(nav_samples):
-    """The expert's action on a transformed observation is the transformed expert action."""
-    layout, samples = nav_samples
-    expert = make_expert("coop-nav")
+@pytest.mark.parametrize("task", ["coop-nav", "coop-comm"])
+def test_analytic_expert_is_equivariant(request, task):
+    """The expert's action on a transformed observation is the transformed expert action, for every agent."""
+    layout, samples = request.getfixturevalue("nav_samples" if task == "coop-nav" else "comm_samples")
+    expert = make_expert(task)
     assert (expert(samples.obs.numpy()) == samples.actions.numpy()).all()  # the demonstrations are the expert's
     th.manual_seed(1)
-    out = SpreadSymmetries(layout)(samples)
-    assert (expert(out.obs.numpy()) == out.actions.numpy()).mean() > 0.99
+    out = task_symmetries(layout)(samples)
+    agree = (expert(out.obs.numpy()) == out.actions.numpy()).reshape(-1, layout.n_agents).mean(axis=0)
+    assert (agree > 0.99).all(), agree
+
+
+def test_communication_transforms_keep_the_game(comm_samples):
+    """coop-comm: the listener's speed, its landmark distances and its distance to the goal are unchanged; the
+    speaker still sees a landmark colour; a message heard names the same landmark as before, relabelled."""
+    layout, samples = comm_samples
+    th.manual_seed(3)
+    out = SpeakerListenerSymmetries(layout)(samples)
+    before, after = samples.obs.reshape(-1, 2, 11), out.obs.reshape(-1, 2, 11)
+    spk, lis = before[:, 0, :3], before[:, 1]
+    spk2, lis2 = after[:, 0, :3], after[:, 1]
+    th.testing.assert_close(lis2[:, :2].norm(dim=1), lis[:, :2].norm(dim=1))
+    dist, dist2 = lis[:, 2:8].reshape(-1, 3, 2).norm(dim=2), lis2[:, 2:8].reshape(-1, 3, 2).norm(dim=2)
+    th.testing.assert_close(dist2.sort(dim=1).values, dist.sort(dim=1).values)
+    rows = th.arange(len(dist))
+    th.testing.assert_close(dist2[rows, spk2.argmax(1)], dist[rows, spk.argmax(1)])  # the goal's distance
+    th.testing.assert_close(spk2.sort(dim=1).values, spk.sort(dim=1).values)  # still 0.15, 0.15, 0.65
+    heard, heard2 = lis[:, 8:11], lis2[:, 8:11]
+    spoken = heard.max(dim=1).values > 0.5
+    th.testing.assert_close(
+        dist2[rows, heard2.argmax(1)][spoken], dist[rows, heard.argmax(1)][spoken]
+    )  # the landmark a message names moved with its relabelling
+    th.testing.assert_close(after[:, 0, 3:], before[:, 0, 3:])  # the speaker's padding stays zero
+    assert not th.allclose(out.obs, samples.obs)
 
 
 def test_every_group_element_is_drawn(nav_samples):
@@ -68,13 +101,26 @@ def test_every_group_element_is_drawn(nav_samples):
     assert len(images) == 8 * 6 * 6
 
 
+def test_every_communication_transform_is_drawn(comm_samples):
+    """coop-comm: 8 rotations/reflections x 6 landmark relabellings, on a sample where the speaker has spoken."""
+    layout, samples = comm_samples
+    one = JointSamples(samples.obs[2:4].repeat(2000, 1), samples.actions[2:4].repeat(2000))
+    assert one.obs[1, 8:11].max() > 0.5  # the listener hears a message here
+    th.manual_seed(4)
+    out = SpeakerListenerSymmetries(layout)(one)
+    images = {tuple(np.round(row, 4)) for row in out.obs.reshape(2000, -1).numpy()}
+    assert len(images) == 8 * 6
+
+
 def test_layout_and_task_checks():
     with pytest.raises(ValueError, match="6N-dimensional observations"):
         SpreadSymmetries(make_vec_env("coop-comm").agent_layout)
-    with pytest.raises(ValueError, match="task 'coop-comm'"):
-        task_symmetries(make_vec_env("coop-comm").agent_layout)
+    with pytest.raises(ValueError, match="need a speaker .observation 3, 3 discrete actions."):
+        SpeakerListenerSymmetries(make_vec_env("coop-nav").agent_layout)
+    with pytest.raises(ValueError, match="task 'keep-away'"):
+        task_symmetries(make_vec_env("keep-away").agent_layout)
     with pytest.raises(ValueError, match="augment='symmetries' needs a task with declared symmetries"):
-        MAGAIL("MlpPolicy", make_vec_env("coop-comm"), augment="symmetries")
+        MAGAIL("MlpPolicy", make_vec_env("keep-away"), augment="symmetries")
     with pytest.raises(ValueError, match="augment must be None or 'symmetries'"):
         MAGAIL("MlpPolicy", make_vec_env("coop-nav"), augment="flip")
 

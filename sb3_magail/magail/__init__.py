@@ -12,7 +12,7 @@ from sb3_magail.magail.discriminators import (
 )
 from sb3_magail.magail.magail import MAGAIL
 from sb3_magail.magail.reward_wrapper import DiscriminatorRewardWrapper, WrappedRewardLogger, discriminator_reward_fn
-from sb3_magail.magail.symmetries import TASK_SYMMETRIES, SpreadSymmetries, task_symmetries
+from sb3_magail.magail.symmetries import TASK_SYMMETRIES, SpeakerListenerSymmetries, SpreadSymmetries, task_symmetries
 
 __all__ = [
     "MAGAIL",
@@ -23,6 +23,7 @@ __all__ = [
     "DiscriminatorRewardWrapper",
     "JointSamples",
     "MultiAgentDiscriminator",
+    "SpeakerListenerSymmetries",
     "SpreadSymmetries",
     "WrappedRewardLogger",
     "ZeroSumDiscriminator",

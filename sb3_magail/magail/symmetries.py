@@ -8,7 +8,8 @@ drawn from the whole orbit of the data instead of the data alone.
 
 ``MAGAIL(..., augment="symmetries")`` applies a fresh random element of the task's group to every joint
 sample of every behaviour-cloning and discriminator minibatch (expert and generator samples alike, so the
-discriminator also becomes invariant). Only tasks declared in :data:`TASK_SYMMETRIES` have one.
+discriminator also becomes invariant). Only tasks declared in :data:`TASK_SYMMETRIES` have one (coop-nav,
+coop-comm).
 
 Cooperative navigation (``simple_spread``, ``N`` agents and ``N`` landmarks) has three symmetries:
 
@@ -25,6 +26,17 @@ Each agent observes ``[v, p, l_1 - p, .., l_N - p, o_1 - p, .., o_{N-1} - p, c_1
 observation to slot ``i`` with its other-agent blocks re-ordered for its new index, and maps each action to the
 one pushing in the rotated direction. The analytic expert is equivariant under them up to ties;
 ``tests/test_symmetries.py`` checks the transform against it on randomly drawn transforms.
+
+Cooperative communication (``simple_speaker_listener``: a static speaker who sees the goal landmark's colour,
+a listener who moves) has two:
+
+- the same D4, acting on the listener's velocity and landmark vectors and on its movement actions (the
+  speaker has no spatial input or output);
+- relabelling the landmarks together with the message symbols: landmark ``k``'s colour is ``0.15 + 0.5 e_k``,
+  so a relabelling ``sigma`` permutes the speaker's colour channels, the listener's landmark blocks and its
+  received-message channels alike, and the speaker's word for old landmark ``k`` becomes the new index of ``k``.
+  This keeps the expert's protocol (say the goal's index) intact, so the 48 transforms are symmetries of the
+  expert, not only of the game.
 """
 
 from __future__ import annotations
@@ -128,9 +140,62 @@ class SpreadSymmetries:
         return JointSamples(new_obs.to(samples.obs.dtype), new_actions.to(samples.actions.dtype))
 
 
+class SpeakerListenerSymmetries:
+    """Random D4 x landmark-and-message-relabelling transforms of cooperative-communication joint samples.
+
+    :param layout: the game's agent layout: a ``speaker`` (observation 3, ``Discrete(3)``) and a ``listener``
+        (observation 11, ``Discrete(5)``), mpe2's ``simple_speaker_listener`` with discrete actions
+    :raises ValueError: for any other layout
+    """
+
+    def __init__(self, layout: AgentLayout) -> None:
+        roles = dict(zip(layout.roles, range(layout.n_agents)))
+        if (
+            not layout.discrete
+            or layout.n_agents != 2
+            or set(roles) != {"speaker", "listener"}
+            or (layout.obs_dims[roles["speaker"]], layout.action_dims[roles["speaker"]]) != (3, 3)
+            or (layout.obs_dims[roles["listener"]], layout.action_dims[roles["listener"]]) != (11, 5)
+        ):
+            raise ValueError(
+                "the communication symmetries need a speaker (observation 3, 3 discrete actions) and a listener "
+                f"(observation 11, 5 discrete actions) (simple_speaker_listener), got roles {list(layout.roles)} "
+                f"with observation sizes {list(layout.obs_dims)} and action sizes {list(layout.action_dims)}"
+            )
+        self.speaker, self.listener = roles["speaker"], roles["listener"]
+        self.mats = _dihedral_matrices()
+        self.action_maps = _action_maps(self.mats)
+
+    def __call__(self, samples: JointSamples, generator: th.Generator | None = None) -> JointSamples:
+        """A random transform per joint sample.
+
+        :param samples: joint samples in slot form
+        :param generator: a CPU random generator (default: torch's global one)
+        """
+        device = samples.obs.device
+        n_samples = len(samples) // 2
+        obs = samples.obs.reshape(n_samples, 2, -1).clone()
+        actions = samples.actions.reshape(n_samples, 2).clone()
+        mats = self.mats.to(device=device, dtype=obs.dtype)
+        k = th.randint(0, len(mats), (n_samples,), generator=generator).to(device)
+        sigma = _random_permutations(n_samples, 3, generator).to(device)  # new landmark j is old sigma(j)
+        spk, lis = self.speaker, self.listener
+        # listener: [velocity, landmark 0..2] rotated; landmark blocks and message channels relabelled
+        spatial = th.einsum("bij,bnj->bni", mats[k], obs[:, lis, :8].reshape(n_samples, 4, 2))
+        landmarks = th.gather(spatial[:, 1:], 1, sigma[:, :, None].expand(-1, -1, 2))
+        obs[:, lis, :8] = th.cat([spatial[:, :1], landmarks], dim=1).reshape(n_samples, 8)
+        obs[:, lis, 8:11] = th.gather(obs[:, lis, 8:11], 1, sigma)
+        actions[:, lis] = self.action_maps.to(device)[k, actions[:, lis]]
+        # speaker: colour channels relabelled; the word for old landmark k becomes k's new index
+        obs[:, spk, :3] = th.gather(obs[:, spk, :3], 1, sigma)
+        actions[:, spk] = th.gather(sigma.argsort(dim=1), 1, actions[:, spk : spk + 1].long()).squeeze(1)
+        return JointSamples(obs.reshape(samples.obs.shape), actions.reshape(-1).to(samples.actions.dtype))
+
+
 #: task id -> factory of its symmetry augmentation ``JointSamples -> JointSamples``
 TASK_SYMMETRIES: dict[str, Callable[[AgentLayout], Callable[..., JointSamples]]] = {
     "coop-nav": SpreadSymmetries,
+    "coop-comm": SpeakerListenerSymmetries,
 }
 
 
@@ -147,4 +212,4 @@ def task_symmetries(layout: AgentLayout) -> Callable[..., JointSamples]:
     return TASK_SYMMETRIES[task](layout)
 
 
-__all__ = ["TASK_SYMMETRIES", "SpreadSymmetries", "task_symmetries"]
+__all__ = ["TASK_SYMMETRIES", "SpeakerListenerSymmetries", "SpreadSymmetries", "task_symmetries"]
