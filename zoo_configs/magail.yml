@@ -7,10 +7,20 @@ coop-comm:
   policy: MlpPolicy
 
 coop-nav:
+  # the configuration of docs/results-magail-coop-nav-wide.md (python benchmarks/magail.py --tasks coop-nav
+  # --magail-kwargs with these keys), measured at 3e5 steps: symmetry augmentation, a longer BC of a wider
+  # actor with a decaying step, and a BC term in the generator's loss
   backend: batched
   n_envs: 20
-  n_timesteps: !!float 2e6
+  n_timesteps: !!float 3e5
   policy: MlpPolicy
+  augment: symmetries
+  bc_pretrain_steps: 100000
+  bc_lr_decay: linear
+  bc_coef: 1.0
+  policy_kwargs:
+    net_arch:
+      pi: [256, 256]
 
 keep-away:
   backend: batched
