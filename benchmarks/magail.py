@@ -10,8 +10,8 @@ For every task (``coop-comm``, ``coop-nav``), number of bundled demonstration ep
 
 Methods, each trained on ``make_vec_env(task, n_envs=N, seed=seed, backend=...)`` with
 ``MAGAIL("MlpPolicy", venv, demonstrations=demos, discriminator=..., seed=seed)`` and the class defaults for
-everything else (this script sets no hyperparameter; the ones used are read back from the models and listed
-in the output):
+everything else, unless ``--magail-kwargs '<JSON>'`` sets some (the same keywords for every task; the ones used
+are read back from the models and listed in the output):
 
 - ``centralized MAGAIL``: ``pretrain_bc()``, then ``learn(budget)`` (``budget`` joint environment steps);
 - ``decentralized MAGAIL``: the same with ``discriminator="decentralized"``;

@@ -131,7 +131,9 @@ class MAGAIL(MACK):
     :param bc_batch_size: BC minibatch size (joint samples)
     :param bc_learning_rate: BC (Adam) learning rate
     :param bc_lr_decay: ``"constant"`` (default) or ``"linear"``: the BC learning rate falls linearly to 0 over
-        the ``pretrain_bc()`` steps, so BC ends at a converged point rather than wherever Adam's noise left it
+        the ``pretrain_bc()`` steps. It halves the mean step: on augmented coop-nav the default 128-128 actor
+        then underfits (0.813 against 0.904 at 100000 steps, seed 0), while a 256-256 actor scores 0.920-0.926
+        on 3 seeds (``benchmarks/bc_steps.py``, ``docs/magail.md``)
     :param learning_rate: MACK's K-FAC learning rate (see :class:`~sb3_magail.mack.MACK`)
     :param n_steps: steps per game between updates
     :param gamma: discount factor (the authors: 0.99 for MAGAIL)
