@@ -203,23 +203,158 @@ def test_wrapper_rewards_timing_across_autoresets():
         obs = next_obs
 
 
-def test_wrapper_with_a_discriminator_and_sb3_ppo(tmp_path):
+def disc_rewards(disc, obs, actions, transform="logd"):
+    return disc.reward(JointSamples(th.as_tensor(obs), th.as_tensor(actions)), transform).numpy()
+
+
+def test_wrapper_scores_the_applied_action_of_a_padded_speaker():
+    """coop-comm pads the speaker's Discrete(3) to the listener's 5: padded speaker actions 3 and 4 are applied as
+    action 0, so the wrapper scores them as action 0 (not as an all-zero one-hot)."""
     venv = make_vec_env("coop-comm", n_envs=2, seed=0)
     disc = CentralizedDiscriminator(venv.agent_layout)
+    with th.no_grad():  # make action features matter a lot, so that an all-zero one-hot changes the score
+        disc.net[0][0].weight.mul_(20.0)
     wrapped = DiscriminatorRewardWrapper(venv, disc, transform="logd")
-    obs = wrapped.reset()
-    actions = np.zeros(4, dtype=np.int64)
-    _, rewards, _, infos = wrapped.step(actions)
-    expected = disc.reward(JointSamples(th.as_tensor(obs), th.as_tensor(actions)), "logd").numpy()
-    np.testing.assert_allclose(rewards, expected, rtol=1e-6)
-    assert (rewards <= 0).all() and "original_env_rew" in infos[0]
+    for speaker_action in (3, 4):
+        obs = wrapped.reset()
+        padded = np.array([speaker_action, 2, speaker_action, 4], dtype=np.int64)  # slots: speaker, listener x 2
+        _, rewards, _, _ = wrapped.step(padded)
+        applied = np.array([0, 2, 0, 4], dtype=np.int64)
+        np.testing.assert_allclose(rewards, disc_rewards(disc, obs, applied), rtol=1e-6)
+        assert np.abs(rewards - disc_rewards(disc, obs, padded)).min() > 1e-3  # the padded one-hot scores otherwise
+    applied = venv.agent_layout.applied_actions(np.arange(5).repeat(2))
+    np.testing.assert_array_equal(applied, [0, 0, 1, 1, 2, 2, 0, 3, 0, 4])
+
+
+def test_wrapper_with_a_discriminator_and_sb3_ppo(tmp_path):
+    """A plain SB3 PPO (one padded Discrete(5) policy for speaker and listener) on the wrapped env: every step's
+    reward is the discriminator's log D of the pre-step observation and the *applied* action, and the logged
+    wrapped return is the sum of those rewards over each episode."""
+    venv = make_vec_env("coop-comm", n_envs=2, seed=0)
+    layout = venv.agent_layout
+    disc = CentralizedDiscriminator(layout)
+    with th.no_grad():
+        disc.net[0][0].weight.mul_(20.0)
+    wrapped = DiscriminatorRewardWrapper(venv, disc, transform="logd")
+
+    class Check(WrappedRewardLogger):
+        def __init__(self):
+            super().__init__()
+            self.n_steps = self.n_padded = 0
+            self.running = np.zeros(4)
+            self.finished: list[float] = []
+
+        def _on_step(self):
+            loc = self.locals
+            obs, actions, rewards = loc["obs_tensor"].numpy(), loc["clipped_actions"], loc["rewards"]
+            np.testing.assert_allclose(rewards, disc_rewards(disc, obs, layout.applied_actions(actions)), rtol=1e-5)
+            self.n_steps += 1
+            self.n_padded += int((actions[0::2] >= 3).sum())
+            self.running += rewards
+            for i, done in enumerate(loc["dones"]):
+                if done:
+                    assert loc["infos"][i]["episode_wrapped"]["r"] == pytest.approx(self.running[i], rel=1e-5)
+                    self.finished.append(self.running[i])
+                    self.running[i] = 0.0
+            return super()._on_step()
+
     model = PPO("MlpPolicy", wrapped, n_steps=50, batch_size=100, n_epochs=1, seed=0)
     model.set_logger(configure(str(tmp_path), ["csv"]))
-    model.learn(200, callback=WrappedRewardLogger())
+    check = Check()
+    model.learn(200, callback=check)
+    assert check.n_steps == 50 and len(check.finished) == 4
+    assert check.n_padded > 10  # the speaker did play padded actions
     with open(os.path.join(tmp_path, "progress.csv")) as f:
         row = list(csv.DictReader(f))[-1]
-    assert float(row["rollout/ep_rew_wrapped_mean"]) < 0  # log D <= 0
+    assert float(row["rollout/ep_rew_wrapped_mean"]) == pytest.approx(np.mean(check.finished), rel=1e-5)
     assert float(row["rollout/ep_rew_mean"]) != float(row["rollout/ep_rew_wrapped_mean"])
+
+
+def continuous_factory():
+    return CoordinationGame(n_agents=2, n_actions=3, episode_length=5, continuous=True)
+
+
+def continuous_expert(obs):
+    """The continuous game's optimum: each context's target in [-1, 1]."""
+    return (-1.0 + np.argmax(obs[:, :3], axis=1).astype(np.float32))[:, None]
+
+
+def test_discriminator_sees_applied_continuous_actions(monkeypatch):
+    """A Gaussian policy samples outside [-1, 1]; the env applies the clipped action and the demonstrations record
+    applied actions, so the discriminator must get in-bounds actions on both sides (or the bound alone separates
+    them), and the zero-sum pairing's policy actions too."""
+    demos = collect_demonstrations(continuous_expert, continuous_factory, n_episodes=8, seed=0, n_envs=2)
+    model = MAGAIL(
+        "MlpPolicy",
+        make_vec_env(continuous_factory, n_envs=4, seed=0),
+        demonstrations=demos,
+        bc_pretrain_steps=0,
+        n_steps=5,
+        n_disc_updates=2,
+        disc_batch_size=20,
+        policy_kwargs={"log_std_init": 0.5},
+        seed=0,
+    )
+    seen = []
+    loss = model.discriminator.loss
+
+    def spy(expert, generator, **kwargs):
+        seen.append((expert.actions.clone(), generator.actions.clone()))
+        return loss(expert, generator, **kwargs)
+
+    monkeypatch.setattr(model.discriminator, "loss", spy)
+    model.learn(40)
+    assert len(seen) == 4
+    raw = model.rollout_samples()[1]
+    assert raw.abs().max() > 1.2  # the sampled actions do leave the bounds
+    for expert, gen in seen:
+        assert expert.abs().max() <= 1.0 and gen.abs().max() <= 1.0
+        assert (gen.abs() == 1.0).any()  # clipped samples sit on the bound
+    np.testing.assert_array_equal(model._generator_samples().actions.numpy(), np.clip(raw.numpy(), -1.0, 1.0))
+    obs = th.as_tensor(model._last_obs)
+    assert model._policy_sampler(obs.repeat(20, 1)).abs().max() <= 1.0
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_relabelled_rewards_equal_the_wrappers_for_an_unchanged_discriminator(monkeypatch, continuous):
+    """With no discriminator step between collection and relabelling, the relabelled rewards (plus the time-limit
+    bootstrap added back) are exactly what the wrapper paid during the rollout."""
+    from sb3_magail.mack.mack import MACK
+
+    factory = continuous_factory if continuous else toy_factory
+    expert = continuous_expert if continuous else toy_expert
+    demos = collect_demonstrations(expert, factory, n_episodes=8, seed=0, n_envs=2)
+    model = MAGAIL(
+        "MlpPolicy",
+        make_vec_env(factory, n_envs=4, seed=0),
+        demonstrations=demos,
+        bc_pretrain_steps=0,
+        n_steps=5,
+        n_disc_updates=0,
+        policy_kwargs={"log_std_init": 0.5},
+        seed=0,
+    )
+    with th.no_grad():
+        model.discriminator.net[0][0].weight.mul_(20.0)
+    collected, relabelled = [], []
+
+    class Collected(WrappedRewardLogger):
+        def _on_rollout_end(self):
+            collected.append(model.rollout_buffer.rewards.copy())
+
+    train = MACK.train
+
+    def spy(self):
+        relabelled.append(self.rollout_buffer.rewards.copy())
+        return train(self)
+
+    monkeypatch.setattr(MACK, "train", spy)
+    model.learn(60, callback=Collected())
+    assert len(collected) == len(relabelled) == 3
+    assert np.abs(model._rollout_bootstrap).max() > 0  # the rollouts end episodes by the time limit
+    for before, after in zip(collected, relabelled):
+        np.testing.assert_allclose(after, before, rtol=1e-5, atol=1e-6)
+        assert np.std(before) > 1e-3  # the rewards vary, so equal values are not a coincidence
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -417,3 +552,37 @@ def test_magail_takes_every_mack_keyword(toy_demos):
         "MlpPolicy", venv, demonstrations=toy_demos, normalize_advantage=True, fisher_batch_size=32, vf_fisher_coef=0.5
     )
     assert model.normalize_advantage and model.fisher_batch_size == 32 and model.vf_fisher_coef == 0.5
+
+
+def test_applied_actions_of_a_heterogeneous_box_layout():
+    """Each agent's own bounds and size: clipped components, zeroed padding; numpy and torch forms agree."""
+    from gymnasium import spaces
+
+    from sb3_magail.common.joint import applied_actions
+    from sb3_magail.envs.layout import AgentLayout
+
+    obs = spaces.Box(-1.0, 1.0, (2,), np.float32)
+    layout = AgentLayout(
+        ("a", "b"),
+        ("a", "b"),
+        (obs, obs),
+        (
+            spaces.Box(-1.0, 1.0, (2,), np.float32),
+            spaces.Box(np.array([0.0, -3.0, -1.0], np.float32), 2.0, (3,), np.float32),
+        ),
+    )
+    padded = np.array([[1.5, -0.5, 7.0], [-1.0, -4.0, 0.5], [-2.0, 0.25, -7.0], [3.0, 1.0, -2.0]], np.float32)
+    expected = np.array([[1.0, -0.5, 0.0], [0.0, -3.0, 0.5], [-1.0, 0.25, 0.0], [2.0, 1.0, -1.0]], np.float32)
+    np.testing.assert_array_equal(layout.applied_actions(padded), expected)
+    np.testing.assert_array_equal(layout.applied_actions(expected), expected)  # a fixed point
+    np.testing.assert_array_equal(applied_actions(th.as_tensor(padded), layout).numpy(), expected)
+    for slot in range(4):
+        agent = slot % 2
+        applied = layout.applied_actions(padded)[slot, : layout.action_dims[agent]]
+        np.testing.assert_array_equal(applied, layout.unpad_action(agent, padded[slot]))
+    discrete = make_vec_env("coop-comm", n_envs=1).agent_layout
+    padded = th.tensor([4, 4, -1, 3, 2, 1])
+    np.testing.assert_array_equal(applied_actions(padded, discrete).numpy(), [0, 4, 0, 3, 2, 1])
+    np.testing.assert_array_equal(discrete.applied_actions(padded.numpy()), [0, 4, 0, 3, 2, 1])
+    with pytest.raises(ValueError, match="whole games of 2 slots"):
+        discrete.applied_actions(np.zeros(3))

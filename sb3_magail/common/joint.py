@@ -24,6 +24,23 @@ def action_features(actions: th.Tensor, layout: AgentLayout, n_games: int) -> th
     return actions.to(th.float32).reshape(n_games, -1)
 
 
+def applied_actions(actions: th.Tensor, layout: AgentLayout) -> th.Tensor:
+    """Torch form of :meth:`AgentLayout.applied_actions`: padded slot actions -> the padded form of what the
+    game applies (Discrete out-of-range -> 0; Box clipped to each agent's own bounds, padding zeroed)."""
+    n = layout.n_agents
+    if actions.shape[0] % n:
+        raise ValueError(f"expected whole games of {n} slots, got {actions.shape[0]} slots")
+    if layout.discrete:
+        table = th.as_tensor(layout.applied_action_table(), device=actions.device)
+        a = actions.long().reshape(-1, n)
+        valid = (a >= 0) & (a < table.shape[1])
+        applied = table[th.arange(n, device=a.device)[None, :], th.where(valid, a, th.zeros_like(a))]
+        return th.where(valid, applied, th.zeros_like(applied)).reshape(actions.shape).to(actions.dtype)
+    low, high = (th.as_tensor(b, device=actions.device) for b in layout.applied_action_bounds())
+    joint = actions.to(th.float32).reshape(-1, n, actions.shape[-1])
+    return th.clamp(joint, low[None], high[None]).reshape(actions.shape)
+
+
 def joint_rows(obs: th.Tensor, actions: th.Tensor, layout: AgentLayout) -> th.Tensor:
     """Flat slot batch -> one row per game: ``[padded obs of all agents | action features of all agents]``.
 

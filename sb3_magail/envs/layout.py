@@ -318,6 +318,50 @@ class AgentLayout:
         out[..., : self.action_dims[i]] = action
         return out
 
+    def applied_action_table(self) -> np.ndarray:
+        """For Discrete games: (n_agents, n_max) int64 table, ``table[i, a]`` = the action agent ``i``'s game
+        applies for padded action ``a`` (``a`` itself when valid, else 0: :meth:`unpad_action`)."""
+        if not self.discrete:
+            raise TypeError("applied_action_table is only defined for Discrete action spaces")
+        padded = np.arange(self.action_space.n)
+        return np.stack([self.unpad_action(i, padded) for i in range(self.n_agents)])
+
+    def applied_action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """For Box games: (n_agents, A_max) float32 ``low`` and ``high``, each agent's own bounds on its own
+        components and 0 on the padding, so that ``clip(a, low, high)`` is the applied action (:meth:`unpad_action`)
+        padded again with zeros."""
+        if self.discrete:
+            raise TypeError("applied_action_bounds is only defined for Box action spaces")
+        a_max = self.action_space.shape[0]
+        low = np.zeros((self.n_agents, a_max), dtype=np.float32)
+        high = np.zeros((self.n_agents, a_max), dtype=np.float32)
+        for i, (space, d) in enumerate(zip(self.action_spaces, self.action_dims)):
+            low[i, :d], high[i, :d] = space.low, space.high
+        return low, high
+
+    def applied_actions(self, flat_actions: np.ndarray) -> np.ndarray:
+        """Padded slot actions -> the padded form of what each agent's game applies (:meth:`unpad_action` padded
+        again): a Discrete action outside an agent's range becomes 0, a Box action is clipped to the agent's own
+        bounds and its padding components zeroed. The same shape as ``flat_actions`` (any whole number of games,
+        slot-major); a fixed point: applying it twice changes nothing.
+
+        Whatever scores or learns from actions (discriminators, rewards, critics) should see these: a sampled
+        Gaussian action outside the bounds, or a padded action a game maps to 0, is not what happened.
+        """
+        actions = np.asarray(flat_actions)
+        n = self.n_agents
+        if actions.shape[0] % n:
+            raise ValueError(f"expected whole games of {n} slots, got {actions.shape[0]} slots")
+        if self.discrete:
+            a = actions.reshape(-1, n).astype(np.int64)
+            table = self.applied_action_table()
+            valid = (a >= 0) & (a < table.shape[1])
+            applied = table[np.arange(n)[None, :], np.where(valid, a, 0)]
+            return np.where(valid, applied, 0).reshape(actions.shape)
+        low, high = self.applied_action_bounds()
+        joint = actions.reshape(-1, n, actions.shape[-1]).astype(np.float32)
+        return np.clip(joint, low[None], high[None]).reshape(actions.shape)
+
     def valid_action_mask(self) -> np.ndarray:
         """For Discrete games: (n_agents, n_max) bool mask of each agent's real actions."""
         if not self.discrete:

@@ -68,9 +68,8 @@ class _GameBatch:
         self._lengths = np.zeros(n_games, dtype=np.int64)
         self._starts = np.full(n_games, time.time())
         if layout.discrete:
-            n_max = layout.action_space.n
-            # padded discrete action -> agent's own action (out-of-range -> 0)
-            self._action_table = [np.where(np.arange(n_max) < n, np.arange(n_max), 0) for n in layout.action_dims]
+            # padded discrete action -> agent's own action (out-of-range -> 0), the layout's one mapping
+            self._action_table = layout.applied_action_table()
 
     def _write_obs(self, game: int, obs: dict[str, np.ndarray]) -> None:
         if len(obs) != len(self.layout.agent_ids):

@@ -21,6 +21,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_magail.common.joint import applied_actions
 from sb3_magail.common.kfac import KFAC
 from sb3_magail.envs import get_task, make_vec_env
 from sb3_magail.mack.mack import MACK
@@ -317,6 +318,7 @@ class MAGAIL(MACK):
             "_gen_fifo",
             "_disc_ep_info",
             "_augment_fn",
+            "_applied_cache",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -457,7 +459,14 @@ class MAGAIL(MACK):
         super().dump_logs(iteration)
 
     def _generator_samples(self) -> JointSamples:
-        return JointSamples(*self.rollout_samples())
+        """The rollout's joint samples with the actions the games applied (the rollout buffer keeps the sampled
+        ones, which a Gaussian policy draws outside the bounds; demonstrations record applied actions)."""
+        obs, actions = self.rollout_samples()
+        cached = getattr(self, "_applied_cache", None)
+        if cached is None or cached[0] is not actions:
+            cached = (actions, applied_actions(actions, self.agent_layout))
+            self._applied_cache = cached
+        return JointSamples(obs, cached[1])
 
     def _disc_batches(self, current: JointSamples) -> list[tuple[JointSamples, JointSamples]]:
         """(expert, generator) minibatches for this iteration's discriminator updates."""
@@ -508,7 +517,7 @@ class MAGAIL(MACK):
         return samples if self._augment_fn is None else self._augment_fn(samples, generator)
 
     def _policy_sampler(self, obs: th.Tensor) -> th.Tensor:
-        return self.policy.sample_actions(obs)[0]
+        return applied_actions(self.policy.sample_actions(obs)[0], self.agent_layout)
 
     def train_discriminator(self) -> dict[str, float]:
         """Update the discriminator on this rollout's samples against expert samples; returns the metrics."""

@@ -3,7 +3,10 @@
 The reward of step ``t`` is computed from the observation *before* the step and the action taken at that
 step, ``r_t = r(o_t, a_t)`` (the authors' code used ``(o_t, a_{t-1})``, ``shared/REFERENCE.md`` section 3).
 After an automatic reset the next pre-step observation is the new episode's first one, as the VecEnv
-returns it. The environment's own reward is kept in ``info["original_env_rew"]``; the VecEnv's
+returns it. ``a_t`` is the action the game *applies* (:meth:`AgentLayout.applied_actions`: a padded Discrete
+action outside an agent's range becomes 0, a Box action is clipped to the agent's bounds), the form the
+demonstrations record, so a discriminator cannot tell policy from expert by padding or bounds alone.
+The environment's own reward is kept in ``info["original_env_rew"]``; the VecEnv's
 ``info["episode"]`` statistics are untouched, so SB3's ``rollout/ep_rew_mean`` stays the *true* return,
 and the wrapped return of each finished episode is reported as ``info["episode_wrapped"] = {"r", "l"}``
 (:class:`WrappedRewardLogger` logs it as ``rollout/ep_rew_wrapped_mean`` for any SB3 algorithm).
@@ -39,7 +42,7 @@ def discriminator_reward_fn(discriminator: MultiAgentDiscriminator, transform: s
 
 
 class DiscriminatorRewardWrapper(VecEnvWrapper):
-    """Replace each slot's reward with ``reward_fn(pre-step observations, actions)`` (see module docstring).
+    """Replace each slot's reward with ``reward_fn(pre-step observations, applied actions)`` (module docstring).
 
     :param venv: a multi-agent VecEnv (its agent layout is used to check batch shapes)
     :param reward_fn: ``(obs (n_slots, d), actions (n_slots, ...)) -> (n_slots,)`` rewards, or a discriminator
@@ -65,7 +68,7 @@ class DiscriminatorRewardWrapper(VecEnvWrapper):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
+        self._actions = self.agent_layout.applied_actions(actions)
         self.venv.step_async(actions)
 
     def step_wait(self):

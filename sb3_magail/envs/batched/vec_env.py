@@ -97,9 +97,8 @@ class BatchedParticleVecEnv(VecEnv):
         self._returns_ga = np.zeros((self.n_games, self.n_agents), dtype=np.float64)
         self._lengths_g = np.zeros(self.n_games, dtype=np.int64)
         self._starts_g = np.full(self.n_games, time.time())
-        n_max = layout.action_space.n
-        # padded discrete action -> agent's own action (out of range -> 0), (n_agents, n_max)
-        self._action_table = np.stack([np.where(np.arange(n_max) < n, np.arange(n_max), 0) for n in layout.action_dims])
+        # padded discrete action -> agent's own action (out of range -> 0), (n_agents, n_max): the layout's mapping
+        self._action_table = layout.applied_action_table()
         self._agent_index = np.arange(self.n_agents)[None, :]
         self.closed = False
         super().__init__(layout.n_slots, layout.observation_space, layout.action_space)
