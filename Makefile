@@ -3,6 +3,7 @@
 #   make test   set up and run the test suite
 #   make bench  set up and run the benchmarks (long; writes docs/)
 #   make lint   ruff check + format check
+#   make zoo-configs  copy the top-level zoo_configs/*.yml (the source of truth) into the package
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -14,7 +15,7 @@ TORCH_SPEC ?= torch==2.13.0
 IMITATION_SPEC ?= imitation==1.0.1
 DEMO_ARGS ?=
 
-.PHONY: demo test bench lint setup clean-venv
+.PHONY: demo test bench lint setup clean-venv zoo-configs
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -50,3 +51,9 @@ lint: $(VENV)/.full
 
 clean-venv:
 	rm -rf $(VENV)
+
+# zoo_configs/*.yml is what people edit; the package ships a copy (sb3_magail/zoo_configs/) so that an installed
+# wheel finds it. tests/test_packaging.py fails while the two differ (zoo_configs/README.md). Needs no venv.
+zoo-configs:
+	rm -f sb3_magail/zoo_configs/*.yml
+	cp zoo_configs/*.yml sb3_magail/zoo_configs/

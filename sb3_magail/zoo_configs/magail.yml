@@ -1,0 +1,37 @@
+# MAGAIL per task (rl-zoo style): the games, backend and budget `MAGAIL("MlpPolicy", "<task>").learn()` uses.
+# The other keys are the task's tuned MAGAIL keywords: MAGAIL("MlpPolicy", "<task>") takes each one it is not passed.
+coop-comm:
+  backend: batched
+  n_envs: 20
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+
+coop-nav:
+  # the configuration of docs/results-magail-coop-nav-wide.md (python benchmarks/magail.py --tasks coop-nav
+  # --magail-kwargs with these keys), measured at 3e5 steps: symmetry augmentation, a longer BC of a wider
+  # actor with a decaying step, and a BC term in the generator's loss
+  backend: batched
+  n_envs: 20
+  n_timesteps: !!float 3e5
+  policy: MlpPolicy
+  augment: symmetries
+  bc_pretrain_steps: 100000
+  bc_lr_decay: linear
+  bc_coef: 1.0
+  policy_kwargs:
+    net_arch:
+      pi: [256, 256]
+
+keep-away:
+  backend: batched
+  n_envs: 20
+  n_timesteps: !!float 2e6
+  policy: MlpPolicy
+  discriminator: decentralized
+
+predator-prey:
+  backend: batched
+  n_envs: 20
+  n_timesteps: !!float 2e6
+  policy: MlpPolicy
+  discriminator: decentralized
