@@ -26,11 +26,24 @@ class EvaluationResult:
     :param agent_ids: the game's agents, in column order
     :param episode_returns: (n_episodes, n_agents) true episode return of each agent
     :param episode_lengths: (n_episodes,) episode lengths
+    :param episode_failures: (n_episodes,) 1.0 for an episode that ended in failure, 0.0 for one that did not, NaN
+        where the game has no notion of failure (it reports no ``info["failure"]`` at the episode's end; the
+        multiwalker tasks do: a walker or the package fell, see :mod:`sb3_magail.envs.multiwalker`)
     """
 
     agent_ids: tuple[str, ...]
     episode_returns: np.ndarray
     episode_lengths: np.ndarray
+    episode_failures: np.ndarray | None = None
+
+    @property
+    def failure_rate(self) -> float:
+        """Share of episodes that ended in failure (multiwalker: a walker or the package fell); NaN for games
+        without a failure notion (the particle tasks)."""
+        if self.episode_failures is None:
+            return float("nan")
+        known = self.episode_failures[~np.isnan(self.episode_failures)]
+        return float(known.mean()) if known.size else float("nan")
 
     @property
     def n_episodes(self) -> int:
@@ -59,7 +72,8 @@ class EvaluationResult:
 
     def __str__(self) -> str:
         agents = ", ".join(f"{a}: {m:.2f}" for a, m in self.per_agent_mean.items())
-        return f"team {self.team_mean:.2f} +- {self.team_std:.2f} over {self.n_episodes} episodes ({agents})"
+        failures = "" if np.isnan(self.failure_rate) else f", failure rate {self.failure_rate:.3f}"
+        return f"team {self.team_mean:.2f} +- {self.team_std:.2f} over {self.n_episodes} episodes ({agents}){failures}"
 
 
 def normalized_score(score: float, random_score: float, expert_score: float) -> float:
@@ -203,6 +217,7 @@ def evaluate(
         counts = np.zeros(n_games, dtype=int)
         returns: list[list[np.ndarray]] = [[] for _ in range(n_games)]
         lengths: list[list[int]] = [[] for _ in range(n_games)]
+        failures: list[list[float]] = [[] for _ in range(n_games)]
         obs = venv.reset()
         while (counts < targets).any():
             actions = act(obs)
@@ -218,10 +233,13 @@ def evaluate(
                     raise RuntimeError("the VecEnv did not report per-agent episode statistics in info['episode']")
                 returns[g].append(np.array([e["r"] for e in episode], dtype=np.float64))
                 lengths[g].append(int(episode[0]["l"]))
+                flags = [infos[s]["failure"] for s in slots if "failure" in infos[s]]
+                failures[g].append(float(any(flags)) if flags else float("nan"))
                 counts[g] += 1
         episode_returns = np.stack([r for game in returns for r in game])
         episode_lengths = np.array([n for game in lengths for n in game])
-        return EvaluationResult(layout.agent_ids, episode_returns, episode_lengths)
+        episode_failures = np.array([f for game in failures for f in game], dtype=np.float64)
+        return EvaluationResult(layout.agent_ids, episode_returns, episode_lengths, episode_failures)
     finally:
         if own_env:
             venv.close()

@@ -189,6 +189,8 @@ register_task(
         share_roles=(("walker",),),
         extra="sisl",
         factory=_multiwalker(hardcore=False, density=HEAVY_PACKAGE_DENSITY),
+        # the stock PettingZoo game (PettingZoo 1.27/1.28): flat ground, package density 1.0
+        aliases=("multiwalker_v10",),
     )
 )
 register_task(
@@ -201,7 +203,6 @@ register_task(
         share_roles=(("walker",),),
         extra="sisl",
         factory=_multiwalker(hardcore=True, density=LIGHT_PACKAGE_DENSITY),
-        aliases=("multiwalker_v9",),
     )
 )
 

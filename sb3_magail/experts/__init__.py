@@ -1,4 +1,5 @@
-"""Experts for the four particle tasks: analytic ones for the cooperative tasks, MACK checkpoints for the others.
+"""Experts: analytic ones for the cooperative particle tasks, MACK checkpoints for the competitive ones, and a
+parameter-shared PPO checkpoint for ``multiwalker-easy``.
 
 >>> from sb3_magail.experts import make_expert
 >>> from sb3_magail.evaluation import evaluate
@@ -9,8 +10,10 @@ True
 An expert is anything :func:`sb3_magail.evaluation.evaluate` and
 :func:`sb3_magail.data.collect_demonstrations` accept: the analytic experts are callables over the VecEnv's
 padded observation batch with an SB3-style ``predict``; the competitive tasks' experts are
-:class:`sb3_magail.MACK` models loaded from ``sb3_magail/experts/checkpoints/<task>.zip``. Quality is measured by
-``sb3-magail experts-table`` (``docs/experts.md``).
+:class:`sb3_magail.MACK` models loaded from ``sb3_magail/experts/checkpoints/<task>.zip``; the multiwalker expert is
+an SB3 PPO policy with its frozen observation normalization (:class:`~sb3_magail.experts.ppo.NormalizedPPOExpert`,
+``checkpoints/multiwalker-easy.zip`` + ``.npz``, trained by ``benchmarks/multiwalker_expert.py``). Quality is
+measured by ``sb3-magail experts-table`` (``docs/experts.md``; multiwalker: ``docs/multiwalker.md``).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ class ExpertSpec:
 
     :param task_id: the task it plays
     :param name: short name, recorded in demonstration metadata and the quality table
-    :param kind: ``"analytic"`` (built from code) or ``"mack"`` (loaded from a checkpoint)
+    :param kind: ``"analytic"`` (built from code), ``"mack"`` or ``"ppo"`` (loaded from a checkpoint)
     :param description: one line for tables and ``--help``
     :param build: for analytic experts, ``build(layout, **kwargs)`` returns the expert
     """
@@ -47,12 +50,16 @@ class ExpertSpec:
 
     @property
     def checkpoint(self) -> Path | None:
-        """Where a MACK expert's checkpoint lives (``None`` for analytic experts)."""
-        return checkpoint_path(self.task_id) if self.kind == "mack" else None
+        """Where a MACK or PPO expert's checkpoint lives (``None`` for analytic experts)."""
+        return checkpoint_path(self.task_id) if self.kind in ("mack", "ppo") else None
 
     @property
     def available(self) -> bool:
-        """Whether :func:`make_expert` can build this expert now (a MACK expert needs its checkpoint)."""
+        """Whether :func:`make_expert` can build this expert now (a MACK or PPO expert needs its checkpoint)."""
+        if self.kind == "ppo":
+            return self.checkpoint is not None and all(
+                self.checkpoint.with_suffix(s).exists() for s in (".zip", ".npz")
+            )
         return self.kind == "analytic" or (self.checkpoint is not None and self.checkpoint.exists())
 
 
@@ -73,6 +80,12 @@ _EXPERTS: dict[str, ExpertSpec] = {
     ),
     "keep-away": ExpertSpec("keep-away", "mack-keep-away", "mack", "MACK trained on the true reward"),
     "predator-prey": ExpertSpec("predator-prey", "mack-predator-prey", "mack", "MACK trained on the true reward"),
+    "multiwalker-easy": ExpertSpec(
+        "multiwalker-easy",
+        "ppo-multiwalker-easy",
+        "ppo",
+        "SB3 PPO, one policy shared by the walkers, trained on the true reward (docs/experts.md)",
+    ),
 }
 #: the registered experts, by task id (read-only view)
 EXPERTS: Mapping[str, ExpertSpec] = MappingProxyType(_EXPERTS)
@@ -135,7 +148,8 @@ def make_expert(
     The analytic experts read observations only, so the same object plays on every backend (``backend`` is
     validated for symmetry with :func:`~sb3_magail.envs.make_vec_env`); MACK experts are loaded on the CPU.
 
-    :param task: ``"coop-nav"``, ``"coop-comm"``, ``"keep-away"`` or ``"predator-prey"`` (aliases resolve)
+    :param task: ``"coop-nav"``, ``"coop-comm"``, ``"keep-away"``, ``"predator-prey"`` or ``"multiwalker-easy"``
+        (aliases resolve)
     :param backend: ``"pettingzoo"`` or ``"batched"``
     :param env_kwargs: game keywords overriding the task's protocol, used to check that the analytic expert
         understands the observations (e.g. ``{"N": 4}`` for navigation with four agents)
@@ -151,7 +165,17 @@ def make_expert(
             raise ValueError(f"the {spec.task_id!r} expert is analytic and has no checkpoint")
         return spec.build(task_layout(spec.task_id, env_kwargs), **expert_kwargs)  # type: ignore[misc]
     if expert_kwargs:
-        raise TypeError(f"unexpected keywords {sorted(expert_kwargs)} for the MACK expert of {spec.task_id!r}")
+        raise TypeError(f"unexpected keywords {sorted(expert_kwargs)} for the {spec.kind} expert of {spec.task_id!r}")
+    if spec.kind == "ppo":
+        from sb3_magail.experts.ppo import NormalizedPPOExpert
+
+        stem = Path(checkpoint) if checkpoint is not None else spec.checkpoint
+        if not all(stem.with_suffix(s).exists() for s in (".zip", ".npz")):  # type: ignore[union-attr]
+            raise FileNotFoundError(
+                f"no PPO expert checkpoint for task {spec.task_id!r} at {stem}(.zip/.npz); train one with "
+                "`python benchmarks/multiwalker_expert.py` and bundle it with its --bundle option"
+            )
+        return NormalizedPPOExpert.load(stem, name=spec.name)  # type: ignore[arg-type]
     return load_mack_expert(spec.task_id, checkpoint)
 
 

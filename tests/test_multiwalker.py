@@ -1,0 +1,77 @@
+"""Multiwalker: task variants, the failure flag and failure rate, the PPO expert format, bundled demonstrations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("Box2D")
+
+from sb3_magail.envs import get_task, make_vec_env
+from sb3_magail.evaluation import EvaluationResult, evaluate
+
+SHORT = {"max_cycles": 60}
+
+
+def constant(value: float, walkers=None):
+    """A scripted policy: every walker (or only ``walkers``) applies ``value`` to all four joints; others 0."""
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        actions = np.zeros((obs.shape[0], 4), dtype=np.float32)
+        slots = np.arange(obs.shape[0]) % 3
+        chosen = np.ones_like(slots, dtype=bool) if walkers is None else np.isin(slots, walkers)
+        actions[chosen] = value
+        return actions
+
+    return act
+
+
+def test_task_variants_are_the_papers():
+    easy = get_task("multiwalker-easy").make_parallel_env()
+    hard = get_task("multiwalker-hard").make_parallel_env()
+    easy.reset(seed=0)
+    hard.reset(seed=0)
+    e, h = easy.unwrapped.env, hard.unwrapped.env
+    # flat ground + the stock (heavy) package vs bumpy ground + a package of half the mass
+    assert not e.hardcore and h.hardcore
+    assert e.package.fixtures[0].density == 1.0
+    assert h.package.mass == pytest.approx(e.package.mass * 0.5)
+    assert easy.unwrapped.metadata["name"] == "multiwalker_v10"
+    assert get_task("multiwalker_v10").task_id == "multiwalker-easy"
+
+
+def test_scripted_falls_are_failures():
+    # all joints at -1: the walkers collapse within ~50 steps; a walker's fall ends the game (terminate_on_fall)
+    falls = evaluate(constant(-1.0), "multiwalker-easy", n_episodes=2, n_envs=2, seed=0, **SHORT)
+    assert falls.failure_rate == 1.0
+    assert (falls.episode_lengths < SHORT["max_cycles"]).all()
+    assert (falls.team_returns < -50).all()  # the -100 terminal penalty
+    # standing still until the time limit is not a failure
+    still = evaluate(constant(0.0), "multiwalker-easy", n_episodes=2, n_envs=2, seed=0, **SHORT)
+    assert still.failure_rate == 0.0
+    assert (still.episode_lengths == SHORT["max_cycles"]).all()
+    # one walker falling is enough (walker_1 collapses, the others stand)
+    one = evaluate(constant(-1.0, walkers=[1]), "multiwalker-hard", n_episodes=2, n_envs=2, seed=0, **SHORT)
+    assert one.failure_rate == 1.0
+    assert str(one).endswith("failure rate 1.000")
+
+
+def test_failure_flag_in_infos():
+    venv = make_vec_env("multiwalker-easy", n_envs=1, seed=0, **SHORT)
+    venv.reset()
+    act = constant(-1.0)
+    for _ in range(SHORT["max_cycles"]):
+        obs, _, dones, infos = venv.step(act(np.zeros((3, 31))))
+        if dones.any():
+            break
+        assert all("failure" not in info for info in infos)
+    assert dones.all() and all(info["failure"] is True for info in infos)
+    venv.close()
+
+
+def test_failure_rate_without_failure_notion():
+    result = EvaluationResult(("a", "b"), np.zeros((3, 2)), np.full(3, 5))
+    assert np.isnan(result.failure_rate)
+    mixed = EvaluationResult(("a",), np.zeros((4, 1)), np.full(4, 5), np.array([1.0, 0.0, np.nan, 0.0]))
+    assert mixed.failure_rate == pytest.approx(1 / 3)
+    assert np.isnan(evaluate("random", "coop-comm", n_episodes=2, n_envs=2, seed=0).failure_rate)
