@@ -171,7 +171,7 @@ def test_expert_predict_matches_call_for_any_number_of_games():
 
 
 def test_make_expert_errors():
-    assert set(EXPERTS) == {"coop-nav", "coop-comm", "keep-away", "predator-prey"}
+    assert set(EXPERTS) == {"coop-nav", "coop-comm", "keep-away", "predator-prey", "multiwalker-easy"}
     for task in ("keep-away", "predator-prey"):
         if not EXPERTS[task].available:
             with pytest.raises(FileNotFoundError, match=f"sb3-magail train-expert {task}"):
@@ -179,7 +179,9 @@ def test_make_expert_errors():
     with pytest.raises(FileNotFoundError, match="sb3-magail train-expert keep-away"):
         make_expert("keep-away", checkpoint="/nonexistent/keep-away.zip")
     with pytest.raises(KeyError, match="no expert is registered"):
-        make_expert("multiwalker-easy")
+        make_expert("multiwalker-hard")  # the multiwalker expert plays the easy variant only
+    with pytest.raises(FileNotFoundError, match="benchmarks/multiwalker_expert.py"):
+        make_expert("multiwalker-easy", checkpoint="/nonexistent/multiwalker-easy")
     with pytest.raises(ValueError, match="unknown backend"):
         make_expert("coop-nav", backend="vmas")
     with pytest.raises(ValueError, match="partial-observability"):
