@@ -245,4 +245,169 @@ def evaluate(
             venv.close()
 
 
-__all__ = ["EvaluationResult", "RandomPolicy", "as_policy_fn", "evaluate", "normalized_score"]
+@dataclass(frozen=True)
+class CrossPlayResult:
+    """One cross-play cell: an agent-side policy against an adversary-side policy in a two-sided game.
+
+    :param agent_side: the roles of the agent side (the paper's "agent": keep-away's agent, predator-prey's prey)
+    :param adversary_side: the roles of the other side
+    :param evaluation: every agent's returns in the cell's episodes
+    :param agent_return: the cell's number: mean over episodes of the agent side's mean per-agent return
+    :param agent_std: standard deviation over episodes of that side's mean per-agent return
+    :param adversary_return: the same for the adversary side
+    :param expert_return: reference: the agent side's return when the task's expert plays both sides
+        (``None`` when ``references=False``)
+    :param random_return: reference: the agent side's return when uniform random policies play both sides
+    """
+
+    agent_side: tuple[str, ...]
+    adversary_side: tuple[str, ...]
+    evaluation: EvaluationResult
+    agent_return: float
+    agent_std: float
+    adversary_return: float
+    expert_return: float | None = None
+    random_return: float | None = None
+
+    def __str__(self) -> str:
+        refs = ""
+        if self.expert_return is not None:
+            refs = f" (expert vs expert {self.expert_return:.2f}, random vs random {self.random_return:.2f})"
+        return (
+            f"agent side {self.agent_return:.2f} +- {self.agent_std:.2f}, adversary side {self.adversary_return:.2f} "
+            f"over {self.evaluation.n_episodes} episodes{refs}"
+        )
+
+
+def _sides_of(layout: AgentLayout, sides: Any) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    if sides is None:
+        from sb3_magail.envs import get_task
+
+        task_sides = get_task(layout.task_id).sides if layout.task_id is not None else None
+        if task_sides is None:
+            raise ValueError(
+                f"cross-play needs a two-sided game: task {layout.task_id!r} declares no sides; pass "
+                "sides=((adversary roles...), (agent roles...))"
+            )
+        sides = task_sides
+    if len(sides) != 2:
+        raise ValueError(f"sides must be (adversary side, agent side), got {sides!r}")
+    adversary, agent = (tuple(side) for side in sides)
+    roles = set(layout.roles) | set(layout.agent_ids)
+    unknown = [r for r in (*adversary, *agent) if r not in roles]
+    if unknown:
+        raise ValueError(f"sides name {unknown}, which are neither roles {sorted(set(layout.roles))} nor agents")
+    return adversary, agent
+
+
+def _side_members(layout: AgentLayout, side: tuple[str, ...]) -> list[int]:
+    return [i for i, (a, r) in enumerate(zip(layout.agent_ids, layout.roles)) if a in side or r in side]
+
+
+def cross_play(
+    agent_model: PolicyLike,
+    adversary_model: PolicyLike,
+    task: str | VecEnv,
+    n_episodes: int = 100,
+    deterministic: bool = False,
+    seed: int | None = 0,
+    n_envs: int = 10,
+    backend: str = "pettingzoo",
+    references: bool = True,
+    sides: Any = None,
+    **env_kwargs: Any,
+) -> CrossPlayResult:
+    """One cross-play cell, as the paper compares methods on the competitive tasks: ``agent_model`` plays the
+    agent side, ``adversary_model`` the adversary side, and the number is the agent side's mean episode return.
+
+    Built on :func:`evaluate`'s role mapping: the game is played with ``{role: agent_model for the agent side's
+    roles} | {role: adversary_model for the other side's}``, so each model acts only for its side's slots. A
+    model trained on the whole game (MAGAIL, BC, GAIL, a MACK expert) is used for one side only.
+
+    :param agent_model: anything :func:`evaluate` accepts, or ``"expert"`` for the task's expert
+    :param adversary_model: the same for the adversary side
+    :param task: a two-sided registered task id (``"keep-away"``, ``"predator-prey"``) or a multi-agent VecEnv
+    :param n_episodes: evaluation episodes
+    :param deterministic: passed to the models' ``predict``
+    :param seed: environment seed (the same seed plays every cell on the same initial states)
+    :param n_envs: game copies when a task id is given
+    :param backend: simulator when a task id is given
+    :param references: also measure the agent side's return with the expert on both sides and with random
+        policies on both sides (same episodes; cached per configuration within the process); skipped for a game
+        that is not a registered task
+    :param sides: ``(adversary roles, agent roles)``; default the task registry's (the first side is the
+        adversary: keep-away's adversary, predator-prey's predators)
+    :param env_kwargs: game keywords when a task id is given
+    """
+    layout = get_agent_layout(task) if not isinstance(task, str) else _task_layout(task, env_kwargs)
+    adversary, agent = _sides_of(layout, sides)
+    agent_idx, adversary_idx = _side_members(layout, agent), _side_members(layout, adversary)
+    if set(agent_idx) & set(adversary_idx) or sorted(agent_idx + adversary_idx) != list(range(layout.n_agents)):
+        raise ValueError(f"sides {adversary} and {agent} must split the agents {list(layout.agent_ids)} in two")
+
+    def resolve(model: PolicyLike) -> PolicyLike:
+        if isinstance(model, str) and model == "expert":
+            from sb3_magail.experts import make_expert
+
+            if layout.task_id is None:
+                raise ValueError("'expert' names the task's expert; this game is not a registered task")
+            return make_expert(layout.task_id)
+        return model
+
+    def play(agent_policy: PolicyLike, adversary_policy: PolicyLike) -> EvaluationResult:
+        mapping = {**{r: resolve(adversary_policy) for r in adversary}, **{r: resolve(agent_policy) for r in agent}}
+        return evaluate(
+            mapping,
+            task,
+            n_episodes=n_episodes,
+            deterministic=deterministic,
+            seed=seed,
+            n_envs=n_envs,
+            backend=backend,
+            **env_kwargs,
+        )
+
+    result = play(agent_model, adversary_model)
+    side_returns = result.episode_returns[:, agent_idx].mean(axis=1)
+    expert_return = random_return = None
+    if references and layout.task_id is not None:
+        key = None
+        if isinstance(task, str):
+            key = (layout.task_id, n_episodes, deterministic, seed, n_envs, backend, repr(sorted(env_kwargs.items())))
+        if key is not None and key in _REFERENCE_CACHE:
+            expert_return, random_return = _REFERENCE_CACHE[key]
+        else:
+            expert_return = float(play("expert", "expert").episode_returns[:, agent_idx].mean())
+            random_return = float(play("random", "random").episode_returns[:, agent_idx].mean())
+            if key is not None:
+                _REFERENCE_CACHE[key] = (expert_return, random_return)
+    return CrossPlayResult(
+        agent_side=agent,
+        adversary_side=adversary,
+        evaluation=result,
+        agent_return=float(side_returns.mean()),
+        agent_std=float(side_returns.std()),
+        adversary_return=float(result.episode_returns[:, adversary_idx].mean()),
+        expert_return=expert_return,
+        random_return=random_return,
+    )
+
+
+_REFERENCE_CACHE: dict[tuple, tuple[float, float]] = {}
+
+
+def _task_layout(task: str, env_kwargs: dict[str, Any]) -> AgentLayout:
+    from sb3_magail.experts import task_layout
+
+    return task_layout(task, env_kwargs)
+
+
+__all__ = [
+    "CrossPlayResult",
+    "EvaluationResult",
+    "RandomPolicy",
+    "as_policy_fn",
+    "cross_play",
+    "evaluate",
+    "normalized_score",
+]

@@ -1,0 +1,219 @@
+"""The paper's GAIL baseline: single-agent GAIL (``imitation``) for each agent, the other agents fixed to BC."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import torch as th
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_magail.baselines.bc import BC, imitation_logger
+from sb3_magail.baselines.common import DEFAULT_NET_ARCH, MultiAgentBaseline, require_imitation
+from sb3_magail.baselines.single_agent import SingleAgentView
+
+#: environment steps per agent that ``learn()`` takes unless told otherwise
+DEFAULT_GAIL_TIMESTEPS = 100_000
+
+
+def _make_view(game_fn, agent: int, others: Any, env_kwargs: Mapping[str, Any]):
+    from stable_baselines3.common.monitor import Monitor
+
+    return Monitor(SingleAgentView(game_fn, agent, others, env_kwargs=env_kwargs))
+
+
+class GAIL(MultiAgentBaseline):
+    """Per-agent GAIL: for each agent, the other agents play their BC policies and the agent is trained with
+    ``imitation.algorithms.adversarial.gail.GAIL`` (a PPO generator, a ``BasicRewardNet`` discriminator over
+    its own observation and action) in a :class:`~sb3_magail.baselines.single_agent.SingleAgentView` of the
+    game. The trained GAIL policies are then played together (:meth:`predict`), as in the paper.
+
+    Each agent's generator starts from its BC policy (``init_from_bc``; the same 2 x 128 network), as the
+    paper's policies were pretrained by BC. Unlike MAGAIL, every agent has its own network even when the task
+    shares one between agents of a role, and each agent is trained against BC partners, not against the
+    other agents' learning policies.
+
+    :param env: a registered task id or a multi-agent VecEnv (its task and game keywords build the views)
+    :param demonstrations: a :class:`~sb3_magail.data.Demonstrations`, a path or a bundled task name;
+        ``None``: the task's bundled 200 episodes
+    :param seed: seed of BC, of the views' episodes and of each generator and discriminator
+    :param total_timesteps: environment steps *per agent* that ``learn()`` takes by default
+        (``DEFAULT_GAIL_TIMESTEPS``)
+    :param bc: a trained :class:`~sb3_magail.baselines.BC` of the same game for the fixed partners (and the
+        generators' start); ``None`` trains one at ``learn()`` with ``bc_kwargs``
+    :param bc_kwargs: keywords of that BC (``n_batches``, ...)
+    :param n_envs: copies of the single-agent view each generator collects from
+    :param n_steps: PPO steps per view copy between updates (a GAIL round is ``n_envs * n_steps`` steps)
+    :param demo_batch_size: expert samples (and as many generator samples) per discriminator step
+    :param n_disc_updates_per_round: discriminator steps per round
+    :param disc_hidden: hidden sizes of the discriminator (the paper's: 128, 128)
+    :param disc_learning_rate: the discriminator's Adam learning rate
+    :param ppo_kwargs: further PPO keywords (defaults: ``n_epochs=5``, ``batch_size=256``, ``gamma=0.99``,
+        ``ent_coef=0``, ``learning_rate=3e-4``; ``batch_size`` at most one round)
+    :param init_from_bc: start each generator from its agent's BC policy
+    :param game_fn: a callable building the PettingZoo game, needed only for a game that is not a registered task
+    :param net_arch: hidden sizes of the generator policies (and of the BC trained here)
+    :param verbose: 0 silent, 1 imitation's and PPO's training logs
+    :param device: torch device
+    """
+
+    _saved_keywords = (
+        "seed",
+        "total_timesteps",
+        "bc_kwargs",
+        "n_envs",
+        "n_steps",
+        "demo_batch_size",
+        "n_disc_updates_per_round",
+        "disc_hidden",
+        "disc_learning_rate",
+        "ppo_kwargs",
+        "init_from_bc",
+        "net_arch",
+    )
+
+    def __init__(
+        self,
+        env: str | VecEnv,
+        demonstrations: Any = None,
+        seed: int | None = None,
+        total_timesteps: int = DEFAULT_GAIL_TIMESTEPS,
+        bc: BC | None = None,
+        bc_kwargs: dict[str, Any] | None = None,
+        n_envs: int = 8,
+        n_steps: int = 256,
+        demo_batch_size: int = 1024,
+        n_disc_updates_per_round: int = 4,
+        disc_hidden: Sequence[int] = (128, 128),
+        disc_learning_rate: float = 3e-4,
+        ppo_kwargs: dict[str, Any] | None = None,
+        init_from_bc: bool = True,
+        game_fn: Callable[..., Any] | None = None,
+        net_arch: Sequence[int] = DEFAULT_NET_ARCH,
+        verbose: int = 0,
+        device: th.device | str = "auto",
+    ):
+        super().__init__(env, demonstrations, seed=seed, net_arch=net_arch, verbose=verbose, device=device)
+        for name, value in (("total_timesteps", total_timesteps), ("n_envs", n_envs), ("n_steps", n_steps)):
+            if int(value) < 1:
+                raise ValueError(f"{name} must be >= 1, got {value}")
+        if int(demo_batch_size) < 1 or int(n_disc_updates_per_round) < 1:
+            raise ValueError("demo_batch_size and n_disc_updates_per_round must be >= 1")
+        if bc is not None:
+            if not isinstance(bc, BC):
+                raise TypeError(f"bc must be a trained sb3_magail.baselines.BC, got {type(bc).__name__}")
+            if not bc.agent_layout.same_game(self.agent_layout):
+                raise ValueError(f"bc was trained on another game ({bc.agent_layout!r}, not {self.agent_layout!r})")
+        if self.task_id is None and game_fn is None:
+            raise ValueError(
+                "GAIL builds single-agent views of the game: for a game that is not a registered task, pass "
+                "game_fn=<the callable returning its PettingZoo ParallelEnv>"
+            )
+        self.total_timesteps = int(total_timesteps)
+        self.bc = bc
+        self.bc_kwargs = dict(bc_kwargs or {})
+        self.n_envs = int(n_envs)
+        self.n_steps = int(n_steps)
+        self.demo_batch_size = int(demo_batch_size)
+        self.n_disc_updates_per_round = int(n_disc_updates_per_round)
+        self.disc_hidden = tuple(int(h) for h in disc_hidden)
+        self.disc_learning_rate = float(disc_learning_rate)
+        self.ppo_kwargs = dict(ppo_kwargs or {})
+        self.init_from_bc = bool(init_from_bc)
+        self.game_fn = game_fn
+        self.groups = tuple((i,) for i in range(self.agent_layout.n_agents))
+
+    def _views(self, agent: int, others: Any) -> VecEnv:
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        game = self.task_id if self.game_fn is None else self.game_fn
+        fn = functools.partial(_make_view, game, agent, others, self.env_kwargs)
+        venv = DummyVecEnv([fn] * self.n_envs)
+        venv.seed(None if self.seed is None else self.seed + 1000 * (agent + 1))
+        return venv
+
+    def learn(self, total_timesteps: int | None = None) -> GAIL:
+        """Train BC (unless given), then each agent's GAIL generator for ``total_timesteps`` of its own view.
+
+        :param total_timesteps: environment steps per agent (default: the constructor's, 100000)
+        :return: this model
+        """
+        from stable_baselines3 import PPO
+
+        gail_module = require_imitation("imitation.algorithms.adversarial.gail")
+        reward_nets = require_imitation("imitation.rewards.reward_nets")
+        networks = require_imitation("imitation.util.networks")
+        from sb3_magail.data import to_imitation_trajectories
+
+        total_timesteps = self.total_timesteps if total_timesteps is None else int(total_timesteps)
+        if total_timesteps < 1:
+            raise ValueError(f"total_timesteps must be >= 1, got {total_timesteps}")
+        demos = self._resolve_demonstrations()
+        if self.bc is None:
+            bc_kwargs = {"net_arch": self.net_arch, **self.bc_kwargs}
+            self.bc = BC(self._env_arg(), demos, seed=self.seed, verbose=self.verbose, device=self.device, **bc_kwargs)
+            self.bc.learn()
+        bc = self.bc
+        variable_horizon = len({e.length for e in demos}) > 1 or any(e.terminal for e in demos)
+        layout = self.agent_layout
+        round_steps = self.n_envs * self.n_steps
+        if total_timesteps < round_steps:
+            raise ValueError(
+                f"total_timesteps={total_timesteps} is less than one GAIL round (n_envs * n_steps = {round_steps})"
+            )
+        policies = []
+        for i in range(layout.n_agents):
+            self._seed_torch(offset=i)
+            venv = self._views(i, bc)
+            ppo_kwargs = {
+                "n_epochs": 5,
+                "batch_size": min(256, round_steps),
+                "gamma": 0.99,
+                "ent_coef": 0.0,
+                "learning_rate": 3e-4,
+                **self.ppo_kwargs,
+            }
+            gen = PPO(
+                "MlpPolicy",
+                venv,
+                n_steps=self.n_steps,
+                policy_kwargs={"net_arch": list(self.net_arch), "activation_fn": th.nn.ReLU},
+                seed=None if self.seed is None else self.seed + i,
+                device=self.device,
+                verbose=self.verbose,
+                **ppo_kwargs,
+            )
+            if self.init_from_bc:
+                gen.policy.load_state_dict(bc.agent_policy(i).state_dict())
+            reward_net = reward_nets.BasicRewardNet(
+                venv.observation_space,
+                venv.action_space,
+                hid_sizes=self.disc_hidden,
+                normalize_input_layer=networks.RunningNorm,
+            )
+            trainer = gail_module.GAIL(
+                demonstrations=to_imitation_trajectories(demos, i),
+                demo_batch_size=self.demo_batch_size,
+                venv=venv,
+                gen_algo=gen,
+                reward_net=reward_net,
+                n_disc_updates_per_round=self.n_disc_updates_per_round,
+                disc_opt_kwargs={"lr": self.disc_learning_rate},
+                allow_variable_horizon=variable_horizon,
+                custom_logger=imitation_logger(self.verbose),
+            )
+            if self.verbose >= 1:
+                print(f"GAIL: agent {layout.agent_ids[i]!r}, {total_timesteps} steps")
+            trainer.train(total_timesteps)
+            policies.append(gen.policy)
+            venv.close()
+        self.policies = policies
+        self.trained = True
+        return self
+
+    def _env_arg(self) -> str | VecEnv:
+        return self.env if self.env is not None else self.task_id  # type: ignore[return-value]
+
+
+__all__ = ["DEFAULT_GAIL_TIMESTEPS", "GAIL"]

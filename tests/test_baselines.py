@@ -1,0 +1,134 @@
+"""The imitation-based baselines: BC and per-agent GAIL, their single-agent view, checkpoints and errors."""
+
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium.utils.env_checker import check_env
+
+from sb3_magail.baselines import BC, GAIL, SingleAgentView
+from sb3_magail.data import load_demonstrations
+from sb3_magail.envs import make_vec_env
+from sb3_magail.evaluation import evaluate, normalized_score
+
+
+@pytest.fixture(scope="module")
+def comm_bc():
+    return BC("coop-comm", seed=0, n_batches=300).learn()
+
+
+def test_bc_beats_random_on_coop_comm(comm_bc):
+    demos = load_demonstrations("coop-comm", n_episodes=200)
+    bc = evaluate(comm_bc, "coop-comm", n_episodes=50, backend="batched", seed=1)
+    random = evaluate("random", "coop-comm", n_episodes=50, backend="batched", seed=1)
+    score = normalized_score(bc.team_mean, random.team_mean, float(demos.team_returns().mean()))
+    assert score > 0.6, (bc, random)
+    # one imitation BC per policy group, and each fits its own demonstrated actions
+    assert len(comm_bc.policies) == 2 and all(loss < 1.0 for loss in comm_bc.final_loss)
+
+
+def test_bc_groups_follow_the_task_sharing():
+    bc = BC("predator-prey", n_batches=1)
+    assert bc.groups == ((0, 1, 2), (3,))
+    assert BC("predator-prey", policy_sharing="none").groups == ((0,), (1,), (2,), (3,))
+
+
+def test_predict_acts_for_each_agent_in_its_own_space(comm_bc):
+    venv = make_vec_env("coop-comm", n_envs=3, seed=0)
+    obs = venv.reset()
+    actions, state = comm_bc.predict(obs)
+    assert state is None and actions.shape == (6,)
+    speaker = actions[venv.agent_layout.slots_of("speaker_0")]
+    assert ((speaker >= 0) & (speaker < 3)).all()
+    # the listener's slots get the listener policy's deterministic choice on its own (unpadded) observation
+    listener_obs = obs[venv.agent_layout.slots_of("listener_0")]
+    expected, _ = comm_bc.agent_policy("listener_0").predict(listener_obs, deterministic=True)
+    got, _ = comm_bc.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(got[venv.agent_layout.slots_of("listener_0")], expected)
+    with pytest.raises(ValueError, match="slot observations"):
+        comm_bc.predict(obs[:, :5])
+    venv.close()
+
+
+def test_bc_save_load_round_trip(comm_bc, tmp_path):
+    path = comm_bc.save(tmp_path / "bc")
+    assert path.suffix == ".zip"
+    loaded = BC.load(tmp_path / "bc")
+    obs = make_vec_env("coop-comm", n_envs=2, seed=3).reset()
+    np.testing.assert_array_equal(
+        loaded.predict(obs, deterministic=True)[0], comm_bc.predict(obs, deterministic=True)[0]
+    )
+    assert loaded.n_batches == 300 and loaded.seed == 0
+    with pytest.raises(ValueError, match="holds a BC baseline"):
+        GAIL.load(path)
+    with pytest.raises(ValueError, match="spaces"):
+        BC.load(path, env="coop-nav")
+    bad = tmp_path / "model.zip"
+    with zipfile.ZipFile(bad, "w") as archive:
+        archive.writestr("data", "{}")
+    with pytest.raises(ValueError, match="not a sb3-magail baseline checkpoint"):
+        BC.load(bad)
+    with pytest.raises(RuntimeError, match="call learn"):
+        BC("coop-comm").predict(obs)
+
+
+def test_bc_refuses_demonstrations_of_another_task():
+    from sb3_magail.data import DemonstrationError
+
+    with pytest.raises(DemonstrationError, match="task"):
+        BC("coop-comm", demonstrations=load_demonstrations("keep-away", n_episodes=5), n_batches=1).learn()
+
+
+@pytest.mark.parametrize(("task", "agent"), [("coop-comm", "listener_0"), ("predator-prey", "agent_0")])
+def test_single_agent_view_passes_check_env(comm_bc, task, agent):
+    others = comm_bc if task == "coop-comm" else BC(task, n_batches=1, seed=0).learn()
+    view = SingleAgentView(task, agent, others)
+    check_env(view, skip_render_check=True)
+    assert view.observation_space == view.layout.observation_spaces[view.agent_index]
+
+
+def test_single_agent_view_episodes_depend_on_the_seed_only(comm_bc):
+    def episode(seed):
+        view = SingleAgentView("coop-comm", "listener_0", comm_bc)
+        obs, _ = view.reset(seed=seed)
+        total, steps, done = 0.0, 0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = view.step(steps % 5)
+            total, steps, done = total + reward, steps + 1, terminated or truncated
+        return total, steps, obs
+
+    a, b, c = episode(4), episode(4), episode(5)
+    assert a[1] == 50 and a[0] == b[0] and np.array_equal(a[2], b[2])
+    assert a[0] != c[0]
+
+
+def test_gail_end_to_end_and_round_trip(comm_bc, tmp_path):
+    gail = GAIL("coop-comm", seed=0, bc=comm_bc, n_envs=2, n_steps=64, demo_batch_size=64).learn(total_timesteps=256)
+    assert gail.groups == ((0,), (1,))
+    # each generator started from its agent's BC policy and was then trained
+    bc_params = th.nn.utils.parameters_to_vector(comm_bc.agent_policy("listener_0").parameters())
+    gail_params = th.nn.utils.parameters_to_vector(gail.agent_policy("listener_0").parameters())
+    assert gail_params.shape == bc_params.shape and not th.allclose(gail_params, bc_params)
+    result = evaluate(gail, "coop-comm", n_episodes=4, backend="batched")
+    assert result.episode_returns.shape == (4, 2)
+    gail.save(tmp_path / "gail.zip")
+    loaded = GAIL.load(tmp_path / "gail.zip")
+    obs = make_vec_env("coop-comm", n_envs=2, seed=0).reset()
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], gail.predict(obs, deterministic=True)[0])
+    assert loaded.n_steps == 64
+
+
+def test_gail_trains_its_own_bc_when_none_is_given():
+    gail = GAIL("keep-away", seed=1, bc_kwargs={"n_batches": 5}, n_envs=1, n_steps=64, demo_batch_size=32)
+    gail.learn(total_timesteps=64)
+    assert isinstance(gail.bc, BC) and gail.bc.trained and len(gail.policies) == 2
+    with pytest.raises(ValueError, match="one GAIL round"):
+        gail.learn(total_timesteps=10)
+
+
+def test_missing_imitation_names_the_extra_and_the_no_deps_step(monkeypatch):
+    monkeypatch.setitem(sys.modules, "imitation.algorithms.bc", None)
+    with pytest.raises(ImportError, match=r"sb3-magail\[baselines\].*--no-deps imitation==1\.0\.1"):
+        BC("coop-comm", n_batches=1).learn()
