@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import pickle
+import struct
+import zipfile
+import zlib
 from dataclasses import replace
 
 import numpy as np
@@ -309,6 +312,59 @@ def test_episode_count_and_corrupt_files(saved, tmp_path):
         load_demonstrations(other)
     with pytest.raises(FileNotFoundError, match="no demonstration file"):
         load_demonstrations(tmp_path / "missing.npz")
+    folder = tmp_path / "folder.npz"
+    folder.mkdir()
+    with pytest.raises(DemonstrationError, match="folder.npz cannot be read as a demonstration file"):
+        load_demonstrations(folder)
+
+
+def test_a_damaged_compressed_stream_is_a_corrupt_file(saved):
+    """Flipped bytes inside one member's deflate stream make zlib fail while the archive itself still opens."""
+    data = bytearray(saved.read_bytes())
+    with zipfile.ZipFile(saved) as zf:
+        offset = zf.getinfo("obs_1.npy").header_offset
+    name_len, extra_len = struct.unpack("<HH", data[offset + 26 : offset + 30])  # the member's local header
+    start = offset + 30 + name_len + extra_len
+    data[start : start + 8] = bytes(b ^ 0xFF for b in data[start : start + 8])
+    saved.write_bytes(bytes(data))
+    with pytest.raises(zlib.error):  # what numpy raises: the case load_demonstrations must translate
+        with np.load(saved, allow_pickle=False) as f:
+            f["obs_1"]
+    with pytest.raises(DemonstrationError, match=rf"{saved.name} is a corrupt .npz file: .*decompressing data"):
+        load_demonstrations(saved)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        (
+            "action_spaces",
+            [{"type": "Discrete", "shape": []}, {"type": "Discrete", "n": 5}],
+            r"agent 'speaker_0': action space: .*lacks the key 'n'",
+        ),
+        (
+            "action_spaces",
+            [{"type": "Discrete", "n": 3}],
+            r"metadata field action_spaces has 1 entries for the 2 agents",
+        ),
+        ("observation_spaces", [{"type": "Torus"}, {}], r"agent 'speaker_0': observation space: unknown space type"),
+        (
+            "observation_spaces",
+            [{"type": "Box", "shape": [3], "dtype": "float32", "low": [0.0], "high": [1.0, 1.0, 1.0]}, {}],
+            r"agent 'speaker_0': observation space: malformed Box space record",
+        ),
+        (
+            "observation_spaces",
+            [[3], {}],
+            r"malformed demonstration metadata",
+        ),
+        ("agent_ids", "speaker_0", r"metadata's 'agent_ids' must be a list, got 'speaker_0'"),
+    ],
+)
+def test_malformed_space_metadata_names_the_file_agent_and_record(saved, field, value, message):
+    rewrite(saved, metadata=metadata_with(saved, **{field: value}))
+    with pytest.raises(DemonstrationError, match=rf"{saved.name}: .*{message}"):
+        load_demonstrations(saved)
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -324,10 +380,12 @@ def test_bundled_sets_are_nested_and_fit_their_task(task):
     assert first_100.equals(first_200[:100]) and first_200.equals(full[:200])
 
 
-def test_missing_bundled_set_names_the_command():
-    if bundled_path("keep-away").exists():
-        pytest.skip("the keep-away set is bundled")
-    with pytest.raises(FileNotFoundError, match="sb3-magail collect-bundled"):
+def test_missing_bundled_set_names_the_command(monkeypatch, tmp_path):
+    import sb3_magail.data.io as io
+
+    monkeypatch.setattr(io, "BUNDLED_DIR", tmp_path)  # an installation without the keep-away set
+    assert not bundled_path("keep-away").exists()
+    with pytest.raises(FileNotFoundError, match=r"no bundled demonstrations for task 'keep-away'.*collect-bundled"):
         load_demonstrations("keep-away")
 
 
@@ -401,11 +459,11 @@ def test_collect_command_refuses_to_overwrite(tmp_path, capsys):
     assert len(load_demonstrations(out)) == 4
 
 
-def test_collect_command_skips_a_task_without_its_expert(tmp_path, capsys):
-    from sb3_magail.experts import EXPERTS
+def test_collect_command_skips_a_task_without_its_expert(monkeypatch, tmp_path, capsys):
+    import sb3_magail.experts as experts
 
-    if EXPERTS["keep-away"].available:
-        pytest.skip("the keep-away expert exists")
+    monkeypatch.setattr(experts, "CHECKPOINT_DIR", tmp_path / "no-checkpoints")  # no shipped keep-away expert
+    assert not experts.EXPERTS["keep-away"].available
     assert cli.main(["collect", "keep-away", "--episodes", "2", "--out", str(tmp_path / "k.npz")]) == 1
     assert "sb3-magail train-expert keep-away" in capsys.readouterr().err
     assert not (tmp_path / "k.npz").exists()

@@ -128,18 +128,43 @@ def test_num_timesteps_counts_joint_steps_and_logs(tmp_path):
 
 
 def test_truncation_bootstraps_and_termination_does_not():
+    """At a time-limit end each slot's stored reward is r + gamma * V_i(terminal state, a_-i) with its own agent's
+    critic, the *terminal* observation (not the reset one) and some action of the other agent; other steps and
+    terminations store r alone."""
     for terminate in (False, True):
-        venv = coordination(n_envs=2, episode_length=3, terminate=terminate)
-        model = MACK("MlpPolicy", venv, n_steps=3, seed=0, gamma=0.9)
+        venv = coordination(n_envs=4, seed=0, episode_length=3, terminate=terminate, heterogeneous=True)
+        model = MACK("MlpPolicy", venv, n_steps=3, seed=0, gamma=0.9, policy_sharing="none")
         model._setup_learn(3, None)
         infos = []
         model.collect_rollouts(venv, _Recorder(infos), model.rollout_buffer, 3)
-        env_rewards = np.array(infos[-1]["rewards"])
-        stored = model.rollout_buffer.rewards[2]
-        if terminate:
-            np.testing.assert_allclose(stored, env_rewards)
-        else:
-            assert np.all(np.abs(stored - env_rewards) > 0)  # + gamma * V(terminal state)
+        stored = model.rollout_buffer.rewards
+        for t in range(3):
+            env_rewards = infos[t]["rewards"]
+            if terminate or t < 2:
+                np.testing.assert_array_equal(stored[t], env_rewards)
+                continue
+            terminal = np.stack([info["terminal_observation"] for info in infos[t]["infos"]]).astype(np.float32)
+            reset = infos[t]["new_obs"]
+            moved = ~np.isclose(terminal, reset).all(axis=1)  # slots whose new episode starts in another context
+            assert moved.sum() >= 2
+
+            def candidates(obs, model=model):
+                """(n_slots, 3): V of every slot for each action the other agent of its game may take."""
+                out = []
+                for a_other in range(3):
+                    actions = th.full((obs.shape[0],), a_other, dtype=th.long)
+                    with th.no_grad():
+                        out.append(model.policy.values(th.as_tensor(obs), actions).numpy())
+                return np.stack(out, axis=1)
+
+            at_terminal, at_reset = candidates(terminal), candidates(reset)
+            bootstrap = (stored[t] - env_rewards) / 0.9
+            for slot in range(8):
+                assert np.abs(at_terminal[slot] - bootstrap[slot]).min() < 1e-5, (slot, bootstrap, at_terminal)
+                other = slot ^ 1  # the other agent's critic (slots: agent 0, agent 1 of each game)
+                assert np.abs(at_terminal[other] - bootstrap[slot]).min() > 1e-4
+                if moved[slot]:
+                    assert np.abs(at_reset[slot] - bootstrap[slot]).min() > 1e-4  # not the reset observation
 
 
 class _Recorder:
@@ -159,7 +184,13 @@ class _Recorder:
         self.locals = locals_
 
     def on_step(self):
-        self.sink.append({"rewards": np.array(self.locals["rewards"]).copy()})
+        self.sink.append(
+            {
+                "rewards": np.array(self.locals["rewards"]).copy(),
+                "infos": self.locals["infos"],
+                "new_obs": np.array(self.locals["new_obs"]).copy(),
+            }
+        )
         return True
 
 
@@ -244,9 +275,28 @@ def test_bad_arguments():
 
 
 def test_single_policy_baseline_still_runs_on_same_venv():
-    """The VecEnv stays a plain SB3 VecEnv: PPO with one shared policy trains on it beside MACK."""
+    """The VecEnv stays a plain SB3 VecEnv: PPO with one shared policy trains on it beside MACK, gets one
+    episode record per slot at MPE's 50-step time limit, and bootstraps there (SB3 sees the truncation)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EnvRewards(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.rewards = []
+
+        def _on_step(self):
+            self.rewards.append(np.array(self.locals["rewards"]).copy())  # before SB3 adds gamma * V(terminal)
+            return True
+
     venv = make_vec_env("coop-nav", n_envs=2, seed=0)
-    PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0).learn(128)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0)
+    recorder = EnvRewards()
+    model.learn(6 * 64, callback=recorder)
+    assert model.num_timesteps == 384 and len(recorder.rewards) == 64
+    assert [e["l"] for e in model.ep_info_buffer] == [50] * 6
+    stored = model.rollout_buffer.rewards
+    np.testing.assert_array_equal(stored[:49], np.stack(recorder.rewards[:49]))
+    assert np.all(np.abs(stored[49] - recorder.rewards[49]) > 1e-6)  # + gamma * V(terminal observation)
 
 
 def test_vf_warmup_freezes_actors_only():

@@ -111,6 +111,27 @@ def test_centralized_shares_reward_decentralized_does_not():
     assert not th.allclose(r1[:, 1], r2[:, 1])
 
 
+def test_decentralized_reward_depends_on_the_agents_own_action():
+    """Changing agent i's action changes agent i's decentralized reward and no one else's (each D_i scores only
+    its own (o_i, a_i)); a centralized discriminator's shared reward changes for everyone."""
+    layout = make_vec_env("predator-prey").agent_layout
+    batch = samples(layout, 16, 1)
+    for disc in (DecentralizedDiscriminator(layout), DecentralizedDiscriminator(layout, sharing="task")):
+        before = disc.reward(batch, "logd").view(16, 4)
+        for agent in range(4):
+            changed = JointSamples(batch.obs, batch.actions.clone())
+            changed.actions.view(16, 4)[:, agent] = 3
+            after = disc.reward(changed, "logd").view(16, 4)
+            others = [j for j in range(4) if j != agent]
+            assert (after[:, agent] - before[:, agent]).abs().min() > 1e-6, agent
+            th.testing.assert_close(after[:, others], before[:, others])
+    central = CentralizedDiscriminator(layout)
+    changed = JointSamples(batch.obs, batch.actions.clone())
+    changed.actions.view(16, 4)[:, 0] = 3
+    delta = (central.reward(changed, "logd") - central.reward(batch, "logd")).view(16, 4)
+    assert delta.abs().min() > 1e-6 and th.allclose(delta[:, 1:], delta[:, :1].expand(16, 3))
+
+
 @pytest.mark.parametrize("cls", [CentralizedDiscriminator, DecentralizedDiscriminator])
 def test_state_only_discriminator_ignores_actions_and_learns_states(cls):
     layout = make_vec_env("coop-comm").agent_layout

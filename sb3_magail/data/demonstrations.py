@@ -55,17 +55,24 @@ def space_to_json(space: spaces.Space) -> dict[str, Any]:
 
 
 def space_from_json(data: Mapping[str, Any]) -> spaces.Space:
-    """Inverse of :func:`space_to_json`."""
+    """Inverse of :func:`space_to_json`; a malformed record raises :class:`DemonstrationError` naming it."""
+    if not isinstance(data, Mapping):
+        raise DemonstrationError(f"a space record must be a JSON object, got {data!r}")
     kind = data.get("type")
-    if kind == "Discrete":
-        return spaces.Discrete(int(data["n"]), start=int(data.get("start", 0)))
-    if kind == "Box":
-        shape = tuple(int(s) for s in data["shape"])
-        dtype = np.dtype(data["dtype"])
-        low = np.array([_from_json_float(x) for x in data["low"]], dtype=dtype).reshape(shape)
-        high = np.array([_from_json_float(x) for x in data["high"]], dtype=dtype).reshape(shape)
-        return spaces.Box(low=low, high=high, shape=shape, dtype=dtype)
-    raise DemonstrationError(f"unknown space type {kind!r} in demonstration metadata")
+    try:
+        if kind == "Discrete":
+            return spaces.Discrete(int(data["n"]), start=int(data.get("start", 0)))
+        if kind == "Box":
+            shape = tuple(int(s) for s in data["shape"])
+            dtype = np.dtype(data["dtype"])
+            low = np.array([_from_json_float(x) for x in data["low"]], dtype=dtype).reshape(shape)
+            high = np.array([_from_json_float(x) for x in data["high"]], dtype=dtype).reshape(shape)
+            return spaces.Box(low=low, high=high, shape=shape, dtype=dtype)
+    except KeyError as exc:
+        raise DemonstrationError(f"malformed {kind} space record {dict(data)!r}: it lacks the key {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise DemonstrationError(f"malformed {kind} space record {dict(data)!r}: {exc}") from None
+    raise DemonstrationError(f"unknown space type {kind!r} in demonstration metadata (expected 'Discrete' or 'Box')")
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -310,7 +317,15 @@ class DemonstrationMetadata:
         missing = sorted(set(cls.__dataclass_fields__) - set(data))
         if missing:
             raise DemonstrationError(f"the demonstration metadata lacks the fields {missing}")
-        return cls(**{f: data[f] for f in cls.__dataclass_fields__})
+        for name in ("agent_ids", "roles", "observation_spaces", "action_spaces"):
+            if not isinstance(data[name], list):
+                raise DemonstrationError(f"the demonstration metadata's {name!r} must be a list, got {data[name]!r}")
+        try:
+            return cls(**{f: data[f] for f in cls.__dataclass_fields__})
+        except DemonstrationError:
+            raise
+        except (TypeError, ValueError, AttributeError) as exc:  # e.g. a space record that is not an object
+            raise DemonstrationError(f"malformed demonstration metadata: {exc}") from None
 
 
 class Demonstrations(Sequence[MultiAgentEpisode]):

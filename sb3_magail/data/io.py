@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,7 @@ from sb3_magail.data.demonstrations import (
     Demonstrations,
     MultiAgentEpisode,
     episode_context,
+    space_from_json,
     space_to_json,
 )
 from sb3_magail.envs import AgentLayout, get_agent_layout, get_task
@@ -112,8 +114,11 @@ def _resolve(path_or_name: str | os.PathLike) -> Path:
 
 
 def _open_npz(path: Path) -> Mapping[str, np.ndarray]:
-    with open(path, "rb") as f:
-        head = f.read(8)
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+    except OSError as exc:  # a directory, no permission, an I/O error
+        raise DemonstrationError(f"{path} cannot be read as a demonstration file: {exc}") from None
     if head.startswith(_NPY_MAGIC):
         raise DemonstrationError(f"{path} is a single .npy array, not an .npz demonstration file")
     if not head.startswith(_ZIP_MAGIC):
@@ -121,20 +126,22 @@ def _open_npz(path: Path) -> Mapping[str, np.ndarray]:
             raise DemonstrationError(f"{path} is a pickle file: it contains pickled objects and is refused")
         raise DemonstrationError(f"{path} is not an .npz demonstration file (corrupt or another format)")
     try:
-        npz = np.load(path, allow_pickle=False)
-        arrays = {}
-        for key in npz.files:
-            try:
-                arrays[key] = npz[key]
-            except ValueError as exc:
-                if "allow_pickle" in str(exc) or "pickled" in str(exc):
-                    raise DemonstrationError(
-                        f"{path}: array {key!r} contains pickled objects and is refused (demonstration files hold "
-                        "plain numeric arrays and JSON strings only)"
-                    ) from None
-                raise
-        npz.close()
-    except (zipfile.BadZipFile, EOFError, OSError) as exc:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {}
+            for key in npz.files:
+                try:
+                    arrays[key] = npz[key]
+                except ValueError as exc:
+                    if "allow_pickle" in str(exc) or "pickled" in str(exc):
+                        raise DemonstrationError(
+                            f"{path}: array {key!r} contains pickled objects and is refused (demonstration files "
+                            "hold plain numeric arrays and JSON strings only)"
+                        ) from None
+                    raise
+    except DemonstrationError:
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError) as exc:
+        # a truncated archive, a damaged compressed stream (zlib), a CRC mismatch or an unreadable array header
         raise DemonstrationError(f"{path} is a corrupt .npz file: {exc}") from None
     return arrays
 
@@ -144,6 +151,16 @@ def _read_json(arrays: Mapping[str, np.ndarray], key: str, path: Path) -> str:
     if value.dtype.kind != "U" or value.shape != (1,):
         raise DemonstrationError(f"{path}: {key!r} must be a one-element string array, got {value.dtype} {value.shape}")
     return str(value[0])
+
+
+def _check_space_records(metadata: DemonstrationMetadata, path: Path) -> None:
+    """Every agent has one readable observation and action space record (:func:`space_from_json`)."""
+    for kind, records in (("observation", metadata.observation_spaces), ("action", metadata.action_spaces)):
+        for agent, record in zip(metadata.agent_ids, records):
+            try:
+                space_from_json(record)
+            except DemonstrationError as exc:
+                raise DemonstrationError(f"{path}: agent {agent!r}: {kind} space: {exc}") from None
 
 
 def load_demonstrations(
@@ -176,7 +193,11 @@ def load_demonstrations(
         raise DemonstrationError(
             f"{path} has format version {fmt.get('version')}; this sb3-magail reads version {FORMAT_VERSION}"
         )
-    metadata = DemonstrationMetadata.from_json(_read_json(arrays, "metadata", path))
+    try:
+        metadata = DemonstrationMetadata.from_json(_read_json(arrays, "metadata", path))
+    except DemonstrationError as exc:
+        raise DemonstrationError(f"{path}: {exc}") from None
+    _check_space_records(metadata, path)
     lengths = arrays["lengths"]
     terminal = arrays["terminal"]
     n_total = int(lengths.shape[0]) if lengths.ndim == 1 else -1
