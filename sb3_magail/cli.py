@@ -1,7 +1,9 @@
 """The ``sb3-magail`` command line.
 
 Sub-commands register themselves in :data:`COMMANDS` through :func:`command`; each gets an ``argparse``
-sub-parser and a function taking the parsed namespace.
+sub-parser (help text with shown defaults and an example) and a function taking the parsed namespace.
+A user error (unknown task, missing or wrong file, bad number) ends the command with one line on stderr and
+exit status 2; everything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -12,22 +14,92 @@ import json
 import os
 import platform
 import sys
+import warnings
+import zipfile
 from collections.abc import Callable
 
 import numpy as np
 
-COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]] = {}
+COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int], str]] = {}
 
 
-def command(name: str, add_arguments: Callable[[argparse.ArgumentParser], None]):
-    """Register ``fn(args) -> exit code`` as sub-command ``name``."""
+class UsageError(Exception):
+    """A mistake in what the user asked for; ``main`` prints it as one line."""
+
+
+#: exceptions that are the user's input, not a bug: printed as one line (the message says what was expected)
+USER_ERRORS = (UsageError, FileExistsError, FileNotFoundError, IsADirectoryError, KeyError, ValueError, ImportError)
+
+
+def command(name: str, add_arguments: Callable[[argparse.ArgumentParser], None], example: str = ""):
+    """Register ``fn(args) -> exit code`` as sub-command ``name``; ``example`` is shown in its ``--help``."""
 
     def deco(fn: Callable[[argparse.Namespace], int]):
-        COMMANDS[name] = (add_arguments, fn)
+        COMMANDS[name] = (add_arguments, fn, example)
         fn.__cli_name__ = name  # type: ignore[attr-defined]
         return fn
 
     return deco
+
+
+def _message(exc: BaseException) -> str:
+    """An exception's message on one line (``KeyError`` quotes its argument; unquote it)."""
+    text = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
+    return " ".join(text.split()) or type(exc).__name__
+
+
+# --- argument types: each turns a bad value into one line naming what was expected
+def _task_id(text: str) -> str:
+    from sb3_magail.envs import get_task
+
+    try:
+        return get_task(text).task_id
+    except KeyError as exc:
+        raise argparse.ArgumentTypeError(_message(exc)) from None
+
+
+def _steps(text: str) -> int:
+    """A positive whole number; ``3e5`` is accepted."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number such as 1000 or 3e5, got {text!r}") from None
+    if not np.isfinite(value) or value < 1 or value != int(value):
+        raise argparse.ArgumentTypeError(f"expected a positive whole number such as 1000 or 3e5, got {text!r}")
+    return int(value)
+
+
+def _non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return value
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the examples' line breaks and appends ``(default: X)`` to every option that has a default."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (
+            "%(default)" not in text
+            and action.option_strings
+            and action.default is not None
+            and action.default is not False
+            and action.default != argparse.SUPPRESS
+        ):
+            text += " (default: %(default)s)"
+        return text
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (no usage block) and exit with status 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
 
 
 def _provenance(argv: list[str]) -> str:
@@ -70,7 +142,7 @@ def _tasks_args(p: argparse.ArgumentParser) -> None:
     pass
 
 
-@command("tasks", _tasks_args)
+@command("tasks", _tasks_args, "sb3-magail tasks")
 def tasks_cmd(args: argparse.Namespace) -> int:
     """List the registered tasks."""
     from sb3_magail.envs import TASKS
@@ -80,17 +152,35 @@ def tasks_cmd(args: argparse.Namespace) -> int:
     return 0
 
 
+def _backend_arg(p: argparse.ArgumentParser, default: str | None, what: str = "simulator") -> None:
+    from sb3_magail.envs import BACKENDS
+
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=default,
+        help=f"{what}: 'pettingzoo' (the mpe2 games) or 'batched' (the vectorized particle simulator, same "
+        "trajectories, much faster)" + ("" if default else "; default: batched for particle tasks"),
+    )
+
+
 def _random_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--tasks", nargs="*", default=None, help="task ids (default: the four particle tasks)")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--backend", default="pettingzoo")
-    p.add_argument("--out", default="docs/random-scores.md", help="markdown table to write")
-    p.add_argument("--json", default="docs/random-scores.json", help="machine-readable copy")
+    p.add_argument(
+        "--tasks", nargs="*", type=_task_id, default=None, help="task ids (default: the four particle tasks)"
+    )
+    p.add_argument("--episodes", type=_steps, default=100, help="evaluation episodes per task")
+    p.add_argument("--seed", type=int, default=0, help="environment seed (and the random policy's)")
+    _backend_arg(p, "pettingzoo")
+    p.add_argument("--out", default="random-scores.md", help="markdown table to write")
+    p.add_argument("--json", default="random-scores.json", help="machine-readable copy ('' writes none)")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
 
 
-@command("random-scores", _random_args)
+@command(
+    "random-scores",
+    _random_args,
+    "sb3-magail random-scores --episodes 100 --out docs/random-scores.md --json docs/random-scores.json",
+)
 def random_scores_cmd(args: argparse.Namespace) -> int:
     """Measure the uniform-random policy's team score on each task (the normalized score's zero)."""
     from sb3_magail.envs import PARTICLE_TASKS
@@ -158,16 +248,16 @@ def _collect_one(task: str, episodes: int, seed: int, out: str, overwrite: bool,
 
 
 def _collect_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("task", help="task id (its registered expert plays)")
-    p.add_argument("--episodes", type=int, default=BUNDLED_EPISODES)
+    p.add_argument("task", type=_task_id, help="task id (its registered expert plays)")
+    p.add_argument("--episodes", type=_steps, default=BUNDLED_EPISODES, help="episodes to collect")
     p.add_argument("--seed", type=int, default=None, help="collection seed (default: the bundled set's seed)")
     p.add_argument("--out", default=None, help="destination .npz (default: <task>.npz in the current folder)")
-    p.add_argument("--n-envs", type=int, default=BUNDLED_N_ENVS, help="game copies stepped together")
-    p.add_argument("--backend", default="pettingzoo")
+    p.add_argument("--n-envs", type=_steps, default=BUNDLED_N_ENVS, help="game copies stepped together")
+    _backend_arg(p, "pettingzoo")
     p.add_argument("--overwrite", action="store_true", help="replace an existing file")
 
 
-@command("collect", _collect_args)
+@command("collect", _collect_args, "sb3-magail collect coop-comm --episodes 50 --out coop-comm-50.npz")
 def collect_cmd(args: argparse.Namespace) -> int:
     """Collect expert demonstrations of a task into an .npz file."""
     from sb3_magail.envs import get_task
@@ -179,11 +269,13 @@ def collect_cmd(args: argparse.Namespace) -> int:
 
 
 def _collect_bundled_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--tasks", nargs="*", default=None, help="task ids (default: the four particle tasks)")
+    p.add_argument(
+        "--tasks", nargs="*", type=_task_id, default=None, help="task ids (default: the four particle tasks)"
+    )
     p.add_argument("--overwrite", action="store_true", help="regenerate sets that already exist")
 
 
-@command("collect-bundled", _collect_bundled_args)
+@command("collect-bundled", _collect_bundled_args, "sb3-magail collect-bundled --tasks coop-comm --overwrite")
 def collect_bundled_cmd(args: argparse.Namespace) -> int:
     """Regenerate the bundled demonstration sets (400 episodes of 50 steps per particle task)."""
     from sb3_magail.data import bundled_path
@@ -201,17 +293,19 @@ def collect_bundled_cmd(args: argparse.Namespace) -> int:
 
 
 def _experts_table_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--tasks", nargs="*", default=None, help="task ids (default: the four particle tasks)")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--backend", default="pettingzoo")
+    p.add_argument(
+        "--tasks", nargs="*", type=_task_id, default=None, help="task ids (default: the four particle tasks)"
+    )
+    p.add_argument("--episodes", type=_steps, default=100, help="evaluation episodes per task")
+    p.add_argument("--seed", type=int, default=0, help="environment seed")
+    _backend_arg(p, "pettingzoo")
     p.add_argument(
         "--random-json",
         default=None,
         help="read the random scores from this `sb3-magail random-scores` JSON instead of measuring them",
     )
-    p.add_argument("--out", default="docs/experts.md", help="markdown table to write")
-    p.add_argument("--json", default="docs/experts.json", help="machine-readable copy")
+    p.add_argument("--out", default="experts.md", help="markdown table to write")
+    p.add_argument("--json", default="experts.json", help="machine-readable copy ('' writes none)")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
     p.add_argument(
         "--mack-dir",
@@ -225,7 +319,11 @@ def _fmt_agents(per_agent: dict[str, float]) -> str:
     return ", ".join(f"{a} {m:.2f}" for a, m in per_agent.items())
 
 
-@command("experts-table", _experts_table_args)
+@command(
+    "experts-table",
+    _experts_table_args,
+    "sb3-magail experts-table --random-json docs/random-scores.json --out docs/experts.md --json docs/experts.json",
+)
 def experts_table_cmd(args: argparse.Namespace) -> int:
     """Evaluate every available expert and the random policy; write the expert quality table."""
     from sb3_magail.envs import PARTICLE_TASKS, get_task
@@ -332,7 +430,7 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
             "of the random policy's loss that the expert removes (1 would be a perfect, zero-cost expert; mpe2's",
             "first two steps are fixed by the initial state, so 1 is out of reach). For reference, the paper's",
             "experts on the authors' environment fork score 0.895 (navigation: -13.50 vs random -128.13) and 0.900",
-            "(communication: -6.22 vs -62.49) by the same measure (`shared/REFERENCE.md` section 2).",
+            "(communication: -6.22 vs -62.49) by the same measure (the paper's expert and random rows).",
             "",
             "| task | expert | expert team score | random team score | normalized gap | expert per-agent mean return "
             "| random per-agent mean return | MACK on the true reward |",
@@ -348,7 +446,7 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
             "",
             "Experts: " + "; ".join(f"`{t}`: {expert_spec(t).description}" for t in data) + ".",
             "Analytic experts are in `sb3_magail/experts/analytic.py`; MACK experts are loaded from",
-            "`sb3_magail/experts/checkpoints/<task>.zip` once `sb3-magail train-expert <task>` has produced them.",
+            "`sb3_magail/experts/checkpoints/<task>.zip` (a `sb3-magail train-expert <task>` checkpoint copied there).",
             "For the competitive tasks the team score mixes both sides; read the per-agent returns.",
             "",
             "**MACK on the true reward** (issue 4: an analytic expert must be at least as good as a MACK policy",
@@ -365,34 +463,216 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------------------------------
-# --- training
-def _train_expert_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("task", help="task id")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--timesteps", type=float, default=None, help="override the zoo budget (joint env steps)")
-    p.add_argument("--out", default=None, help="checkpoint (default: sb3_magail/experts/checkpoints/<task>.zip)")
-    p.add_argument("--curve", default=None, help="learning-curve CSV (default: docs/curves/mack-<task>.csv)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing checkpoint / curve")
-    p.add_argument("--verbose", type=int, default=0)
+# --- models from the command line
+def load_model(path: str, device: str = "cpu"):
+    """A saved MACK or MAGAIL model (the class is read from the file), with one-line errors for wrong files."""
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"no model file {path!r}; MODEL is a saved .zip, 'expert' or 'random'")
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"{path!r} is a folder; MODEL is a saved .zip (e.g. {os.path.join(path, 'model.zip')})")
+    if not zipfile.is_zipfile(path):
+        raise UsageError(f"{path!r} is not a saved model (a .zip written by MACK/MAGAIL .save())")
+    with zipfile.ZipFile(path) as archive:
+        if "data" not in archive.namelist():
+            raise UsageError(f"{path!r} is a zip file but not a saved Stable-Baselines3 model (it has no 'data')")
+        data = json.loads(archive.read("data"))
+    policy_module = str(data.get("policy_class", {}).get("__module__", ""))
+    if not policy_module.startswith("sb3_magail."):
+        raise UsageError(
+            f"{path!r} is a Stable-Baselines3 model with policy from {policy_module or 'an unknown module'}; "
+            "expected a MACK or MAGAIL model (sb3_magail)"
+        )
+    from sb3_magail import MACK, MAGAIL
+
+    cls = MAGAIL if "discriminator_kind" in data else MACK
+    return cls.load(path, device=device)
 
 
-@command("train-expert", _train_expert_args)
-def train_expert_cmd(args: argparse.Namespace) -> int:
-    """Train MACK on a task's true reward (zoo_configs/mack.yml) and save the expert checkpoint."""
+def resolve_policy(spec: str, task: str, backend: str):
+    """``expert``, ``random`` or a model file -> what :func:`sb3_magail.evaluation.evaluate` takes."""
+    if spec == "random":
+        return "random"
+    if spec == "expert":
+        from sb3_magail.experts import make_expert
+
+        return make_expert(task, backend=backend)
+    model = load_model(spec)
+    trained_on = getattr(getattr(model, "agent_layout", None), "task_id", None)
+    if trained_on is not None and trained_on != task:
+        raise UsageError(f"{spec!r} was trained on task {trained_on!r}, not {task!r}; pass --task {trained_on}")
+    return model
+
+
+def _policies(specs: list[str], task: str, backend: str):
+    """One MODEL, or ``ROLE=MODEL`` pairs for cross-play (every role of the task given once)."""
     from sb3_magail.envs import get_task
-    from sb3_magail.experts import checkpoint_path
-    from sb3_magail.training import train_mack
 
-    task = get_task(args.task).task_id
-    out = args.out or str(checkpoint_path(task))
-    curve_path = args.curve or f"docs/curves/mack-{task}.csv"
+    pairs = [spec.partition("=") for spec in specs]
+    if len(specs) == 1 and not pairs[0][1]:
+        return resolve_policy(specs[0], task, backend)
+    if any(not sep for _, sep, _ in pairs):
+        raise UsageError("give one MODEL, or ROLE=MODEL for every role (e.g. adversary=expert agent=run.zip)")
+    spec = get_task(task)
+    roles = list(dict.fromkeys(spec.roles.values())) or None
+    given = [role for role, _, _ in pairs]
+    for role in given:
+        if roles is not None and role not in roles:
+            raise UsageError(f"task {task!r} has roles {roles}, not {role!r}")
+        if given.count(role) > 1:
+            raise UsageError(f"role {role!r} is given twice")
+    if roles is not None and set(given) != set(roles):
+        raise UsageError(
+            f"cross-play needs a MODEL for every role of {task!r}: missing {sorted(set(roles) - set(given))}"
+        )
+    return {role: resolve_policy(model, task, backend) for role, _, model in pairs}
+
+
+def _default_backend(task: str, backend: str | None) -> str:
+    from sb3_magail.envs import get_task
+
+    if backend is not None:
+        return backend
+    return "batched" if get_task(task).batched else "pettingzoo"
+
+
+def _has_progress_bars() -> bool:
+    """Whether SB3's progress bars can be drawn (they need tqdm and rich)."""
+    import importlib.util
+
+    return all(importlib.util.find_spec(m) is not None for m in ("tqdm", "rich"))
+
+
+def _progress_bar(total: int, description: str, enabled: bool = True):
+    """A tqdm bar as SB3 draws them (tqdm.rich), or ``None`` without tqdm/rich or when disabled."""
+    if not enabled or not _has_progress_bars():
+        return None
+    from tqdm.rich import tqdm
+
+    warnings.filterwarnings("ignore", message="rich is experimental")
+    return tqdm(total=total, desc=description)
+
+
+# ------------------------------------------------------------------------------------------------------
+# --- training
+def _train_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--algo", choices=("mack", "magail"), required=True, help="MACK on the true reward, or MAGAIL")
+    p.add_argument("--task", type=_task_id, required=True, help="task id (`sb3-magail tasks`)")
+    p.add_argument(
+        "--timesteps", type=_steps, default=None, help="joint environment steps (default: the config's n_timesteps)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (games and networks)")
+    p.add_argument("--out", default=None, help="model .zip to write (default: <run-dir>/model.zip)")
+    p.add_argument(
+        "--run-dir",
+        default=None,
+        help="folder for the SB3 CSV log progress.csv and config.yml (default: runs/<algo>-<task>-seed<seed>)",
+    )
+    p.add_argument(
+        "--hyperparams",
+        default=None,
+        help="a YAML file in zoo_configs' format (default: the task's entry in zoo_configs/<algo>.yml)",
+    )
+    p.add_argument("--n-envs", type=_steps, default=None, help="games stepped together (default: the config's)")
+    _backend_arg(p, None)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing model and log")
+    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="SB3 verbosity (1: log table)")
+
+
+@command(
+    "train",
+    _train_args,
+    "sb3-magail train --algo magail --task coop-comm --timesteps 2e4 --out magail-coop-comm.zip\n"
+    "  sb3-magail plot runs/magail-coop-comm-seed0",
+)
+def train_cmd(args: argparse.Namespace) -> int:
+    """Train MACK or MAGAIL with the task's zoo_configs hyperparameters; save the model and its SB3 log."""
+    import yaml
+    from stable_baselines3.common.logger import configure
+
+    from sb3_magail.common.hyperparams import ENV_KEYS
+    from sb3_magail.envs import make_vec_env
+    from sb3_magail.training import load_hyperparams
+
+    hp = load_hyperparams(args.algo, args.task, args.hyperparams)
+    env_hp = {k: hp.pop(k) for k in ENV_KEYS if k in hp}
+    budget = args.timesteps or int(env_hp.get("n_timesteps", 1_000_000))
+    n_games = args.n_envs or int(env_hp.get("n_envs", 8))
+    backend = args.backend or env_hp.get("backend", "pettingzoo")
+    run_dir = args.run_dir or os.path.join("runs", f"{args.algo}-{args.task}-seed{args.seed}")
+    out = args.out or os.path.join(run_dir, "model.zip")
+    log = os.path.join(run_dir, "progress.csv")
+    for path in (out, log):
+        if os.path.exists(path) and not args.overwrite:
+            raise FileExistsError(f"{path} exists; pass --overwrite to replace it (or choose --out / --run-dir)")
+    venv = make_vec_env(args.task, n_envs=n_games, seed=args.seed, backend=backend, **env_hp.get("env_kwargs", {}))
+    if args.algo == "mack":
+        from sb3_magail import MACK
+
+        model = MACK(env_hp.get("policy", "MlpPolicy"), venv, seed=args.seed, verbose=args.verbose, **hp)
+    else:
+        from sb3_magail import MAGAIL
+
+        model = MAGAIL(env_hp.get("policy", "MlpPolicy"), venv, seed=args.seed, verbose=args.verbose, **hp)
+    os.makedirs(run_dir, exist_ok=True)
+    model.set_logger(configure(run_dir, ["csv"] + (["stdout"] if args.verbose else [])))
+    config = {
+        "algo": args.algo,
+        "task": args.task,
+        "seed": args.seed,
+        "n_timesteps": budget,
+        "n_envs": n_games,
+        "backend": backend,
+        "hyperparams": {k: v if isinstance(v, (int, float, str, bool, list, dict)) else repr(v) for k, v in hp.items()},
+        "command": "sb3-magail " + " ".join(sys.argv[1:]),
+    }
+    with open(os.path.join(run_dir, "config.yml"), "w") as f:
+        yaml.safe_dump(config, f, sort_keys=False)
+    iterations = max(budget // max(model.n_steps * n_games, 1), 1)
+    warnings.filterwarnings("ignore", message="rich is experimental")  # SB3's progress bar is tqdm.rich
+    print(f"{args.algo} on {args.task}: {budget:,} joint environment steps, {n_games} games ({backend}); log {log}")
+    model.learn(
+        budget, log_interval=max(iterations // 100, 1), progress_bar=_has_progress_bars() and not args.no_progress
+    )
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    model.save(out)
+    print(f"saved {out} after {model.num_timesteps:,} joint steps")
+    print(f"next: sb3-magail evaluate {out} --task {args.task}   |   sb3-magail plot {run_dir}")
+    return 0
+
+
+def _train_expert_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", type=_task_id, help="task id")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
+    p.add_argument("--timesteps", type=_steps, default=None, help="override the zoo budget (joint env steps)")
+    p.add_argument("--out", default=None, help="checkpoint (default: mack-<task>.zip in the current folder)")
+    p.add_argument("--curve", default=None, help="learning-curve CSV (default: mack-<task>.csv next to --out)")
+    p.add_argument(
+        "--hyperparams",
+        default=None,
+        help="a YAML file in zoo_configs' format (default: the task's entry in zoo_configs/mack.yml)",
+    )
+    p.add_argument("--overwrite", action="store_true", help="replace an existing checkpoint / curve")
+    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="MACK verbosity")
+
+
+@command("train-expert", _train_expert_args, "sb3-magail train-expert keep-away --timesteps 3e6 --out keep-away.zip")
+def train_expert_cmd(args: argparse.Namespace) -> int:
+    """Train MACK on a task's true reward (zoo_configs/mack.yml) and save an expert checkpoint where you run it."""
+    from sb3_magail.experts import checkpoint_path
+    from sb3_magail.training import load_hyperparams, train_mack
+
+    task = args.task
+    out = args.out or f"mack-{task}.zip"
+    curve_path = args.curve or os.path.join(os.path.dirname(out), f"mack-{task}.csv")
     for path in (out, curve_path):
         if os.path.exists(path) and not args.overwrite:
             raise FileExistsError(f"{path} exists; pass --overwrite to replace it")
     model, curve = train_mack(
         task,
         seed=args.seed,
-        n_timesteps=None if args.timesteps is None else int(args.timesteps),
+        n_timesteps=args.timesteps,
+        hyperparams=load_hyperparams("mack", task, args.hyperparams),
         verbose=args.verbose,
         curve_path=curve_path,
     )
@@ -400,45 +680,218 @@ def train_expert_cmd(args: argparse.Namespace) -> int:
     model.save(out, include_optimizer=False)
     curve.write_csv(curve_path)
     last = curve.rows[-1] if curve.rows else {}
-    print(f"saved {out} after {model.num_timesteps} joint steps; last curve row: {last}")
+    print(f"saved {out} after {model.num_timesteps} joint steps; learning curve {curve_path}; last row: {last}")
+    print(
+        f"to make it the bundled {task} expert, copy it to {checkpoint_path(task)} (in a checkout: "
+        f"sb3_magail/experts/checkpoints/{task}.zip), then rerun `sb3-magail experts-table`; or use it directly "
+        f"with make_expert({task!r}, checkpoint={out!r})"
+    )
     return 0
 
 
+# ------------------------------------------------------------------------------------------------------
+# --- evaluation, videos, plots
+def _evaluate_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "models",
+        nargs="+",
+        metavar="MODEL",
+        help="a saved model .zip, 'expert' or 'random'; or ROLE=MODEL for every role (cross-play)",
+    )
+    p.add_argument("--task", type=_task_id, required=True, help="task id")
+    p.add_argument("--episodes", type=_steps, default=100, help="evaluation episodes")
+    p.add_argument("--seed", type=int, default=0, help="environment seed")
+    _backend_arg(p, None)
+    p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampled ones")
+    p.add_argument("--json", default=None, help="also write the result to this JSON file")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
+
+
+@command(
+    "evaluate",
+    _evaluate_args,
+    "sb3-magail evaluate runs/magail-coop-comm-seed0/model.zip --task coop-comm --episodes 100\n"
+    "  sb3-magail evaluate expert --task coop-comm\n"
+    "  sb3-magail evaluate adversary=expert agent=random --task keep-away   # cross-play by role",
+)
+def evaluate_cmd(args: argparse.Namespace) -> int:
+    """Team score (mean over agents of each agent's true return) and per-agent returns of a model or a mix."""
+    from sb3_magail.evaluation import evaluate
+
+    if args.json and os.path.exists(args.json) and not args.overwrite:
+        raise FileExistsError(f"{args.json} exists; pass --overwrite to replace it")
+    backend = _default_backend(args.task, args.backend)
+    policy = _policies(args.models, args.task, backend)
+    result = evaluate(
+        policy, args.task, n_episodes=args.episodes, seed=args.seed, backend=backend, deterministic=args.deterministic
+    )
+    print(f"{' '.join(args.models)} on {args.task} ({backend}): {result}")
+    print("| agent | mean return | std |")
+    print("| --- | --- | --- |")
+    for agent, mean in result.per_agent_mean.items():
+        print(f"| {agent} | {mean:.2f} | {result.per_agent_std[agent]:.2f} |")
+    print(f"| team | {result.team_mean:.2f} | {result.team_std:.2f} |")
+    if args.json:
+        data = {
+            "models": args.models,
+            "task": args.task,
+            "backend": backend,
+            "episodes": result.n_episodes,
+            "seed": args.seed,
+            "team_mean": result.team_mean,
+            "team_std": result.team_std,
+            "per_agent_mean": result.per_agent_mean,
+            "per_agent_std": result.per_agent_std,
+        }
+        write_text_safely(args.json, json.dumps(data, indent=2) + "\n", args.overwrite)
+    return 0
+
+
+def _render_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "models", nargs="+", metavar="MODEL", help="as for `evaluate`: a .zip, 'expert', 'random', ROLE=MODEL"
+    )
+    p.add_argument("--task", type=_task_id, required=True, help="a particle task id")
+    p.add_argument("--out", required=True, help="the video: FILE.gif or FILE.mp4")
+    p.add_argument("--episodes", type=_steps, default=3, help="episodes in the video")
+    p.add_argument("--seed", type=int, default=0, help="environment seed")
+    _backend_arg(p, None, "whose frames: 'batched' draws its own state in mpe2's colours, 'pettingzoo' is mpe2's")
+    p.add_argument("--size", type=_steps, default=350, help="frame width and height in pixels")
+    p.add_argument("--fps", type=_steps, default=10, help="frames per second")
+    p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampled ones")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing video")
+
+
+@command(
+    "render",
+    _render_args,
+    "sb3-magail render expert --task predator-prey --out predator-prey.gif --episodes 2\n"
+    "  sb3-magail render runs/magail-coop-comm-seed0/model.zip --task coop-comm --out magail.mp4",
+)
+def render_cmd(args: argparse.Namespace) -> int:
+    """A GIF or MP4 of episodes played by a model, the expert or the random policy (one frame per step)."""
+    from sb3_magail.envs import get_task
+    from sb3_magail.render import render_episodes, write_video
+
+    if os.path.splitext(args.out)[1].lower() not in (".gif", ".mp4"):
+        raise UsageError(f"--out must end in .gif or .mp4, got {args.out!r}")
+    if os.path.exists(args.out) and not args.overwrite:
+        raise FileExistsError(f"{args.out} exists; pass --overwrite to replace it")
+    if not get_task(args.task).batched:
+        raise UsageError(f"render draws the particle tasks; {args.task!r} is not one")
+    backend = _default_backend(args.task, args.backend)
+    policy = _policies(args.models, args.task, backend)
+    bar = _progress_bar(args.episodes * get_task(args.task).env_kwargs().get("max_cycles", 25), "frames")
+    frames = render_episodes(
+        policy,
+        args.task,
+        n_episodes=args.episodes,
+        seed=args.seed,
+        backend=backend,
+        deterministic=args.deterministic,
+        size=args.size,
+        progress=bar.update if bar is not None else None,
+    )
+    if bar is not None:
+        bar.close()
+    write_video(frames, args.out, fps=args.fps)
+    print(f"wrote {args.out}: {len(frames)} frames of {args.episodes} episode(s), {args.size}x{args.size} ({backend})")
+    return 0
+
+
+def _plot_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder holding progress.csv (or the CSV itself)")
+    p.add_argument("--out", default=None, help="the PNG (default: RUN_DIR/curves.png)")
+    p.add_argument("--title", default=None, help="figure title (default: the folder's name)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing PNG")
+
+
+@command("plot", _plot_args, "sb3-magail plot runs/magail-coop-comm-seed0 --out magail-coop-comm.png")
+def plot_cmd(args: argparse.Namespace) -> int:
+    """Learning curves of a run (true team score and discriminator reward against env steps) as a PNG."""
+    from sb3_magail.plotting import plot_run
+
+    folder = args.run_dir if os.path.isdir(args.run_dir) else os.path.dirname(args.run_dir)
+    out = args.out or os.path.join(folder, "curves.png")
+    if os.path.exists(out) and not args.overwrite:
+        raise FileExistsError(f"{out} exists; pass --overwrite to replace it")
+    print(f"wrote {plot_run(args.run_dir, out, title=args.title)}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------------
 def _demo_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--task", default="coop-comm")
-    p.add_argument("--timesteps", type=float, default=3e5, help="MAGAIL budget in joint environment steps")
-    p.add_argument("--demos", type=int, default=200, help="bundled demonstration episodes")
-    p.add_argument("--episodes", type=int, default=100, help="evaluation episodes")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--backend", default="batched")
-    p.add_argument("--discriminator", default="centralized")
+    p.add_argument("--task", type=_task_id, default="coop-comm", help="task id")
+    p.add_argument("--timesteps", type=_steps, default=300_000, help="MAGAIL budget in joint environment steps")
+    p.add_argument("--demos", type=_steps, default=200, help="bundled demonstration episodes")
+    p.add_argument("--episodes", type=_steps, default=100, help="evaluation episodes")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
+    _backend_arg(p, "batched")
+    p.add_argument(
+        "--discriminator",
+        choices=("centralized", "decentralized", "zero-sum"),
+        default="centralized",
+        help="MAGAIL's discriminator",
+    )
+    p.add_argument(
+        "--out-dir",
+        default="sb3-magail-demo",
+        help="folder for the log, learning curve (PNG) and episodes (GIF); a numbered sibling if it exists",
+    )
+    p.add_argument("--no-outputs", action="store_true", help="print the table only (no log, PNG or GIF)")
 
 
-@command("demo", _demo_args)
+@command("demo", _demo_args, "sb3-magail demo --timesteps 3e4 --episodes 20")
 def demo_cmd(args: argparse.Namespace) -> int:
     """The main job: MAGAIL on coop-comm from the bundled demonstrations, next to BC and the expert."""
     from sb3_magail.demo import format_table, run_demo
 
+    out_dir = None if args.no_outputs else fresh_dir(args.out_dir)
     rows = run_demo(
         task=args.task,
-        timesteps=int(args.timesteps),
+        timesteps=args.timesteps,
         n_demos=args.demos,
         episodes=args.episodes,
         seed=args.seed,
         backend=args.backend,
         discriminator=args.discriminator,
+        out_dir=out_dir,
     )
     print()
     print(format_table(rows, args.episodes))
     return 0
 
 
+def fresh_dir(base: str) -> str:
+    """``base``, or ``base-2``, ``base-3``, ... : the first that does not exist (nothing earlier is overwritten)."""
+    candidate, k = base, 1
+    while os.path.exists(candidate):
+        k += 1
+        candidate = f"{base}-{k}"
+    return candidate
+
+
 # ------------------------------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sb3-magail", description="Multi-agent GAIL for Stable-Baselines3")
-    sub = parser.add_subparsers(dest="command", required=True)
-    for name, (add_arguments, fn) in COMMANDS.items():
-        p = sub.add_parser(name, help=(fn.__doc__ or "").strip().splitlines()[0])
+    import sb3_magail
+
+    parser = _Parser(
+        prog="sb3-magail",
+        description="Multi-agent GAIL (MAGAIL) and MACK for Stable-Baselines3.",
+        epilog="Run `sb3-magail COMMAND --help` for a command's options and an example.",
+        formatter_class=_HelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"sb3-magail {sb3_magail.__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (add_arguments, fn, example) in COMMANDS.items():
+        summary = (fn.__doc__ or "").strip().splitlines()[0]
+        p = sub.add_parser(
+            name,
+            help=summary,
+            description=summary,
+            epilog=f"example:\n  {example}\n" if example else None,
+            formatter_class=_HelpFormatter,
+        )
         add_arguments(p)
         p.set_defaults(_fn=fn)
     return parser
@@ -448,9 +901,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args._fn(args) or 0)
-    except (FileExistsError, KeyError, ValueError) as exc:
-        print(f"sb3-magail {args.command}: error: {exc}", file=sys.stderr)
+    except USER_ERRORS as exc:
+        print(f"sb3-magail {args.command}: error: {_message(exc)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"sb3-magail {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

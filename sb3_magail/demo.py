@@ -3,11 +3,14 @@
 Trains MAGAIL from the bundled 200 expert episodes, evaluates the actors right after their BC pretraining
 (the BC baseline: the same actors trained by behaviour cloning alone), after adversarial training, the
 analytic expert and the random policy, each over the same 100 evaluation episodes, and prints the table
-with normalized scores ``(R - R_random) / (R_expert - R_random)``.
+with normalized scores ``(R - R_random) / (R_expert - R_random)``. With ``out_dir`` it also keeps MAGAIL's SB3
+CSV log there and writes its learning curves (``curves.png``, :mod:`sb3_magail.plotting`) and a GIF of three
+episodes of the trained actors (``episodes.gif``, :mod:`sb3_magail.render`).
 """
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -32,8 +35,12 @@ def run_demo(
     backend: str = "batched",
     discriminator: str = "centralized",
     verbose: int = 1,
+    out_dir: str | None = None,
 ) -> list[DemoRow]:
-    """Run the demo and return its rows (expert, MAGAIL, BC, random)."""
+    """Run the demo and return its rows (expert, MAGAIL, BC, random).
+
+    :param out_dir: a folder for the training log, ``curves.png`` and ``episodes.gif`` (``None``: none written)
+    """
     from sb3_magail import MAGAIL
     from sb3_magail.data import load_demonstrations
     from sb3_magail.experts import make_expert
@@ -57,9 +64,25 @@ def run_demo(
     bc = score(model)
     say(f"BC pretraining done: team score {bc.team_mean:.2f}")
     say(f"MAGAIL ({discriminator}) for {timesteps:,} joint environment steps ...")
-    model.learn(timesteps)
+    log_interval = 1
+    if out_dir is not None:
+        from stable_baselines3.common.logger import configure
+
+        os.makedirs(out_dir, exist_ok=True)
+        model.set_logger(configure(out_dir, ["csv"]))
+        n_games = model.agent_layout.n_games
+        log_interval = max(timesteps // (model.n_steps * n_games) // 100, 1)  # about 100 points on the curve
+    model.learn(timesteps, log_interval=log_interval)
     magail = score(model)
     say(f"done: team score {magail.team_mean:.2f}")
+    if out_dir is not None:
+        from sb3_magail.plotting import plot_run
+        from sb3_magail.render import render_episodes, write_video
+
+        curve = plot_run(out_dir, os.path.join(out_dir, "curves.png"), title=f"MAGAIL ({discriminator}) on {task}")
+        frames = render_episodes(model, task, n_episodes=3, seed=seed, backend=backend)
+        video = write_video(frames, os.path.join(out_dir, "episodes.gif"))
+        say(f"learning curves: {curve}; three episodes of the trained actors: {video}; SB3 log: {out_dir}/progress.csv")
     rows = [
         DemoRow(name, result, normalized_score(result.team_mean, random.team_mean, expert.team_mean))
         for name, result in (("expert", expert), (f"MAGAIL ({discriminator})", magail), ("BC", bc), ("random", random))

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_magail.common.hyperparams import parse_hyperparams
 from sb3_magail.envs import get_task, make_vec_env
 
 if TYPE_CHECKING:
@@ -97,7 +98,8 @@ def load_hyperparams(algo: str, task: str, path: str | os.PathLike | None = None
     :param algo: ``"mack"`` or ``"magail"``
     :param task: a registered task id or alias
     :param path: a user's YAML file (or a folder holding ``<algo>.yml``) instead of the package's
-    :return: a fresh dict of that task's entry
+    :return: a fresh dict of that task's entry, its values read as rl-zoo3 writes them (``lin_0.1`` schedules,
+        ``policy_kwargs`` strings; :func:`sb3_magail.common.hyperparams.parse_hyperparams`)
     :raises KeyError: the file has no entry for the task
     """
     task_id = get_task(task).task_id
@@ -107,7 +109,7 @@ def load_hyperparams(algo: str, task: str, path: str | os.PathLike | None = None
         raise ValueError(f"{file} must map task ids to hyperparameters, got a {type(table).__name__}")
     if task_id not in table:
         raise KeyError(f"{file} has no entry for task {task_id!r}; it has {sorted(table)}")
-    return dict(table[task_id])
+    return parse_hyperparams(table[task_id])
 
 
 class CurveRecorder(BaseCallback):

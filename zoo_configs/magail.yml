@@ -1,4 +1,6 @@
-# MAGAIL per task (rl-zoo style): the games, backend and budget `MAGAIL("MlpPolicy", "<task>").learn()` uses.
+# MAGAIL per task, in rl-baselines3-zoo's format (sb3_magail/common/hyperparams.py reads the values): the games,
+# backend and budget `MAGAIL("MlpPolicy", "<task>").learn()`, `sb3-magail train --algo magail` and
+# `python -m sb3_magail.zoo train --algo magail` use.
 # The other keys are the task's tuned MAGAIL keywords: MAGAIL("MlpPolicy", "<task>") takes each one it is not passed.
 coop-comm:
   backend: batched
@@ -18,9 +20,7 @@ coop-nav:
   bc_pretrain_steps: 100000
   bc_lr_decay: linear
   bc_coef: 1.0
-  policy_kwargs:
-    net_arch:
-      pi: [256, 256]
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256]))"
 
 keep-away:
   backend: batched

@@ -126,8 +126,8 @@ def load_mack_expert(task: str, path: str | Path | None = None, device: str = "c
     path = Path(path) if path is not None else checkpoint_path(task_id)
     if not path.exists():
         raise FileNotFoundError(
-            f"no MACK expert checkpoint for task {task_id!r} at {path}; train it with `sb3-magail train-expert "
-            f"{task_id}`, which writes the checkpoint there"
+            f"no MACK expert checkpoint for task {task_id!r} at {path}; train one with `sb3-magail train-expert "
+            f"{task_id} --out {path}`"
         )
     try:
         from sb3_magail.mack import MACK

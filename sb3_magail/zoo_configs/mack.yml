@@ -1,5 +1,7 @@
-# MACK hyperparameters per task (rl-zoo style). One source of truth for `sb3-magail train-expert <task>`
-# and, later, the zoo entry point. Keys other than n_envs / n_timesteps / backend / policy go to MACK(...).
+# MACK hyperparameters per task, in rl-baselines3-zoo's format (sb3_magail/common/hyperparams.py reads the values).
+# One source of truth for `sb3-magail train-expert <task>`, `sb3-magail train --algo mack` and
+# `python -m sb3_magail.zoo train --algo mack`. n_envs = games, n_timesteps = joint env steps; `backend` is ours;
+# every other key goes to MACK(...). Schedules: `learning_rate: lin_0.1`; policy_kwargs as the zoo writes it.
 #
 # Competitive experts (the paper's protocol): MACK on the true reward, all sides trained together,
 # gamma 0.95 as the authors' experts, K-FAC lr 0.1 with linear decay, ent_coef 0.
@@ -12,10 +14,7 @@ keep-away:
   gamma: 0.95
   learning_rate: 0.1
   ent_coef: 0.0
-  policy_kwargs:
-    net_arch:
-      pi: [128, 128]
-      vf: [256, 256]
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[256, 256]))"
 
 predator-prey:
   backend: batched
@@ -26,10 +25,7 @@ predator-prey:
   gamma: 0.95
   learning_rate: 0.1
   ent_coef: 0.0
-  policy_kwargs:
-    net_arch:
-      pi: [128, 128]
-      vf: [256, 256]
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[256, 256]))"
 
 # Cooperative tasks: MACK on the true reward, the comparison point for the analytic experts (issue 4)
 coop-nav:

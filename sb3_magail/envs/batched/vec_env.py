@@ -204,7 +204,10 @@ class BatchedParticleVecEnv(VecEnv):
         self.closed = True
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        return [None] * self.n_games
+        """Every game drawn from its state in mpe2's style (:func:`sb3_magail.render.draw_particle_frame`)."""
+        from sb3_magail.render import draw_particle_frame
+
+        return [draw_particle_frame(self.scenario, self.state, g) for g in range(self.n_games)]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """An attribute of the simulator (shared by every game), once per requested slot."""

@@ -1,0 +1,290 @@
+"""The ``sb3-magail`` command line: every sub-command on tiny budgets, its outputs, and one-line user errors."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+from torch import nn
+
+from sb3_magail import MAGAIL, cli
+from sb3_magail.common.hyperparams import parse_hyperparams
+from sb3_magail.experts import CHECKPOINT_DIR
+
+#: a tiny MACK/MAGAIL configuration in zoo_configs' format (schedule and policy_kwargs strings as the zoo writes)
+TINY = """
+coop-comm:
+  backend: batched
+  n_envs: 2
+  n_timesteps: 100
+  policy: MlpPolicy
+  n_steps: 5
+  learning_rate: lin_0.25
+  bc_pretrain_steps: 20
+  policy_kwargs: "dict(net_arch=dict(pi=[16], vf=[16]))"
+"""
+TINY_MACK = """
+coop-comm:
+  backend: batched
+  n_envs: 2
+  n_timesteps: 100
+  policy: MlpPolicy
+  n_steps: 5
+  policy_kwargs: "dict(net_arch=dict(pi=[16], vf=[16]))"
+"""
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    """``sb3-magail argv`` in-process: (exit status, stdout, stderr); argparse's exits are caught."""
+    try:
+        code = cli.main(list(argv))
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_line_error(code: int, err: str, match: str) -> None:
+    assert code == 2
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert match in lines[0], lines[0]
+
+
+@pytest.fixture()
+def in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.fixture(scope="module")
+def magail_run(tmp_path_factory):
+    """One tiny `sb3-magail train --algo magail` run: (run folder, model path)."""
+    root = tmp_path_factory.mktemp("run")
+    config = root / "tiny.yml"
+    config.write_text(TINY)
+    run_dir = root / "magail"
+    code = cli.main(
+        [
+            *("train", "--algo", "magail", "--task", "coop-comm", "--hyperparams", str(config)),
+            *("--run-dir", str(run_dir), "--timesteps", "300", "--no-progress"),
+        ]
+    )
+    assert code == 0
+    return run_dir, run_dir / "model.zip"
+
+
+# ------------------------------------------------------------------------------------------------------
+# the parser: --version, help text with defaults and an example everywhere
+def test_version(capsys):
+    import sb3_magail
+
+    code, out, _ = run(capsys, "--version")
+    assert code == 0
+    assert out.strip() == f"sb3-magail {sb3_magail.__version__}"
+
+
+@pytest.mark.parametrize("name", sorted(cli.COMMANDS))
+def test_every_option_has_help_and_shown_default(name):
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices[name]
+    for action in sub._actions:
+        if action.dest == "help":
+            continue
+        assert action.help, f"{name} {action.option_strings or action.dest} has no help text"
+    text = sub.format_help()
+    assert "example:\n  sb3-magail " + name in text
+    for action in sub._actions:
+        if action.option_strings and action.default not in (None, False, "==SUPPRESS=="):
+            assert f"(default: {action.default})" in " ".join(text.split()), (name, action.option_strings)
+
+
+# ------------------------------------------------------------------------------------------------------
+# issue 18 item 7: one-line errors everywhere, outputs where the user runs the command
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["demo", "--task", "nonsense"], "unknown task 'nonsense'"),
+        (["train", "--algo", "mack", "--task", "nonsense"], "unknown task 'nonsense'"),
+        (["train", "--algo", "mack", "--task", "coop-comm", "--timesteps", "-5"], "positive whole number"),
+        (["train", "--algo", "ppo", "--task", "coop-comm"], "invalid choice: 'ppo'"),
+        (["evaluate", "random", "--task", "coop-comm", "--episodes", "0"], "positive whole number"),
+        (["evaluate", "missing.zip", "--task", "coop-comm"], "no model file 'missing.zip'"),
+        (["render", "random", "--task", "coop-comm", "--out", "x.png"], "must end in .gif or .mp4"),
+        (["render", "random", "--task", "multiwalker-easy", "--out", "x.gif"], "particle tasks"),
+        (["plot", "no-such-run"], "no SB3 log"),
+        (["evaluate", "adversary=expert", "--task", "keep-away"], "missing ['agent']"),
+        (["evaluate", "hunter=expert", "agent=random", "--task", "keep-away"], "has roles"),
+        (["random-scores", "--tasks", "nonsense"], "unknown task"),
+    ],
+)
+def test_user_errors_are_one_line(capsys, in_tmp, argv, match):
+    code, _, err = run(capsys, *argv)
+    assert_one_line_error(code, err, match)
+
+
+def test_wrong_model_files_are_named(capsys, in_tmp):
+    (in_tmp / "notes.txt").write_text("not a model")
+    np.savez(in_tmp / "arrays.npz", x=np.zeros(2))  # a zip, but no SB3 'data'
+    with zipfile.ZipFile(in_tmp / "ppo.zip", "w") as z:
+        z.writestr("data", json.dumps({"policy_class": {"__module__": "stable_baselines3.common.policies"}}))
+    for name, match in (
+        ("notes.txt", "is not a saved model"),
+        ("arrays.npz", "not a saved Stable-Baselines3 model"),
+        ("ppo.zip", "expected a MACK or MAGAIL model"),
+    ):
+        code, _, err = run(capsys, "evaluate", name, "--task", "coop-comm")
+        assert_one_line_error(code, err, match)
+
+
+def test_tables_write_in_the_current_folder_not_docs(capsys, in_tmp):
+    code, out, _ = run(capsys, "random-scores", "--tasks", "coop-comm", "--episodes", "2", "--backend", "batched")
+    assert code == 0
+    assert (in_tmp / "random-scores.md").exists() and (in_tmp / "random-scores.json").exists()
+    code, _, _ = run(
+        capsys, "experts-table", "--tasks", "coop-comm", "--episodes", "2", "--random-json", "random-scores.json"
+    )
+    assert code == 0
+    assert json.loads((in_tmp / "experts.json").read_text())["coop-comm"]["random"]["source"] == "random-scores.json"
+    assert not (in_tmp / "docs").exists()
+    # a second run refuses to overwrite, in one line
+    code, _, err = run(capsys, "random-scores", "--tasks", "coop-comm", "--episodes", "2")
+    assert_one_line_error(code, err, "random-scores.md exists; pass --overwrite")
+
+
+def test_train_expert_writes_here_and_says_how_to_bundle(capsys, in_tmp):
+    before = sorted(p.name for p in CHECKPOINT_DIR.iterdir())
+    (in_tmp / "tiny.yml").write_text(TINY_MACK)
+    code, out, _ = run(capsys, "train-expert", "coop-comm", "--timesteps", "200", "--hyperparams", "tiny.yml")
+    assert code == 0
+    assert (in_tmp / "mack-coop-comm.zip").exists() and (in_tmp / "mack-coop-comm.csv").exists()
+    assert sorted(p.name for p in CHECKPOINT_DIR.iterdir()) == before
+    assert "to make it the bundled coop-comm expert, copy it to" in out
+    assert str(CHECKPOINT_DIR / "coop-comm.zip") in out
+
+
+# ------------------------------------------------------------------------------------------------------
+# train / evaluate / render / plot
+def test_train_magail_from_a_zoo_format_file(magail_run):
+    run_dir, model_path = magail_run
+    model = MAGAIL.load(model_path)
+    assert model.num_timesteps >= 300
+    assert model.n_steps == 5 and model.bc_pretrain_steps == 20
+    assert model.learning_rate(1.0) == pytest.approx(0.25) and model.learning_rate(0.5) == pytest.approx(0.125)
+    assert (run_dir / "progress.csv").exists() and (run_dir / "config.yml").exists()
+    header = (run_dir / "progress.csv").read_text().splitlines()[0]
+    assert "time/total_timesteps" in header and "rollout/ep_rew_mean" in header
+
+
+def test_train_refuses_to_overwrite(capsys, magail_run):
+    run_dir, _ = magail_run
+    code, _, err = run(capsys, "train", "--algo", "magail", "--task", "coop-comm", "--run-dir", str(run_dir))
+    assert_one_line_error(code, err, "exists; pass --overwrite")
+
+
+def test_train_mack_then_evaluate_and_wrong_task(capsys, in_tmp):
+    (in_tmp / "tiny.yml").write_text(TINY_MACK)
+    code, out, _ = run(
+        capsys, "train", "--algo", "mack", "--task", "coop-comm", "--hyperparams", "tiny.yml", "--out", "m.zip"
+    )
+    assert code == 0 and (in_tmp / "m.zip").exists()
+    assert (in_tmp / "runs" / "mack-coop-comm-seed0" / "progress.csv").exists()
+    code, out, _ = run(capsys, "evaluate", "m.zip", "--task", "coop-comm", "--episodes", "2", "--json", "r.json")
+    assert code == 0 and "| team |" in out
+    assert json.loads((in_tmp / "r.json").read_text())["episodes"] == 2
+    code, _, err = run(capsys, "evaluate", "m.zip", "--task", "coop-nav", "--episodes", "2")
+    assert_one_line_error(code, err, "was trained on task 'coop-comm', not 'coop-nav'")
+
+
+def test_evaluate_expert_random_and_cross_play(capsys, in_tmp):
+    code, expert, _ = run(capsys, "evaluate", "expert", "--task", "coop-comm", "--episodes", "4")
+    assert code == 0
+    code, random, _ = run(capsys, "evaluate", "random", "--task", "coop-comm", "--episodes", "4")
+    assert code == 0
+
+    def team(text: str) -> float:
+        return float(next(line for line in text.splitlines() if line.startswith("| team |")).split("|")[2])
+
+    assert team(expert) > team(random) + 20  # the analytic expert is far better than random
+    code, out, _ = run(capsys, "evaluate", "adversary=expert", "agent=random", "--task", "keep-away", "--episodes", "2")
+    assert code == 0 and "adversary_0" in out and "agent_0" in out
+
+
+@pytest.mark.parametrize("backend", ["batched", "pettingzoo"])
+def test_render_writes_a_readable_gif_with_one_frame_per_step(capsys, in_tmp, magail_run, backend):
+    _, model_path = magail_run
+    argv = ["render", str(model_path), "--task", "coop-comm", "--out", "run.gif", "--episodes", "2", "--size", "64"]
+    code, out, _ = run(capsys, *argv, "--backend", backend)
+    assert code == 0
+    frames = imageio.mimread(in_tmp / "run.gif")
+    assert len(frames) == 2 * 50  # two 50-step episodes
+    assert frames[0].shape[:2] == (64, 64)
+    code, _, err = run(capsys, *argv)
+    assert_one_line_error(code, err, "run.gif exists")
+
+
+def test_render_mp4(capsys, in_tmp):
+    code, _, _ = run(capsys, "render", "random", "--task", "coop-nav", "--out", "r.mp4", "--episodes", "1")
+    assert code == 0
+    assert len(imageio.mimread(in_tmp / "r.mp4", memtest=False)) == 50
+
+
+def test_plot_writes_a_png(capsys, magail_run, tmp_path):
+    run_dir, _ = magail_run
+    out = tmp_path / "curves.png"
+    code, text, _ = run(capsys, "plot", str(run_dir), "--out", str(out))
+    assert code == 0
+    image = imageio.imread(out)
+    assert image.ndim == 3 and image.shape[1] > image.shape[0] > 100  # two panels side by side
+
+
+# ------------------------------------------------------------------------------------------------------
+# the zoo format of zoo_configs/*.yml
+def test_zoo_format_values():
+    hp = parse_hyperparams(
+        {
+            "n_timesteps": 1e5,
+            "learning_rate": "lin_0.1",
+            "policy_kwargs": "dict(net_arch=dict(pi=[64, 64], vf=[128]), activation_fn=nn.ReLU, ortho_init=False)",
+            "kfac_kwargs": {"kl_clip": 0.1},
+        }
+    )
+    assert hp["n_timesteps"] == 100_000 and isinstance(hp["n_timesteps"], int)
+    assert hp["learning_rate"](1.0) == pytest.approx(0.1) and hp["learning_rate"](0.0) == pytest.approx(0.0)
+    assert hp["policy_kwargs"] == {
+        "net_arch": {"pi": [64, 64], "vf": [128]},
+        "activation_fn": nn.ReLU,
+        "ortho_init": False,
+    }
+    assert hp["kfac_kwargs"] == {"kl_clip": 0.1}
+    assert parse_hyperparams({"learning_rate": 0.5})["learning_rate"] == 0.5  # a number stays a number
+
+
+@pytest.mark.parametrize(
+    ("entry", "match"),
+    [
+        ({"learning_rate": "exp_0.1"}, "lin_<initial value>"),
+        ({"policy_kwargs": "__import__('os').system('true')"}, "only dict"),
+        ({"policy_kwargs": "dict(net_arch=[64"}, "not a Python expression"),
+        ({"policy_kwargs": "[64, 64]"}, "must be a dict"),
+        ({"policy_kwargs": "dict(activation_fn=os.system)"}, "not a torch.nn class"),
+        ({"n_envs": 0}, "positive whole number"),
+    ],
+)
+def test_zoo_format_rejects(entry, match):
+    with pytest.raises(ValueError, match=match):
+        parse_hyperparams(entry)
+
+
+def test_zoo_configs_parse():
+    from sb3_magail.envs import PARTICLE_TASKS
+    from sb3_magail.training import load_hyperparams
+
+    for task in PARTICLE_TASKS:
+        for algo in ("mack", "magail"):
+            hp = load_hyperparams(algo, task)
+            assert isinstance(hp["n_timesteps"], int) and isinstance(hp.get("policy_kwargs", {}), dict)
