@@ -75,3 +75,58 @@ def test_failure_rate_without_failure_notion():
     mixed = EvaluationResult(("a",), np.zeros((4, 1)), np.full(4, 5), np.array([1.0, 0.0, np.nan, 0.0]))
     assert mixed.failure_rate == pytest.approx(1 / 3)
     assert np.isnan(evaluate("random", "coop-comm", n_episodes=2, n_envs=2, seed=0).failure_rate)
+
+
+def _scripted_demos(n_episodes: int = 4, seed: int = 0):
+    from sb3_magail.data import collect_demonstrations
+
+    rng = np.random.default_rng(seed)
+
+    def wobble(obs: np.ndarray) -> np.ndarray:  # small joint torques: the walkers stand, mostly
+        return np.clip(0.3 * rng.standard_normal((obs.shape[0], 4)), -1, 1).astype(np.float32)
+
+    return collect_demonstrations(wobble, "multiwalker-easy", n_episodes=n_episodes, seed=seed, n_envs=2, **SHORT)
+
+
+def test_easy_demonstrations_are_accepted_on_hard_ground_only():
+    from sb3_magail.data import DemonstrationError, check_compatible
+
+    demos = _scripted_demos(2)
+    check_compatible(demos, "multiwalker-hard")  # variants of one game: the paper's protocol
+    with pytest.raises(DemonstrationError, match="task 'multiwalker-easy'"):
+        check_compatible(demos, "coop-nav")
+
+
+def test_continuous_magail_end_to_end_sees_applied_actions(monkeypatch):
+    """MAGAIL on multiwalker-hard from easy-ground demonstrations: BC, a few adversarial updates, evaluation; the
+    discriminator gets in-bounds (env-applied, clipped) actions from both the demonstrations and the rollouts."""
+    from sb3_magail.magail import MAGAIL
+
+    demos = _scripted_demos(4)
+    model = MAGAIL(
+        "MlpPolicy",
+        make_vec_env("multiwalker-hard", n_envs=2, seed=0, **SHORT),
+        demonstrations=demos,
+        bc_pretrain_steps=20,
+        n_steps=5,
+        n_disc_updates=1,
+        disc_batch_size=16,
+        policy_kwargs={"log_std_init": 0.5},  # wide Gaussian: samples leave [-1, 1]
+        seed=0,
+    )
+    seen = []
+    loss = model.discriminator.loss
+
+    def spy(expert, generator, **kwargs):
+        seen.append((expert.actions.clone(), generator.actions.clone()))
+        return loss(expert, generator, **kwargs)
+
+    monkeypatch.setattr(model.discriminator, "loss", spy)
+    model.learn(30)
+    assert len(seen) == 3
+    assert model.rollout_samples()[1].abs().max() > 1.0
+    for expert, generator in seen:
+        assert expert.abs().max() <= 1.0 and generator.abs().max() <= 1.0
+        assert (generator.abs() == 1.0).any()
+    result = evaluate(model, "multiwalker-hard", n_episodes=2, n_envs=2, seed=0, deterministic=True, **SHORT)
+    assert result.n_episodes == 2 and result.failure_rate in (0.0, 0.5, 1.0)

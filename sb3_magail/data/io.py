@@ -279,11 +279,22 @@ def _layout_of(env: Any) -> AgentLayout:
     return get_agent_layout(env)
 
 
+def _same_game(recorded: str, actual: str) -> bool:
+    if recorded == actual:
+        return True
+    try:
+        game = get_task(recorded).game
+    except KeyError:
+        return False
+    return game is not None and game == get_task(actual).game
+
+
 def check_compatible(demos: Demonstrations, env: Any) -> None:
     """Refuse demonstrations that do not fit an environment: another task, other agents or other spaces.
 
     The backend is not compared (the PettingZoo and batched simulators are interchangeable), nor are the
-    game keywords beyond what the spaces show.
+    game keywords beyond what the spaces show. Variants of one game (tasks declaring the same ``game``, e.g.
+    ``multiwalker-easy`` and ``multiwalker-hard``) accept each other's demonstrations.
 
     :param demos: the dataset
     :param env: a multi-agent VecEnv, an :class:`AgentLayout` or a task id
@@ -291,7 +302,7 @@ def check_compatible(demos: Demonstrations, env: Any) -> None:
     """
     layout = _layout_of(env)
     meta = demos.metadata
-    if meta.task_id is not None and layout.task_id is not None and meta.task_id != layout.task_id:
+    if meta.task_id is not None and layout.task_id is not None and not _same_game(meta.task_id, layout.task_id):
         raise DemonstrationError(
             f"these demonstrations are for task {meta.task_id!r} but the environment is task {layout.task_id!r}"
         )

@@ -38,6 +38,9 @@ class TaskSpec:
     :param aliases: other ids that resolve to this task (PettingZoo names, gymnasium-style ids)
     :param factory: a callable building the parallel game, used instead of ``env_module``
     :param batched: whether ``backend="batched"`` simulates this task
+    :param game: tasks declaring the same game are variants of one game (same agents and spaces, other terrain
+        or physics): demonstrations recorded on one are accepted on another (the paper's multiwalker protocol:
+        expert on flat ground, imitation on bumpy ground)
     """
 
     task_id: str
@@ -51,6 +54,7 @@ class TaskSpec:
     aliases: tuple[str, ...] = ()
     factory: Callable[..., Any] | None = field(default=None, compare=False)
     batched: bool = False
+    game: str | None = None
 
     def __post_init__(self) -> None:
         # plain dict copies (picklable, so a game factory built from a spec can go to a subprocess)
@@ -189,6 +193,7 @@ register_task(
         share_roles=(("walker",),),
         extra="sisl",
         factory=_multiwalker(hardcore=False, density=HEAVY_PACKAGE_DENSITY),
+        game="multiwalker",
         # the stock PettingZoo game (PettingZoo 1.27/1.28): flat ground, package density 1.0
         aliases=("multiwalker_v10",),
     )
@@ -203,6 +208,7 @@ register_task(
         share_roles=(("walker",),),
         extra="sisl",
         factory=_multiwalker(hardcore=True, density=LIGHT_PACKAGE_DENSITY),
+        game="multiwalker",
     )
 )
 

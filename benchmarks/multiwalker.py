@@ -1,0 +1,423 @@
+"""The paper's cooperative-control experiment (section 5.2): imitation on multiwalker-hard from easy-ground demonstrations.
+
+Writes ``docs/multiwalker.md`` (+ ``docs/multiwalker.json``, curves and GIFs under ``docs/multiwalker/``)::
+
+    python benchmarks/multiwalker.py collect     # 50 demonstrations of the bundled expert on multiwalker-easy (bundled)
+    python benchmarks/multiwalker.py run         # expert reference + BC / MAGAIL grid, resumable; renders the doc
+    python benchmarks/multiwalker.py render      # the doc from the JSON only
+    python benchmarks/multiwalker.py gifs        # the three GIFs (expert on easy, BC and MAGAIL on hard)
+
+Protocol (``run``):
+
+- demonstrations: the first ``--demos`` (10, the paper's number) episodes of the bundled ``multiwalker-easy`` set,
+  recorded from the expert (``make_expert("multiwalker-easy")``, a parameter-shared PPO policy, see
+  ``docs/experts.md``) on flat ground with the heavy package;
+- every method trains on ``make_vec_env("multiwalker-hard", n_envs=--games, seed=seed)`` (bumpy ground, package
+  of half the density), seeds ``--seeds``;
+- ``BC``: ``MAGAIL(...).pretrain_bc()`` alone (``--bc-steps`` Adam steps, maximum likelihood of each walker's
+  action given its observation; the walkers share one actor);
+- ``centralized MAGAIL``: the same model after BC, then ``learn(--budget)`` joint steps with the centralized
+  discriminator (continuous actions: the discriminator scores the env-applied, clipped actions);
+- ``decentralized MAGAIL``: a second model of the same seed (hence the same BC actors) with
+  ``discriminator="decentralized"``;
+- ``expert``: the expert itself on hard ground (the imperfect expert's own failure rate), and on easy ground;
+- evaluation: ``evaluate(policy, task, n_episodes=--episodes, seed=10_000 + seed, deterministic=True)``: the
+  actors' mean actions, the same initial states for every method of a seed; failure = a walker or the package
+  fell (``EvaluationResult.failure_rate``).
+
+Tables give mean +- std over seeds (population std) and the paired per-seed MAGAIL - BC differences with a 95%
+t-interval. Learning curves are the training episodes' true team return and failure share per rollout batch
+(stochastic actions, on hard ground). Results are written to the JSON after every run (``run`` resumes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+
+from sb3_magail.data import collect_demonstrations, load_demonstrations, save_demonstrations  # noqa: E402
+from sb3_magail.data.io import bundled_path  # noqa: E402
+from sb3_magail.envs import make_vec_env  # noqa: E402
+from sb3_magail.evaluation import evaluate  # noqa: E402
+from sb3_magail.experts import make_expert  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "multiwalker.md"
+ASSETS = ROOT / "docs" / "multiwalker"
+EASY, HARD = "multiwalker-easy", "multiwalker-hard"
+METHODS = ("BC", "centralized MAGAIL", "decentralized MAGAIL")
+#: the paper's figures with 10 demonstrations (failure rate, reward)
+PAPER = {"BC": (0.398, 1.26), "centralized MAGAIL": (0.262, 26.57)}
+EVAL_SEED = 10_000
+
+
+# ------------------------------------------------------------------------------------------------------
+# statistics
+def paired_interval(a: list[float], b: list[float]) -> tuple[float, float, float]:
+    """Mean of the paired differences ``a - b`` and its 95% t-interval."""
+    try:
+        from sb3_magail.common.stats import paired_difference  # type: ignore[attr-defined]
+
+        result = paired_difference(a, b)
+        return float(result.mean), float(result.low), float(result.high)
+    except ImportError:
+        pass
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    n = d.size
+    if n < 2:
+        return float(d.mean()), float("nan"), float("nan")
+    from scipy import stats
+
+    half = stats.t.ppf(0.975, n - 1) * d.std(ddof=1) / math.sqrt(n)
+    return float(d.mean()), float(d.mean() - half), float(d.mean() + half)
+
+
+# ------------------------------------------------------------------------------------------------------
+# results file
+class Results:
+    def __init__(self, path: Path, config: dict[str, Any]):
+        self.path = path
+        self.data: dict[str, Any] = {"config": config, "runs": {}, "curves": {}}
+        if path.exists():
+            old = json.loads(path.read_text())
+            if old.get("config") == config:
+                self.data = old
+            else:
+                print(f"{path}: recorded with another configuration; starting afresh")
+
+    def has(self, key: str) -> bool:
+        return key in self.data["runs"]
+
+    def add(self, key: str, record: dict[str, Any], curve: list | None = None) -> None:
+        self.data["runs"][key] = record
+        if curve is not None:
+            self.data["curves"][key] = curve
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.path.write_text(json.dumps(self.data, indent=1))
+
+
+def record(result, seconds: float, **extra: Any) -> dict[str, Any]:
+    return {
+        "failure_rate": result.failure_rate,
+        "team_mean": result.team_mean,
+        "team_std": result.team_std,
+        "mean_length": float(result.episode_lengths.mean()),
+        "episodes": result.n_episodes,
+        "seconds": round(seconds, 1),
+        **extra,
+    }
+
+
+class Curve(BaseCallback):
+    """Training episodes' true team return and failure per rollout (every slot's ``info["episode"]``)."""
+
+    def __init__(self, n_agents: int):
+        super().__init__()
+        self.n_agents = n_agents
+        self.rows: list[list[float]] = []
+        self._returns: list[float] = []
+        self._fails: list[float] = []
+
+    def _on_step(self) -> bool:
+        infos, dones = self.locals.get("infos", []), self.locals.get("dones")
+        if dones is None:
+            return True
+        for slot in np.flatnonzero(np.asarray(dones)):
+            if slot % self.n_agents == 0 and "episode" in infos[slot]:
+                self._returns.append(float(infos[slot]["episode"]["r"]))
+                self._fails.append(float(bool(infos[slot].get("failure", False))))
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if len(self._returns) >= 10:
+            self.rows.append([int(self.num_timesteps), float(np.mean(self._returns)), float(np.mean(self._fails))])
+            self._returns, self._fails = [], []
+
+
+# ------------------------------------------------------------------------------------------------------
+# commands
+def cmd_collect(args: argparse.Namespace) -> None:
+    expert = make_expert(EASY)
+    start = time.time()
+    demos = collect_demonstrations(expert, EASY, n_episodes=args.n, seed=args.seed, n_envs=10, deterministic=True)
+    path = save_demonstrations(bundled_path(EASY), demos, overwrite=args.overwrite)
+    fails = np.mean([e.team_return < -50 for e in demos])
+    print(
+        f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): {len(demos)} episodes, mean length "
+        f"{np.mean([e.length for e in demos]):.0f}, team return {demos.team_returns.mean():.2f}, "
+        f"falls {fails:.2f} ({time.time() - start:.0f} s)"
+    )
+
+
+def magail_model(seed: int, demos, discriminator: str, args: argparse.Namespace):
+    from sb3_magail.magail import MAGAIL
+
+    venv = make_vec_env(HARD, n_envs=args.games, seed=seed)
+    kwargs = dict(json.loads(args.magail_kwargs))
+    return MAGAIL(
+        "MlpPolicy",
+        venv,
+        demonstrations=demos,
+        discriminator=discriminator,
+        bc_pretrain_steps=args.bc_steps,
+        seed=seed,
+        **kwargs,
+    )
+
+
+def score(policy, task: str, seed: int, args: argparse.Namespace):
+    start = time.time()
+    result = evaluate(policy, task, n_episodes=args.episodes, seed=EVAL_SEED + seed, n_envs=10, deterministic=True)
+    return result, time.time() - start
+
+
+def cmd_run(args: argparse.Namespace) -> None:
+    torch.set_num_threads(1)
+    config = {
+        "demos": args.demos,
+        "bc_steps": args.bc_steps,
+        "budget": args.budget,
+        "games": args.games,
+        "episodes": args.episodes,
+        "magail_kwargs": json.loads(args.magail_kwargs),
+    }
+    results = Results(args.out, config)
+    demos = load_demonstrations(EASY, n_episodes=args.demos)
+    expert = make_expert(EASY)
+    for seed in args.seeds:
+        for task in (EASY, HARD):
+            key = f"expert on {task}/{seed}"
+            if not results.has(key):
+                result, sec = score(expert, task, seed, args)
+                results.add(key, record(result, sec, seed=seed, method=f"expert on {task}"))
+                print(key, result, flush=True)
+        for discriminator in ("centralized", "decentralized"):
+            method = f"{discriminator} MAGAIL"
+            key = f"{method}/{seed}"
+            if results.has(key):
+                continue
+            model = magail_model(seed, demos, discriminator, args)
+            start = time.time()
+            nll = model.pretrain_bc()
+            bc_seconds = time.time() - start
+            if discriminator == "centralized" and not results.has(f"BC/{seed}"):
+                state = torch.get_rng_state()
+                result, sec = score(model, HARD, seed, args)
+                torch.set_rng_state(state)
+                results.add(f"BC/{seed}", record(result, bc_seconds, seed=seed, method="BC", bc_nll=nll))
+                print(f"BC/{seed}", result, flush=True)
+            curve = Curve(model.agent_layout.n_agents)
+            start = time.time()
+            model.learn(args.budget, callback=curve)
+            train_seconds = time.time() - start
+            result, sec = score(model, HARD, seed, args)
+            results.add(key, record(result, train_seconds, seed=seed, method=method, bc_nll=nll), curve.rows)
+            print(key, result, f"({train_seconds:.0f} s)", flush=True)
+            model.get_env().close()
+    cmd_render(args)
+
+
+def summary(results: dict[str, Any], method: str) -> dict[str, Any] | None:
+    runs = sorted((r for r in results["runs"].values() if r["method"] == method), key=lambda r: r["seed"])
+    if not runs:
+        return None
+    fail = [r["failure_rate"] for r in runs]
+    ret = [r["team_mean"] for r in runs]
+    return {
+        "seeds": [r["seed"] for r in runs],
+        "failure": fail,
+        "return": ret,
+        "length": [r["mean_length"] for r in runs],
+        "seconds": [r["seconds"] for r in runs],
+    }
+
+
+def fmt(values: list[float], digits: int = 3) -> str:
+    return f"{np.mean(values):.{digits}f} +- {np.std(values):.{digits}f}"
+
+
+def plot_curves(results: dict[str, Any]) -> str | None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    curves = results.get("curves", {})
+    if not curves:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    colours = {"centralized MAGAIL": "tab:blue", "decentralized MAGAIL": "tab:orange"}
+    for key, rows in sorted(curves.items()):
+        if not rows:
+            continue
+        method, seed = key.split("/")
+        arr = np.asarray(rows)
+        label = method if seed == str(min(int(k.split("/")[1]) for k in curves if k.startswith(method))) else None
+        axes[0].plot(arr[:, 0], arr[:, 1], color=colours.get(method), alpha=0.7, label=label)
+        axes[1].plot(arr[:, 0], arr[:, 2], color=colours.get(method), alpha=0.7, label=label)
+    axes[0].set_ylabel("training episodes' team return")
+    axes[1].set_ylabel("training episodes' failure share")
+    for ax in axes:
+        ax.set_xlabel("joint environment steps (multiwalker-hard)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    ASSETS.mkdir(parents=True, exist_ok=True)
+    path = ASSETS / "curves.png"
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path.relative_to(DOC.parent).as_posix()
+
+
+def cmd_render(args: argparse.Namespace) -> None:
+    results = json.loads(args.out.read_text())
+    cfg = results["config"]
+    lines = [
+        "# Cooperative control: multiwalker",
+        "",
+        "The paper's third experiment (section 5.2): three bipedal walkers carry a long package. The expert is "
+        "trained on flat ground with the stock (heavy) package (`multiwalker-easy`); imitation runs on bumpy ground "
+        "with a package of half the density (`multiwalker-hard`), from the expert's easy-ground demonstrations. "
+        "Failure = the episode ends because a walker or the package fell (`EvaluationResult.failure_rate`).",
+        "",
+        f"Generated by `python benchmarks/multiwalker.py run` ({_describe(cfg)}); do not edit by hand.",
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs shared with other jobs; "
+        f"rendered {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC.",
+        "",
+        "| method | failure rate | team return | mean episode length | seeds | paper (failure, reward) |",
+        "| --- | ---: | ---: | ---: | ---: | --- |",
+    ]
+    summaries = {}
+    for method in (f"expert on {EASY}", f"expert on {HARD}", *METHODS):
+        s = summary(results, method)
+        if s is None:
+            continue
+        summaries[method] = s
+        paper = PAPER.get(method)
+        paper_cell = f"{paper[0]:.1%}, {paper[1]}" if paper else ""
+        lines.append(
+            f"| {method} | {fmt(s['failure'])} | {fmt(s['return'], 2)} | {fmt(s['length'], 0)} | "
+            f"{len(s['seeds'])} | {paper_cell} |"
+        )
+    lines += [
+        "",
+        "Per seed (failure rate / team return):",
+        "",
+        "| method | " + " | ".join(f"seed {s}" for s in summaries.get("BC", {"seeds": []})["seeds"]) + " |",
+        "| --- |" + " ---: |" * len(summaries.get("BC", {"seeds": []})["seeds"]),
+    ]
+    for method, s in summaries.items():
+        cells = [f"{f:.2f} / {r:.1f}" for f, r in zip(s["failure"], s["return"])]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Paired differences over seeds (MAGAIL - BC, same seed: same BC actors and evaluation states), "
+        "mean and 95% t-interval; a difference is a result only when the interval excludes 0:",
+        "",
+        "| comparison | failure rate | team return | verdict on failure |",
+        "| --- | --- | --- | --- |",
+    ]
+    bc = summaries.get("BC")
+    for method in ("centralized MAGAIL", "decentralized MAGAIL"):
+        s = summaries.get(method)
+        if s is None or bc is None:
+            continue
+        common = sorted(set(s["seeds"]) & set(bc["seeds"]))
+        pick = lambda summ, key: [summ[key][summ["seeds"].index(x)] for x in common]  # noqa: E731
+        fm, flo, fhi = paired_interval(pick(s, "failure"), pick(bc, "failure"))
+        rm, rlo, rhi = paired_interval(pick(s, "return"), pick(bc, "return"))
+        verdict = "lower (met)" if fhi < 0 else ("higher" if flo > 0 else "not distinguishable from BC")
+        lines.append(
+            f"| {method} - BC ({len(common)} seeds) | {fm:+.3f} [{flo:+.3f}, {fhi:+.3f}] | "
+            f"{rm:+.2f} [{rlo:+.2f}, {rhi:+.2f}] | {verdict} |"
+        )
+    curve = plot_curves(results)
+    if curve:
+        lines += ["", "## Learning curves", "", f"![MAGAIL training curves on multiwalker-hard]({curve})", ""]
+    gifs = [p for p in ("expert-easy.gif", "bc-hard.gif", "magail-hard.gif") if (ASSETS / p).exists()]
+    if gifs:
+        lines += ["## Videos", "", "Generated by `python benchmarks/multiwalker.py gifs` (seed 0 models).", ""]
+        lines += [f"![{p}](multiwalker/{p})" for p in gifs]
+    DOC.write_text("\n".join(lines) + "\n")
+    print(f"wrote {DOC}")
+
+
+def _describe(cfg: dict[str, Any]) -> str:
+    return (
+        f"{cfg['demos']} demonstrations, {cfg['bc_steps']} BC steps, MAGAIL budget {cfg['budget']:,} joint steps on "
+        f"{cfg['games']} games, {cfg['episodes']} evaluation episodes per seed and method, MAGAIL keywords "
+        f"{cfg['magail_kwargs'] or 'class defaults'}"
+    )
+
+
+def cmd_gifs(args: argparse.Namespace) -> None:
+    import imageio.v2 as imageio
+
+    ASSETS.mkdir(parents=True, exist_ok=True)
+    demos = load_demonstrations(EASY, n_episodes=args.demos)
+    bc = magail_model(0, demos, "centralized", args)
+    bc.pretrain_bc()
+    clips = [("expert-easy.gif", make_expert(EASY), EASY), ("bc-hard.gif", bc, HARD)]
+    if args.budget > 0:
+        magail = magail_model(0, demos, "centralized", args)
+        magail.learn(args.budget)
+        clips.append(("magail-hard.gif", magail, HARD))
+    for name, policy, task in clips:
+        venv = make_vec_env(task, n_envs=1, seed=EVAL_SEED, render_mode="rgb_array")
+        obs = venv.reset()
+        frames = []
+        for t in range(args.gif_steps):
+            actions, _ = policy.predict(obs, deterministic=True)
+            obs, _, dones, _ = venv.step(actions)
+            if t % args.gif_every == 0:
+                frame = venv.env_method("render", indices=[0])[0]
+                frames.append(frame[::3, ::3])
+            if dones.all():
+                break
+        venv.close()
+        imageio.mimsave(ASSETS / name, frames, duration=1000 * args.gif_every / 50, loop=0)
+        print(f"wrote {ASSETS / name} ({(ASSETS / name).stat().st_size / 1e3:.0f} kB, {len(frames)} frames)")
+    cmd_render(args)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("command", choices=("collect", "run", "render", "gifs"))
+    parser.add_argument("--n", type=int, default=50, help="collect: episodes to record")
+    parser.add_argument("--seed", type=int, default=0, help="collect: seed of the recorded games")
+    parser.add_argument("--overwrite", action="store_true", help="collect: replace the bundled set")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--demos", type=int, default=10)
+    parser.add_argument("--bc-steps", type=int, default=5000)
+    parser.add_argument("--budget", type=int, default=50_000, help="MAGAIL joint steps after BC")
+    parser.add_argument("--games", type=int, default=8)
+    parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per seed and method")
+    parser.add_argument("--magail-kwargs", default="{}", help="JSON object of MAGAIL keywords")
+    parser.add_argument("--gif-steps", type=int, default=300)
+    parser.add_argument("--gif-every", type=int, default=4, help="keep every k-th frame")
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "multiwalker.json")
+    args = parser.parse_args(argv)
+    args.argv = shlex.join(sys.argv[1:] if argv is None else argv)
+    {"collect": cmd_collect, "run": cmd_run, "render": cmd_render, "gifs": cmd_gifs}[args.command](args)
+
+
+if __name__ == "__main__":
+    main()
