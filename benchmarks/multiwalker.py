@@ -1,4 +1,4 @@
-"""The paper's cooperative-control experiment (section 5.2): imitation on multiwalker-hard from easy-ground demonstrations.
+"""The paper's cooperative-control experiment (section 5.2): imitation on multiwalker-hard from easy-ground demos.
 
 Writes ``docs/multiwalker.md`` (+ ``docs/multiwalker.json``, curves and GIFs under ``docs/multiwalker/``)::
 
@@ -153,14 +153,14 @@ class Curve(BaseCallback):
 # ------------------------------------------------------------------------------------------------------
 # commands
 def cmd_collect(args: argparse.Namespace) -> None:
-    expert = make_expert(EASY)
+    expert = make_expert(EASY, checkpoint=args.expert)
     start = time.time()
     demos = collect_demonstrations(expert, EASY, n_episodes=args.n, seed=args.seed, n_envs=10, deterministic=True)
-    path = save_demonstrations(bundled_path(EASY), demos, overwrite=args.overwrite)
+    path = save_demonstrations(args.demo_file or bundled_path(EASY), demos, overwrite=args.overwrite)
     fails = np.mean([e.team_return < -50 for e in demos])
     print(
         f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): {len(demos)} episodes, mean length "
-        f"{np.mean([e.length for e in demos]):.0f}, team return {demos.team_returns.mean():.2f}, "
+        f"{np.mean([e.length for e in demos]):.0f}, team return {demos.team_returns().mean():.2f}, "
         f"falls {fails:.2f} ({time.time() - start:.0f} s)"
     )
 
@@ -198,8 +198,8 @@ def cmd_run(args: argparse.Namespace) -> None:
         "magail_kwargs": json.loads(args.magail_kwargs),
     }
     results = Results(args.out, config)
-    demos = load_demonstrations(EASY, n_episodes=args.demos)
-    expert = make_expert(EASY)
+    demos = load_demonstrations(args.demo_file or EASY, n_episodes=args.demos)
+    expert = make_expert(EASY, checkpoint=args.expert)
     for seed in args.seeds:
         for task in (EASY, HARD):
             key = f"expert on {task}/{seed}"
@@ -341,9 +341,8 @@ def cmd_render(args: argparse.Namespace) -> None:
         if s is None or bc is None:
             continue
         common = sorted(set(s["seeds"]) & set(bc["seeds"]))
-        pick = lambda summ, key: [summ[key][summ["seeds"].index(x)] for x in common]  # noqa: E731
-        fm, flo, fhi = paired_interval(pick(s, "failure"), pick(bc, "failure"))
-        rm, rlo, rhi = paired_interval(pick(s, "return"), pick(bc, "return"))
+        fm, flo, fhi = paired_interval(_pick(s, "failure", common), _pick(bc, "failure", common))
+        rm, rlo, rhi = paired_interval(_pick(s, "return", common), _pick(bc, "return", common))
         verdict = "lower (met)" if fhi < 0 else ("higher" if flo > 0 else "not distinguishable from BC")
         lines.append(
             f"| {method} - BC ({len(common)} seeds) | {fm:+.3f} [{flo:+.3f}, {fhi:+.3f}] | "
@@ -360,6 +359,10 @@ def cmd_render(args: argparse.Namespace) -> None:
     print(f"wrote {DOC}")
 
 
+def _pick(summ: dict[str, Any], key: str, seeds: list[int]) -> list[float]:
+    return [summ[key][summ["seeds"].index(x)] for x in seeds]
+
+
 def _describe(cfg: dict[str, Any]) -> str:
     return (
         f"{cfg['demos']} demonstrations, {cfg['bc_steps']} BC steps, MAGAIL budget {cfg['budget']:,} joint steps on "
@@ -372,10 +375,10 @@ def cmd_gifs(args: argparse.Namespace) -> None:
     import imageio.v2 as imageio
 
     ASSETS.mkdir(parents=True, exist_ok=True)
-    demos = load_demonstrations(EASY, n_episodes=args.demos)
+    demos = load_demonstrations(args.demo_file or EASY, n_episodes=args.demos)
     bc = magail_model(0, demos, "centralized", args)
     bc.pretrain_bc()
-    clips = [("expert-easy.gif", make_expert(EASY), EASY), ("bc-hard.gif", bc, HARD)]
+    clips = [("expert-easy.gif", make_expert(EASY, checkpoint=args.expert), EASY), ("bc-hard.gif", bc, HARD)]
     if args.budget > 0:
         magail = magail_model(0, demos, "centralized", args)
         magail.learn(args.budget)
@@ -389,7 +392,7 @@ def cmd_gifs(args: argparse.Namespace) -> None:
             obs, _, dones, _ = venv.step(actions)
             if t % args.gif_every == 0:
                 frame = venv.env_method("render", indices=[0])[0]
-                frames.append(frame[::3, ::3])
+                frames.append(frame[::2, ::2])
             if dones.all():
                 break
         venv.close()
@@ -414,6 +417,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--gif-steps", type=int, default=300)
     parser.add_argument("--gif-every", type=int, default=4, help="keep every k-th frame")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "multiwalker.json")
+    parser.add_argument("--demo-file", type=Path, help="demonstrations file instead of the bundled set")
+    parser.add_argument("--expert", type=Path, help="PPO expert checkpoint stem instead of the bundled one")
     args = parser.parse_args(argv)
     args.argv = shlex.join(sys.argv[1:] if argv is None else argv)
     {"collect": cmd_collect, "run": cmd_run, "render": cmd_render, "gifs": cmd_gifs}[args.command](args)
