@@ -37,7 +37,6 @@ import datetime
 import json
 import math
 import os
-import platform
 import shlex
 import sys
 import time
@@ -152,10 +151,32 @@ class Curve(BaseCallback):
 
 # ------------------------------------------------------------------------------------------------------
 # commands
+def round_mantissa(x: np.ndarray, bits: int) -> np.ndarray:
+    """float32 values rounded to ``bits`` mantissa bits (of 23): relative error below ``2**-bits``; the zeroed
+    low bits compress well, which keeps the bundled set small while it stays float32."""
+    if bits >= 23:
+        return x
+    drop = 23 - bits
+    raw = np.ascontiguousarray(x, dtype=np.float32).view(np.uint32)
+    rounded = (raw + np.uint32(1 << (drop - 1))) & np.uint32((0xFFFFFFFF >> drop) << drop)
+    return rounded.view(np.float32)
+
+
+def compact(demos, bits: int):
+    """The demonstrations with observations rounded by :func:`round_mantissa` (actions and rewards exact)."""
+    from dataclasses import replace
+
+    from sb3_magail.data import Demonstrations
+
+    episodes = [replace(e, observations={a: round_mantissa(o, bits) for a, o in e.observations.items()}) for e in demos]
+    return Demonstrations(episodes, demos.metadata)
+
+
 def cmd_collect(args: argparse.Namespace) -> None:
     expert = make_expert(EASY, checkpoint=args.expert)
     start = time.time()
     demos = collect_demonstrations(expert, EASY, n_episodes=args.n, seed=args.seed, n_envs=10, deterministic=True)
+    demos = compact(demos, args.mantissa_bits)
     path = save_demonstrations(args.demo_file or bundled_path(EASY), demos, overwrite=args.overwrite)
     fails = np.mean([e.team_return < -50 for e in demos])
     print(
@@ -195,18 +216,27 @@ def cmd_run(args: argparse.Namespace) -> None:
         "budget": args.budget,
         "games": args.games,
         "episodes": args.episodes,
+        "expert_episodes": args.expert_episodes,
         "magail_kwargs": json.loads(args.magail_kwargs),
     }
     results = Results(args.out, config)
     demos = load_demonstrations(args.demo_file or EASY, n_episodes=args.demos)
     expert = make_expert(EASY, checkpoint=args.expert)
+    for task in (EASY, HARD):
+        key = f"expert on {task}"
+        if not results.has(key):
+            start = time.time()
+            result = evaluate(
+                expert, task, n_episodes=args.expert_episodes, seed=EVAL_SEED, n_envs=10, deterministic=True
+            )
+            results.add(key, record(result, time.time() - start, seed=0, method=f"expert on {task}"))
+            results.data["expert_episodes"] = {
+                **results.data.get("expert_episodes", {}),
+                task: {"failures": result.episode_failures.tolist(), "returns": result.team_returns.tolist()},
+            }
+            results.add(key, results.data["runs"][key])
+            print(key, result, flush=True)
     for seed in args.seeds:
-        for task in (EASY, HARD):
-            key = f"expert on {task}/{seed}"
-            if not results.has(key):
-                result, sec = score(expert, task, seed, args)
-                results.add(key, record(result, sec, seed=seed, method=f"expert on {task}"))
-                print(key, result, flush=True)
         for discriminator in ("centralized", "decentralized"):
             method = f"{discriminator} MAGAIL"
             key = f"{method}/{seed}"
@@ -218,16 +248,25 @@ def cmd_run(args: argparse.Namespace) -> None:
             bc_seconds = time.time() - start
             if discriminator == "centralized" and not results.has(f"BC/{seed}"):
                 state = torch.get_rng_state()
-                result, sec = score(model, HARD, seed, args)
+                result, eval_seconds = score(model, HARD, seed, args)
                 torch.set_rng_state(state)
-                results.add(f"BC/{seed}", record(result, bc_seconds, seed=seed, method="BC", bc_nll=nll))
+                results.add(
+                    f"BC/{seed}",
+                    record(result, bc_seconds, eval_seconds=round(eval_seconds, 1), seed=seed, method="BC", bc_nll=nll),
+                )
                 print(f"BC/{seed}", result, flush=True)
             curve = Curve(model.agent_layout.n_agents)
             start = time.time()
             model.learn(args.budget, callback=curve)
             train_seconds = time.time() - start
-            result, sec = score(model, HARD, seed, args)
-            results.add(key, record(result, train_seconds, seed=seed, method=method, bc_nll=nll), curve.rows)
+            result, eval_seconds = score(model, HARD, seed, args)
+            results.add(
+                key,
+                record(
+                    result, train_seconds, eval_seconds=round(eval_seconds, 1), seed=seed, method=method, bc_nll=nll
+                ),
+                curve.rows,
+            )
             print(key, result, f"({train_seconds:.0f} s)", flush=True)
             model.get_env().close()
     cmd_render(args)
@@ -287,26 +326,106 @@ def plot_curves(results: dict[str, Any]) -> str | None:
     return path.relative_to(DOC.parent).as_posix()
 
 
+def expert_curve_plot() -> str | None:
+    """Plot ``docs/multiwalker/expert-curve.csv`` (written when the expert is bundled) to a PNG next to it."""
+    path = ASSETS / "expert-curve.csv"
+    if not path.exists():
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    axes[0].plot(data["joint_steps"], data["team_return"])
+    axes[0].set_ylabel("training episodes' team return")
+    axes[1].plot(data["joint_steps"], data["failure_rate"])
+    axes[1].set_ylabel("training episodes' failure share")
+    for ax in axes:
+        ax.set_xlabel("joint environment steps (multiwalker-easy)")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(ASSETS / "expert-curve.png", dpi=80)
+    plt.close(fig)
+    return "multiwalker/expert-curve.png"
+
+
+def expert_command(stem: Path | None = None) -> str:
+    from sb3_magail.experts.ppo import ppo_checkpoint_stem
+
+    stem = ppo_checkpoint_stem(EASY) if stem is None else Path(stem)
+    if not stem.with_suffix(".npz").exists():
+        return "(no bundled expert)"
+    with np.load(stem.with_suffix(".npz"), allow_pickle=False) as stats:
+        return str(stats["command"]) if "command" in stats else "(not recorded)"
+
+
 def cmd_render(args: argparse.Namespace) -> None:
     results = json.loads(args.out.read_text())
     cfg = results["config"]
+    runs = results["runs"]
     lines = [
         "# Cooperative control: multiwalker",
         "",
         "The paper's third experiment (section 5.2): three bipedal walkers carry a long package. The expert is "
         "trained on flat ground with the stock (heavy) package (`multiwalker-easy`); imitation runs on bumpy ground "
         "with a package of half the density (`multiwalker-hard`), from the expert's easy-ground demonstrations. "
-        "Failure = the episode ends because a walker or the package fell (`EvaluationResult.failure_rate`).",
+        "Failure = the episode ends because a walker or the package fell (`EvaluationResult.failure_rate`); "
+        "success = it did not (the walkers kept the package up until the end of the terrain or the 500-step limit).",
         "",
-        f"Generated by `python benchmarks/multiwalker.py run` ({_describe(cfg)}); do not edit by hand.",
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs shared with other jobs; "
-        f"rendered {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC.",
+        f"Generated by `python benchmarks/multiwalker.py {args.argv}` ({_describe(cfg)}); do not edit by hand. "
+        f"{os.cpu_count()} CPUs shared with other jobs; rendered "
+        f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC.",
+        "",
+        "## The expert",
+        "",
+        "SB3 PPO with one policy shared by the three walkers (every VecEnv slot is one walker), trained on the true "
+        "reward of `multiwalker-easy` behind `VecNormalize` (`benchmarks/multiwalker_expert.py`; rl-zoo3's "
+        "BipedalWalker-v3 PPO entry with a shorter rollout and larger minibatches, see `docs/experts.md` for why PPO "
+        "and not MACK). Bundled as `sb3_magail/experts/checkpoints/multiwalker-easy.zip` + `.npz` "
+        '(`make_expert("multiwalker-easy")`). Training command:',
+        "",
+        f"    {expert_command(args.expert)}",
+        "",
+        f"Evaluated with deterministic (mean) actions on {cfg['expert_episodes']} episodes per variant (environment "
+        f"seed {EVAL_SEED}; mean +- std over episodes):",
+        "",
+        "| ground | success rate | failure rate | team return | mean episode length |",
+        "| --- | ---: | ---: | ---: | ---: |",
+    ]
+    for task in (EASY, HARD):
+        r = runs.get(f"expert on {task}")
+        ep = results.get("expert_episodes", {}).get(task)
+        if r is None or ep is None:
+            continue
+        lines.append(
+            f"| {task} | {1 - r['failure_rate']:.1%} | {r['failure_rate']:.1%} | {r['team_mean']:.2f} +- "
+            f"{r['team_std']:.2f} | {r['mean_length']:.0f} |"
+        )
+    curve = expert_curve_plot()
+    if curve:
+        lines += ["", f"![PPO expert training curve on multiwalker-easy]({curve})"]
+    lines += [
+        "",
+        "## Imitation on bumpy ground",
+        "",
+        f"From the first {cfg['demos']} episodes of the bundled `multiwalker-easy` demonstrations "
+        '(`load_demonstrations("multiwalker-easy", n_episodes=10)`); deterministic evaluation on '
+        f"{cfg['episodes']} `multiwalker-hard` episodes per seed and method (environment seed {EVAL_SEED} + seed); "
+        "mean +- std over seeds:",
         "",
         "| method | failure rate | team return | mean episode length | seeds | paper (failure, reward) |",
         "| --- | ---: | ---: | ---: | ---: | --- |",
     ]
+    r = runs.get(f"expert on {HARD}")
+    if r is not None:
+        lines.append(
+            f"| expert (trained on easy ground) | {r['failure_rate']:.3f} | {r['team_mean']:.2f} | "
+            f"{r['mean_length']:.0f} | {cfg['expert_episodes']} episodes | |"
+        )
     summaries = {}
-    for method in (f"expert on {EASY}", f"expert on {HARD}", *METHODS):
+    for method in METHODS:
         s = summary(results, method)
         if s is None:
             continue
@@ -317,22 +436,24 @@ def cmd_render(args: argparse.Namespace) -> None:
             f"| {method} | {fmt(s['failure'])} | {fmt(s['return'], 2)} | {fmt(s['length'], 0)} | "
             f"{len(s['seeds'])} | {paper_cell} |"
         )
+    seeds = summaries.get("BC", {"seeds": []})["seeds"]
     lines += [
         "",
-        "Per seed (failure rate / team return):",
+        "The paper's rewards come from the authors' multiwalker fork and are not on our scale; its failure rates are "
+        "comparable in kind. Per seed (failure rate / team return):",
         "",
-        "| method | " + " | ".join(f"seed {s}" for s in summaries.get("BC", {"seeds": []})["seeds"]) + " |",
-        "| --- |" + " ---: |" * len(summaries.get("BC", {"seeds": []})["seeds"]),
+        "| method | " + " | ".join(f"seed {x}" for x in seeds) + " |",
+        "| --- |" + " ---: |" * len(seeds),
     ]
     for method, s in summaries.items():
-        cells = [f"{f:.2f} / {r:.1f}" for f, r in zip(s["failure"], s["return"])]
+        cells = [f"{f:.2f} / {ret:.1f}" for f, ret in zip(s["failure"], s["return"])]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
     lines += [
         "",
-        "Paired differences over seeds (MAGAIL - BC, same seed: same BC actors and evaluation states), "
+        "Paired differences over seeds (MAGAIL - BC on the same seed: the same BC actors and evaluation states), "
         "mean and 95% t-interval; a difference is a result only when the interval excludes 0:",
         "",
-        "| comparison | failure rate | team return | verdict on failure |",
+        "| comparison | failure rate | team return | failure rate verdict |",
         "| --- | --- | --- | --- |",
     ]
     bc = summaries.get("BC")
@@ -343,17 +464,32 @@ def cmd_render(args: argparse.Namespace) -> None:
         common = sorted(set(s["seeds"]) & set(bc["seeds"]))
         fm, flo, fhi = paired_interval(_pick(s, "failure", common), _pick(bc, "failure", common))
         rm, rlo, rhi = paired_interval(_pick(s, "return", common), _pick(bc, "return", common))
-        verdict = "lower (met)" if fhi < 0 else ("higher" if flo > 0 else "not distinguishable from BC")
+        verdict = "lower than BC (met)" if fhi < 0 else ("higher than BC" if flo > 0 else "not distinguishable")
         lines.append(
             f"| {method} - BC ({len(common)} seeds) | {fm:+.3f} [{flo:+.3f}, {fhi:+.3f}] | "
             f"{rm:+.2f} [{rlo:+.2f}, {rhi:+.2f}] | {verdict} |"
         )
     curve = plot_curves(results)
     if curve:
-        lines += ["", "## Learning curves", "", f"![MAGAIL training curves on multiwalker-hard]({curve})", ""]
+        lines += [
+            "",
+            "## Learning curves",
+            "",
+            "Training episodes of the MAGAIL runs on `multiwalker-hard` (stochastic actions; true reward), per "
+            "rollout batch of at least 10 finished episodes:",
+            "",
+            f"![MAGAIL training curves on multiwalker-hard]({curve})",
+        ]
     gifs = [p for p in ("expert-easy.gif", "bc-hard.gif", "magail-hard.gif") if (ASSETS / p).exists()]
     if gifs:
-        lines += ["## Videos", "", "Generated by `python benchmarks/multiwalker.py gifs` (seed 0 models).", ""]
+        lines += [
+            "",
+            "## Videos",
+            "",
+            "The expert on flat ground, BC and centralized MAGAIL (seed 0) on bumpy ground; every 4th frame of the "
+            "first 300 steps, at half resolution (`python benchmarks/multiwalker.py gifs`).",
+            "",
+        ]
         lines += [f"![{p}](multiwalker/{p})" for p in gifs]
     DOC.write_text("\n".join(lines) + "\n")
     print(f"wrote {DOC}")
@@ -407,12 +543,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--n", type=int, default=50, help="collect: episodes to record")
     parser.add_argument("--seed", type=int, default=0, help="collect: seed of the recorded games")
     parser.add_argument("--overwrite", action="store_true", help="collect: replace the bundled set")
+    parser.add_argument("--mantissa-bits", type=int, default=12, help="collect: observation precision (23: exact)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--demos", type=int, default=10)
     parser.add_argument("--bc-steps", type=int, default=5000)
     parser.add_argument("--budget", type=int, default=50_000, help="MAGAIL joint steps after BC")
     parser.add_argument("--games", type=int, default=8)
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per seed and method")
+    parser.add_argument("--expert-episodes", type=int, default=100, help="evaluation episodes of the expert")
     parser.add_argument("--magail-kwargs", default="{}", help="JSON object of MAGAIL keywords")
     parser.add_argument("--gif-steps", type=int, default=300)
     parser.add_argument("--gif-every", type=int, default=4, help="keep every k-th frame")

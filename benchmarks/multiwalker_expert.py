@@ -106,6 +106,18 @@ class CurveAndCheckpoints(BaseCallback):
         self.curve.close()
 
 
+def bundle_curve(stem: Path) -> Path:
+    """Copy the training curve of a checkpoint's run, up to the checkpoint, to ``docs/multiwalker/expert-curve.csv``."""
+    steps = int(Path(stem).name.split("_")[-1])
+    rows = (Path(stem).parent / "curve.csv").read_text().splitlines()
+    kept = [rows[0]] + [r for r in rows[1:] if int(r.split(",")[0]) <= steps]
+    out = Path(__file__).resolve().parents[1] / "docs" / "multiwalker" / "expert-curve.csv"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(kept) + "\n")
+    print(f"wrote {out} ({len(kept) - 1} rows)")
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--timesteps", type=float, default=6e6, help="joint steps (game steps) to train")
@@ -115,9 +127,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--net", type=int, nargs="+", default=[64, 64], help="hidden widths of actor and critic")
     parser.add_argument("--out", type=Path, default=Path("runs/mw-expert"))
     parser.add_argument("--bundle", type=Path, help="copy this checkpoint (path without suffix) into the package")
+    parser.add_argument("--overwrite", action="store_true", help="--bundle: replace the bundled expert")
     args = parser.parse_args(argv)
     if args.bundle is not None:
-        print(bundle_ppo_expert(args.bundle, "multiwalker-easy"))
+        print(bundle_ppo_expert(args.bundle, "multiwalker-easy", overwrite=args.overwrite))
+        bundle_curve(args.bundle)
         return
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
