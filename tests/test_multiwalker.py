@@ -130,3 +130,25 @@ def test_continuous_magail_end_to_end_sees_applied_actions(monkeypatch):
         assert (generator.abs() == 1.0).any()
     result = evaluate(model, "multiwalker-hard", n_episodes=2, n_envs=2, seed=0, deterministic=True, **SHORT)
     assert result.n_episodes == 2 and result.failure_rate in (0.0, 0.5, 1.0)
+
+
+def test_ppo_expert_round_trip_uses_frozen_statistics(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_magail.experts.ppo import NormalizedPPOExpert, save_ppo_expert
+
+    venv = VecNormalize(make_vec_env("multiwalker-easy", n_envs=1, seed=0, **SHORT))
+    model = PPO("MlpPolicy", venv, n_steps=8, batch_size=24, n_epochs=1, seed=0)
+    model.learn(24)  # moves the running statistics away from (0, 1)
+    stem = save_ppo_expert(model, venv, tmp_path / "ckpt", command="python train.py")
+    expert = NormalizedPPOExpert.load(stem)
+    obs = venv.get_original_obs()
+    expected = np.clip((obs - venv.obs_rms.mean) / np.sqrt(venv.obs_rms.var + venv.epsilon), -10, 10)
+    np.testing.assert_allclose(expert.normalize(obs), expected, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(
+        expert.predict(obs, deterministic=True)[0], model.predict(expected, deterministic=True)[0], atol=1e-5
+    )
+    (tmp_path / "ckpt.npz").unlink()
+    with pytest.raises(FileNotFoundError, match="ckpt.npz is missing"):
+        NormalizedPPOExpert.load(stem)
