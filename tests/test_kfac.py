@@ -408,6 +408,43 @@ def test_kl_clipping() -> None:
     assert realized == pytest.approx(kl_clip, rel=1e-8)
 
 
+@pytest.mark.parametrize("kl_clip", [None, 1e-6])
+@pytest.mark.parametrize("grad_scale", [1.0, 1e3])
+def test_kfac_step_is_the_kl_clipped_natural_step_whatever_the_gradient_norm(
+    kl_clip: float | None, grad_scale: float
+) -> None:
+    """The K-FAC phase preconditions the raw gradient (Baselines): ``max_grad_norm`` does not touch it. So a
+    gradient scaled by 1e3 gives the same step when the KL clip binds and a 1e3 times larger one when it does
+    not, and each step is ``-lr * min(1, sqrt(kl_clip / vFv)) * nat`` exactly."""
+    model = make_mlp()
+    x_BI, y_BO, noise_BO = make_data()
+    expected_factors = reference_factors(copy.deepcopy(model), x_BI, noise_BO)
+    lr, damping = 0.25, 0.01
+    opt = KFAC(model, **exact_kfac(lr=lr, damping=damping, kl_clip=kl_clip, max_grad_norm=0.5))
+    stats_and_grad(opt, model, x_BI, y_BO, noise_BO)
+    for param in model.parameters():
+        param.grad.mul_(grad_scale)
+    grads = {name: weight_and_bias(model[int(name)], grad=True) for name in ("0", "2")}
+    assert opt.max_grad_norm < sum(float(g.norm() ** 2) for g in grads.values()) ** 0.5
+    before = {name: weight_and_bias(model[int(name)]) for name in ("0", "2")}
+    opt.step()
+    nats = {name: dense_natural_gradient(*expected_factors[name], grads[name], damping) for name in grads}
+    vFv = sum(lr**2 * float((nats[name] * grads[name]).sum()) for name in grads)
+    scale = 1.0 if kl_clip is None else min(1.0, math.sqrt(kl_clip / vFv))
+    assert (scale < 1.0) == (kl_clip is not None)  # the clip binds in exactly the clipped cases
+    assert opt.last_kl == pytest.approx(vFv, rel=1e-10)
+    for name in grads:
+        delta_OI = weight_and_bias(model[int(name)]) - before[name]
+        assert relative_error(delta_OI, -lr * scale * nats[name]) < 1e-10
+    if kl_clip is not None:  # the clipped step does not depend on the gradient's norm at all
+        unscaled = make_mlp()
+        opt_unscaled = KFAC(unscaled, **exact_kfac(lr=lr, damping=damping, kl_clip=kl_clip, max_grad_norm=0.5))
+        stats_and_grad(opt_unscaled, unscaled, x_BI, y_BO, noise_BO)
+        opt_unscaled.step()
+        for p, q in zip(model.parameters(), unscaled.parameters()):
+            assert torch.allclose(p, q, rtol=1e-9, atol=1e-12)
+
+
 @pytest.mark.parametrize("cold_lr", [None, 0.05])
 def test_cold_iterations_are_plain_sgd(cold_lr: float | None) -> None:
     model = make_mlp(dtype=torch.float32)
@@ -415,7 +452,9 @@ def test_cold_iterations_are_plain_sgd(cold_lr: float | None) -> None:
     lr, momentum, max_norm, cold_iters = 0.1, 0.9, 0.5, 3
     opt = KFAC(model, lr=lr, momentum=momentum, max_grad_norm=max_norm, cold_iters=cold_iters, cold_lr=cold_lr)
     base_lr = lr if cold_lr is None else cold_lr
-    sgd = torch.optim.SGD(sgd_model.parameters(), lr=base_lr * (1 - momentum), momentum=momentum)
+    # Baselines' cold start: tf.train.MomentumOptimizer(cold_lr, momentum) on globally clipped gradients, i.e.
+    # torch's SGD at cold_lr (no (1 - momentum) factor, unlike the K-FAC phase)
+    sgd = torch.optim.SGD(sgd_model.parameters(), lr=base_lr, momentum=momentum)
     for step in range(cold_iters + 1):
         x_BI, y_BO, noise_BO = make_data(seed=10 + step, dtype=torch.float32)
         stats_and_grad(opt, model, x_BI, y_BO, noise_BO)

@@ -175,19 +175,21 @@ class KFAC(torch.optim.Optimizer):
 
     :meth:`step` does, in order:
 
-    1. drops parameters with a non-finite gradient for this step (with a warning), then clips the global
-       gradient norm to ``max_grad_norm`` (same formula as ``torch.nn.utils.clip_grad_norm_``) and adds
+    1. drops parameters with a non-finite gradient for this step (with a warning) and adds
        ``weight_decay * p`` to the gradient (L2, preconditioned like the rest of the gradient);
-    2. during the first ``cold_iters`` steps, plain momentum SGD with ``cold_lr`` (same momentum convention as
-       step 5), without preconditioning
-       or KL clipping. The momentum buffers are reset once, when preconditioning starts (as if cold SGD had
-       been a separate optimizer, like in Baselines);
+    2. during the first ``cold_iters`` steps, plain momentum SGD as in OpenAI Baselines' K-FAC, whose cold
+       start is a separate ``tf.train.MomentumOptimizer(cold_lr, momentum)`` fed with the gradients clipped to
+       the global norm ``max_grad_norm``: ``buf = momentum * buf + clip(grad)``, ``p -= cold_lr * buf`` (no
+       ``(1 - momentum)`` factor there), without preconditioning or KL clipping. The momentum buffers are reset
+       once, when preconditioning starts (a separate optimizer, like in Baselines). Gradient-norm clipping
+       happens here only;
     3. otherwise, every ``Tf``-th preconditioned step recomputes the eigendecompositions of ``A`` and ``G``
-       (``torch.linalg.eigh`` in float64, eigenvalues clipped at 0) and preconditions each layer with
-       ``(A ⊗ G + damping I)^{-1}``;
-    4. KL clipping: ``vFv = sum_p lr_p^2 * <nat_p, grad_p>`` over all parameters, where ``grad_p`` is the
-       clipped gradient and ``nat_p = grad_p`` for parameters that are not preconditioned. The step is
-       scaled by ``min(1, sqrt(kl_clip / vFv))``;
+       (``torch.linalg.eigh`` in float64, eigenvalues clipped at 0) and preconditions each layer's *raw*
+       gradient with ``(A ⊗ G + damping I)^{-1}`` (Baselines' ``getKfacPrecondUpdates`` gets the unclipped
+       gradients: clipping there would shrink every step that the KL clip does not bind by the clip factor);
+    4. KL clipping: ``vFv = sum_p lr_p^2 * <nat_p, grad_p>`` over all parameters, where ``grad_p`` is the raw
+       gradient and ``nat_p = grad_p`` for parameters that are not preconditioned (Baselines' estimate). The step
+       is scaled by ``min(1, sqrt(kl_clip / vFv))``;
     5. momentum update as in OpenAI Baselines' K-FAC (a momentum optimizer run at ``lr * (1 - momentum)``):
        ``buf = momentum * buf + scale * nat`` (``buf`` starts at zero) and ``p -= lr * (1 - momentum) * buf``,
        i.e. ``torch.optim.SGD(lr=lr * (1 - momentum), momentum=momentum)``; the steady-state step is
@@ -195,13 +197,13 @@ class KFAC(torch.optim.Optimizer):
        descent ``p -= lr * scale * nat``.
 
     Robustness: if a factor or its eigendecomposition is non-finite, ``eigh`` fails, or a layer's natural
-    gradient is non-finite, a warning names the layer and that layer uses its plain (clipped) gradient for
+    gradient is non-finite, a warning names the layer and that layer uses its plain gradient for
     this step. A non-finite running factor is re-initialized from the next stats batch. No NaN or Inf is
     ever written into parameters.
 
     Diagnostics, refreshed by every :meth:`step`: ``last_kl`` (the ``vFv`` estimate before clipping, NaN
     during cold steps), ``last_scale`` (the KL-clip scale, 1.0 during cold steps) and ``last_grad_norm``
-    (the global gradient norm before clipping).
+    (the global norm of the raw gradient).
 
     :param model: module whose ``nn.Linear`` submodules are preconditioned. Hooks are registered on it. Its
         modules and ``state_dict()`` keys are left unchanged.
@@ -215,7 +217,8 @@ class KFAC(torch.optim.Optimizer):
     :param Tf: eigendecomposition period, counted in preconditioned (non-cold) steps.
     :param cold_iters: number of initial steps done with plain momentum SGD.
     :param cold_lr: learning rate of the cold steps (per group); ``None`` means the group's current ``lr``.
-    :param max_grad_norm: global gradient-norm clipping threshold; ``None`` disables clipping.
+    :param max_grad_norm: global gradient-norm clipping threshold of the cold-start SGD steps (step 2; the K-FAC
+        steps are never norm-clipped, as in Baselines); ``None`` disables clipping.
     :param weight_decay: L2 coefficient added to the gradient before preconditioning (per group).
     :param params: parameters or param-group dicts to optimize, like any torch optimizer. The default is
         ``model.parameters()``. All of them must belong to ``model``. A Linear layer is preconditioned if its
@@ -460,11 +463,14 @@ class KFAC(torch.optim.Optimizer):
             return None
         return nat_OI
 
-    def _apply(self, param: nn.Parameter, direction: torch.Tensor, lr: float, momentum: float) -> None:
+    def _apply(
+        self, param: nn.Parameter, direction: torch.Tensor, lr: float, momentum: float, dampened: bool = True
+    ) -> None:
         """Momentum update ``buf = momentum * buf + direction; p -= lr * (1 - momentum) * buf``; skipped if
         non-finite. The ``(1 - momentum)`` factor (OpenAI Baselines' K-FAC runs its momentum optimizer at
         ``lr * (1 - momentum)``) makes the steady-state step ``lr * direction``, so the KL clip bounds the
-        step actually taken rather than a tenth of it."""
+        step actually taken rather than a tenth of it. ``dampened=False`` drops it (Baselines' cold-start
+        optimizer: ``p -= lr * buf``)."""
         state = self.state[param]
         if momentum != 0.0:
             buf = state.get("momentum_buffer")
@@ -478,10 +484,11 @@ class KFAC(torch.optim.Optimizer):
             return
         if new_buf is not None:
             state["momentum_buffer"] = new_buf
-        param.add_(update, alpha=-lr * (1.0 - momentum))
+        param.add_(update, alpha=-lr * (1.0 - momentum) if dampened else -lr)
 
-    def _clipped_grads(self) -> tuple[dict[nn.Parameter, torch.Tensor], dict[nn.Parameter, dict[str, Any]]]:
-        """Step (1): finite gradients, clipped to ``max_grad_norm`` globally, plus weight decay.
+    def _gradients(self, clip: bool) -> tuple[dict[nn.Parameter, torch.Tensor], dict[nn.Parameter, dict[str, Any]]]:
+        """Steps (1) and, with ``clip``, the cold phase's clipping: finite gradients, clipped to ``max_grad_norm``
+        globally if ``clip``, plus weight decay.
 
         :return: the gradient of every parameter to update and the param group of each.
         """
@@ -505,7 +512,7 @@ class KFAC(torch.optim.Optimizer):
         if grads:
             total_norm = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads.values()]))
             self.last_grad_norm = float(total_norm)
-            if self.max_grad_norm is not None:
+            if clip and self.max_grad_norm is not None:
                 clip_coef = torch.clamp(self.max_grad_norm / (total_norm + 1e-6), max=1.0)
                 grads = {param: grad * clip_coef.to(grad.dtype) for param, grad in grads.items()}
         for param in grads:
@@ -549,14 +556,15 @@ class KFAC(torch.optim.Optimizer):
             with torch.enable_grad():
                 loss = closure()
 
-        grads, group_of = self._clipped_grads()
+        cold = self._steps < self.cold_iters
+        grads, group_of = self._gradients(clip=cold)
 
-        # (2) Cold start: plain momentum SGD.
-        if self._steps < self.cold_iters:
+        # (2) Cold start: plain momentum SGD on the clipped gradient (Baselines' separate cold optimizer).
+        if cold:
             for param, grad in grads.items():
                 group = group_of[param]
                 lr = group["lr"] if group["cold_lr"] is None else group["cold_lr"]
-                self._apply(param, grad, lr, group["momentum"])
+                self._apply(param, grad, lr, group["momentum"], dampened=False)
             self.last_kl = math.nan
             self.last_scale = 1.0
             self._steps += 1

@@ -53,27 +53,39 @@ class MACK(OnPolicyAlgorithm):
     many agents it has), so budgets compare with the paper's and with single-policy SB3 baselines on the same
     games; ``time/fps`` is joint steps per second.
 
-    Each policy group's loss is the mean over its agents' samples, so a group shared by ``k`` agents takes
-    the same step size as a single agent: this is the normalization the authors obtained by dividing the
-    shared group's learning rate by ``k`` on a summed loss.
+    Shared groups. In the authors' release (``irl/mack/gail.py`` and ``sandbox/mack`` of
+    ermongroup/multiagent-gail), a network shared by ``k`` agents is trained on its members' rows concatenated
+    (``k`` times the batch), its losses are means over those rows, *and* its K-FAC learning rate is divided by
+    ``k`` (``PG_LR = lr / scale``). MACK takes the same means over the concatenated rows (policy, value and
+    sampled-Fisher losses) but does not divide the learning rate. While the KL clip binds, the two are the same
+    step: the clipped step ``sqrt(kl_clip / <nat, g>) * nat`` does not depend on the learning rate. When it does
+    not bind, the authors' shared group moves ``k`` times less than an unshared agent with the same gradient;
+    MACK gives every group the same step size for the same mean loss, so that whether agents share a network
+    does not change how fast each learns (``tests/test_mack.py`` checks the mean and the undivided rate).
+
+    Value loss: ``(V - R)^2 / 2`` averaged (the authors' and Baselines ACKTR's ``mse``), times ``vf_coef``.
 
     :param policy: ``"MlpPolicy"`` or a :class:`~sb3_magail.mack.policies.MACKPolicy` subclass
     :param env: a multi-agent VecEnv (``make_vec_env``) or a registered task id
         (``DEFAULT_N_GAMES`` games are built, seeded with ``seed``)
-    :param learning_rate: K-FAC learning rate; a float is decayed linearly to 0 over ``learn()`` when
-        ``lr_decay="linear"`` (default); any SB3 schedule is used as given
+    :param learning_rate: K-FAC learning rate (the authors' ``run_simple.py``: 0.1); a float is decayed linearly
+        to 0 over ``learn()`` when ``lr_decay="linear"`` (default); any SB3 schedule is used as given
     :param n_steps: steps per game between updates (the batch is ``n_steps * n_games`` samples per agent)
-    :param gamma: discount factor
-    :param gae_lambda: GAE lambda; 1.0 (default) gives the authors' n-step returns bootstrapped from the last
-        value (advantage = R - V)
+    :param gamma: discount factor (the authors' MACK ``learn``: 0.995; their MAGAIL generator: 0.99)
+    :param gae_lambda: GAE lambda; 1.0 gives n-step returns bootstrapped from the last value (advantage
+        ``R - V``), as the authors' MAGAIL generator (``irl/mack/gail.py``); the authors' MACK (``sandbox/mack``)
+        used GAE with lambda 0.95
     :param ent_coef: entropy bonus coefficient (the authors: 0)
     :param vf_coef: value-loss coefficient
-    :param max_grad_norm: gradient-norm clipping inside K-FAC
+    :param max_grad_norm: global gradient-norm clipping of K-FAC's cold-start SGD steps only (as Baselines;
+        the natural-gradient steps are bounded by the KL clip instead)
     :param kfac_kwargs: further :class:`~sb3_magail.common.kfac.KFAC` keywords (``momentum=0.9``,
         ``damping=0.01``, ``kl_clip=0.001``, ``stats_decay=0.99``, ``Ts``, ``Tf``, ``cold_iters=10``, ...)
     :param policy_sharing: ``"task"`` (the task's declaration: role sharing), ``"role"``, ``"all"``,
         ``"none"`` or explicit groups of agent indices
-    :param lr_decay: ``"linear"`` or ``"constant"``, applied when ``learning_rate`` is a float
+    :param lr_decay: ``"linear"`` or ``"constant"``, applied when ``learning_rate`` is a float. The authors'
+        ``Scheduler("linear")`` is advanced once per agent per update against the total number of timesteps,
+        so over their runs it left the learning rate within 1% of its start: effectively constant
     :param vf_fisher_coef: weight of the sampled Gaussian Fisher of the value head (ACKTR)
     :param fisher_batch_size: agent samples per group drawn at random from the rollout for K-FAC's sampled
         Fisher (statistics) pass, or ``None`` for the whole rollout as in ACKTR. The factors are running
@@ -197,7 +209,8 @@ class MACK(OnPolicyAlgorithm):
             **kwargs,
         )
         self.policy = self.policy.to(self.device)
-        self._rollout_tensors: tuple[th.Tensor, th.Tensor] | None = None
+        self._rollout_tensors: tuple[th.Tensor, th.Tensor, th.Tensor] | None = None
+        self._rollout_applied: np.ndarray | None = None
         self._agent_ep_info = {agent: deque(maxlen=self._stats_window_size) for agent in self.agent_layout.agent_ids}
 
     def _make_rollout_buffer(self) -> RolloutBuffer:
@@ -316,15 +329,22 @@ class MACK(OnPolicyAlgorithm):
         # gamma * V(terminal) added to each step's reward at time-limit ends; kept apart so that a subclass
         # relabelling the rewards (MAGAIL) can add it back
         self._rollout_bootstrap = np.zeros((n_rollout_steps, env.num_envs), dtype=np.float32)
+        self._rollout_applied = (
+            None
+            if isinstance(self.action_space, spaces.Discrete)
+            else np.zeros((n_rollout_steps, env.num_envs, self.action_space.shape[0]), dtype=np.float32)
+        )
         no_values = th.zeros(env.num_envs)
         while n_steps < n_rollout_steps:
             with th.no_grad():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 actions, log_probs = self.policy.sample_actions(obs_tensor)
+                # what the env applies (Box: clipped to each agent's bounds); critics and discriminators see these,
+                # the log-probabilities stay those of the sampled actions (SB3 stores unclipped actions too)
+                clipped_actions = self.policy.applied_actions(actions).cpu().numpy()
             actions = actions.cpu().numpy()
-            clipped_actions = actions
-            if isinstance(self.action_space, spaces.Box):
-                clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
+            if self._rollout_applied is not None:
+                self._rollout_applied[n_steps] = clipped_actions
             new_obs, rewards, dones, infos = env.step(clipped_actions)
             self.num_timesteps += n_games  # joint environment steps
             callback.update_locals(locals())
@@ -364,17 +384,31 @@ class MACK(OnPolicyAlgorithm):
     # -------------------------------------------------------------------------------------------------
     # update
     def rollout_samples(self) -> tuple[th.Tensor, th.Tensor]:
-        """The rollout buffer's observations and actions as flat slot tensors, (n_steps * n_slots, ...): each
-        block of ``n_agents`` rows is one joint sample. Converted once per rollout (the buffer's observations
-        and actions do not change after collection)."""
+        """The rollout's observations and the actions *the env applied* (Box actions clipped to each agent's
+        bounds) as flat slot tensors, (n_steps * n_slots, ...): each block of ``n_agents`` rows is one joint
+        sample. Critics and discriminators see these. Converted once per rollout."""
+        return self._rollout_views()[:2]
+
+    def rollout_policy_actions(self) -> th.Tensor:
+        """The rollout's actions as sampled by the policy (before clipping), aligned with
+        :meth:`rollout_samples`; the policy-gradient log-probabilities use these."""
+        return self._rollout_views()[2]
+
+    def _rollout_views(self) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         if self._rollout_tensors is None:
             buf = self.rollout_buffer
             obs = th.as_tensor(buf.observations.reshape(-1, buf.observations.shape[-1]), device=self.device)
             if isinstance(self.action_space, spaces.Discrete):
                 actions = th.as_tensor(buf.actions.reshape(-1), device=self.device).long()
+                applied = actions
             else:
                 actions = th.as_tensor(buf.actions.reshape(obs.shape[0], -1), device=self.device)
-            self._rollout_tensors = (obs, actions)
+                applied_np = getattr(self, "_rollout_applied", None)
+                if applied_np is None:  # a buffer filled elsewhere: apply the bounds here
+                    applied = self.policy.applied_actions(actions)
+                else:
+                    applied = th.as_tensor(applied_np.reshape(obs.shape[0], -1), device=self.device)
+            self._rollout_tensors = (obs, applied, actions)
         return self._rollout_tensors
 
     def _fisher_loss(self, nets, group_obs: th.Tensor, critic_in: th.Tensor) -> th.Tensor:
@@ -405,6 +439,7 @@ class MACK(OnPolicyAlgorithm):
         n_agents = self.agent_layout.n_agents
         # (n_steps, n_slots, ...) -> (n_rows * n_agents, ...): each block of n_agents rows is one joint sample
         obs, actions = self.rollout_samples()
+        policy_actions = self.rollout_policy_actions()
         advantages = th.as_tensor(buf.advantages.reshape(n_rows, n_agents), device=self.device)
         returns = th.as_tensor(buf.returns.reshape(n_rows, n_agents), device=self.device)
 
@@ -419,7 +454,7 @@ class MACK(OnPolicyAlgorithm):
                 with opt.accumulate_stats():
                     self._fisher_loss(nets, group_obs, critic_in).backward()
             dist = nets.distribution(group_obs)
-            log_prob = dist.log_prob(self.policy._group_actions(actions, n_rows, g))
+            log_prob = dist.log_prob(self.policy._group_actions(policy_actions, n_rows, g))
             entropy = dist.entropy()
             values = nets.value(critic_in)
             adv = advantages[:, members].reshape(-1)
@@ -428,7 +463,8 @@ class MACK(OnPolicyAlgorithm):
                 adv = (adv - adv.mean()) / (adv.std() + 1e-8)
 
             policy_loss = -(adv * log_prob).mean()
-            value_loss = F.mse_loss(values, ret)
+            # the authors' and Baselines ACKTR's mse, (V - R)^2 / 2 (rl/acktr/utils.py of the MAGAIL release)
+            value_loss = 0.5 * F.mse_loss(values, ret)
             entropy_loss = -entropy.mean()
             pg_coef = 0.0 if self._n_updates < self.vf_warmup_updates else 1.0
             actor_loss = policy_loss + self.ent_coef * entropy_loss
@@ -486,4 +522,5 @@ class MACK(OnPolicyAlgorithm):
             "_rollout_bootstrap",
             "_rollout_last",
             "_rollout_tensors",
+            "_rollout_applied",
         ]

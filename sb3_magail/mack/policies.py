@@ -4,8 +4,17 @@ Paper, section 4.3 ("MACK"): each agent's actor sees only its own observation; e
 centralized and sees all agents' observations and the *other* agents' actions (centralized training,
 decentralized execution). Agents of one policy group (e.g. the three navigation agents) share one actor and
 one critic. So that a shared critic knows whose value it estimates, agent ``i``'s critic input is ordered
-agent-centrically: ``[o_i, o_j for j != i, actions_j for j != i]`` (others in slot order); discrete
-actions enter as one-hot vectors of each agent's own size.
+agent-centrically: ``[o_i, o_j for j in others(i), actions_j for j in others(i)]``, where ``others(i)`` lists
+the other agents by policy group (in the order of the groups), and within a group by offset ``(j - i) mod n``
+from agent ``i``. So every member of a shared group sees the same roles in the same column blocks, also when
+roles interleave (A, B, A): member 0 sees ``[A, B]`` = agents ``[2, 1]``, member 2 sees agents ``[0, 1]``. Discrete
+actions enter as one-hot vectors of each agent's own size; Box actions as the env applies them, clipped to
+each agent's bounds (:meth:`MACKPolicy.applied_actions`).
+
+The authors' release (``sandbox/mack``, ``irl/mack/gail.py`` of ermongroup/multiagent-gail) feeds every
+critic all observations in agent order plus the actions of all agents but ``k``, where ``k`` is the *first*
+member of the shared group, for every member of that group: its shared critics cannot tell the members
+apart. The agent-centric order above is this package's choice.
 
 The policy works on the flat VecEnv batch (``n_games * n_agents`` padded slots, game-major) so that
 ``predict``, SB3's ``evaluate_policy`` and :func:`sb3_magail.evaluation.evaluate` work unchanged; the
@@ -194,6 +203,15 @@ class MACKPolicy(BasePolicy):
         self._discrete = layout.discrete
         self._act_pad = layout.action_feature_size
         self._build_critic_index()
+        if not self._discrete:
+            # per-slot bounds of the padded Box action (padding components unbounded: never read)
+            low = th.full((self._n_agents, self._act_pad), -th.inf)
+            high = th.full((self._n_agents, self._act_pad), th.inf)
+            for i, space in enumerate(layout.action_spaces):
+                low[i, : layout.action_dims[i]] = th.as_tensor(space.low, dtype=th.float32)
+                high[i, : layout.action_dims[i]] = th.as_tensor(space.high, dtype=th.float32)
+            self.register_buffer("_action_low", low, persistent=False)
+            self.register_buffer("_action_high", high, persistent=False)
         self.group_nets = nn.ModuleList()
         for members in self.groups:
             lead = members[0]
@@ -215,14 +233,19 @@ class MACKPolicy(BasePolicy):
 
     # ---------------------------------------------------------------------------------------------------
     # construction helpers
+    def other_agents(self, agent: int) -> list[int]:
+        """The other agents in the order agent ``agent``'s critic sees them: by policy group (in group order),
+        then by offset ``(j - agent) mod n_agents`` within a group."""
+        n = self._n_agents
+        return [j for members in self.groups for j in sorted(members, key=lambda j: (j - agent) % n) if j != agent]
+
     def _build_critic_index(self) -> None:
-        """Agent ``i``'s critic input ``[o_i, o_-i, a_-i]`` as columns of the game's joint row (see
+        """Agent ``i``'s critic input ``[o_i, o_others(i), a_others(i)]`` as columns of the game's joint row (see
         :meth:`AgentLayout.feature_index`)."""
         layout = self.agent_layout
         n = self._n_agents
         self._critic_index = [
-            th.as_tensor(layout.feature_index([i, *(j for j in range(n) if j != i)], [j for j in range(n) if j != i]))
-            for i in range(n)
+            th.as_tensor(layout.feature_index([i, *self.other_agents(i)], self.other_agents(i))) for i in range(n)
         ]
         for g, members in enumerate(self.groups):
             # non-persistent: moves with .to(device), stays out of state_dict()
@@ -326,31 +349,44 @@ class MACKPolicy(BasePolicy):
             self._scatter(logps, n_games, (), th.float32),
         )
 
+    def applied_actions(self, actions: th.Tensor) -> th.Tensor:
+        """Padded slot actions -> the actions the env applies: Box actions clipped to each agent's bounds (what
+        :meth:`AgentLayout.unpad_action` does), discrete ones unchanged. Critics see these."""
+        if self._discrete:
+            return actions
+        n_games = actions.shape[0] // self._n_agents
+        joint = actions.view(n_games, self._n_agents, -1)
+        return th.maximum(th.minimum(joint, self._action_high), self._action_low).view_as(actions)
+
     def values(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        """V_i(o_all, a_-i) for every slot given all slots' same-step actions: (n_slots,)."""
+        """V_i(o_all, a_others(i)) for every slot given all slots' same-step *applied* actions
+        (:meth:`applied_actions`): (n_slots,)."""
         n_games = self._n_games(obs)
         per_group = [nets.value(self.critic_inputs(obs, actions, g)) for g, nets in enumerate(self.group_nets)]
         return self._scatter(per_group, n_games, (), th.float32)
 
     def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """Sample every slot's action, then each agent's centralized value given the others' sampled actions."""
+        """Sample every slot's action, then each agent's centralized value given the others' sampled actions (as
+        the env applies them)."""
         actions, log_prob = self.sample_actions(obs, deterministic)
-        return actions, self.values(obs, actions).unsqueeze(-1), log_prob
+        return actions, self.values(obs, self.applied_actions(actions)).unsqueeze(-1), log_prob
 
     def predict_values(self, obs: th.Tensor) -> th.Tensor:
-        """V_i(s, a_-i) with the other agents' actions sampled from their current policies: (n_slots, 1)."""
+        """V_i(s, a_-i) with the other agents' actions sampled from their current policies, as the env would apply
+        them: (n_slots, 1)."""
         actions, _ = self.sample_actions(obs)
-        return self.values(obs, actions).unsqueeze(-1)
+        return self.values(obs, self.applied_actions(actions)).unsqueeze(-1)
 
     def evaluate_actions(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """Values, log-probabilities and entropies (slot order) of the given joint actions."""
+        """Values (given the applied actions), log-probabilities and entropies (slot order) of the given joint
+        sampled actions."""
         n_games = self._n_games(obs)
         logps, ents = [], []
         for g, dist in enumerate(self.distributions(obs)):
             a = self._group_actions(actions, n_games, g)
             logps.append(dist.log_prob(a))
             ents.append(dist.entropy())
-        values = self.values(obs, actions)
+        values = self.values(obs, self.applied_actions(actions))
         return (
             values.unsqueeze(-1),
             self._scatter(logps, n_games, (), th.float32),
