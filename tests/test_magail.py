@@ -326,7 +326,7 @@ def test_discriminator_sees_applied_continuous_actions(monkeypatch):
     monkeypatch.setattr(model.discriminator, "loss", spy)
     model.learn(40)
     assert len(seen) == 4
-    raw = model.rollout_samples()[1]
+    raw = model.rollout_policy_actions()
     assert raw.abs().max() > 1.2  # the sampled actions do leave the bounds
     for expert, gen in seen:
         assert expert.abs().max() <= 1.0 and gen.abs().max() <= 1.0

@@ -34,7 +34,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
-from sb3_magail.common.joint import joint_rows
+from sb3_magail.common.joint import applied_actions, joint_rows
 from sb3_magail.common.kfac import KFAC
 from sb3_magail.envs.layout import AgentLayout
 
@@ -203,15 +203,6 @@ class MACKPolicy(BasePolicy):
         self._discrete = layout.discrete
         self._act_pad = layout.action_feature_size
         self._build_critic_index()
-        if not self._discrete:
-            # per-slot bounds of the padded Box action (padding components unbounded: never read)
-            low = th.full((self._n_agents, self._act_pad), -th.inf)
-            high = th.full((self._n_agents, self._act_pad), th.inf)
-            for i, space in enumerate(layout.action_spaces):
-                low[i, : layout.action_dims[i]] = th.as_tensor(space.low, dtype=th.float32)
-                high[i, : layout.action_dims[i]] = th.as_tensor(space.high, dtype=th.float32)
-            self.register_buffer("_action_low", low, persistent=False)
-            self.register_buffer("_action_high", high, persistent=False)
         self.group_nets = nn.ModuleList()
         for members in self.groups:
             lead = members[0]
@@ -350,13 +341,9 @@ class MACKPolicy(BasePolicy):
         )
 
     def applied_actions(self, actions: th.Tensor) -> th.Tensor:
-        """Padded slot actions -> the actions the env applies: Box actions clipped to each agent's bounds (what
-        :meth:`AgentLayout.unpad_action` does), discrete ones unchanged. Critics see these."""
-        if self._discrete:
-            return actions
-        n_games = actions.shape[0] // self._n_agents
-        joint = actions.view(n_games, self._n_agents, -1)
-        return th.maximum(th.minimum(joint, self._action_high), self._action_low).view_as(actions)
+        """Padded slot actions -> the actions the env applies (:meth:`AgentLayout.applied_actions`: Box actions
+        clipped to each agent's bounds). Critics see these."""
+        return applied_actions(actions, self.agent_layout)
 
     def values(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """V_i(o_all, a_others(i)) for every slot given all slots' same-step *applied* actions
