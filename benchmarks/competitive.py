@@ -1,0 +1,265 @@
+"""The competitive tasks (the paper's Table 2): imitate keep-away and predator-prey from the bundled demonstrations
+with BC, GAIL and centralized, decentralized and zero-sum MAGAIL, then cross-play every method against BC.
+
+Each cell is :func:`sb3_magail.evaluation.cross_play`: the agent side's mean episode return (keep-away's agent,
+predator-prey's prey) over ``--episodes`` episodes on the batched simulator, with "BC agent vs X adversary" and
+"X agent vs BC adversary" per seed, next to expert-vs-expert and random-vs-random. Models go to ``--runs``
+(existing ones are reused, so an interrupted run resumes); the tables to ``docs/competitive.md`` and the
+numbers to ``docs/competitive.json``.
+
+    python benchmarks/competitive.py --seeds 0 1 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks._common import cpu_name  # noqa: E402
+from sb3_magail import MAGAIL  # noqa: E402
+from sb3_magail.baselines import BC, GAIL  # noqa: E402
+from sb3_magail.evaluation import cross_play  # noqa: E402
+
+TASKS = ("keep-away", "predator-prey")
+METHODS = ("GAIL", "C", "D", "ZS")
+DISCRIMINATORS = {"C": "centralized", "D": "decentralized", "ZS": "zero-sum"}
+NAMES = {"BC": "BC", "GAIL": "GAIL", "C": "centralized MAGAIL", "D": "decentralized MAGAIL", "ZS": "zero-sum MAGAIL"}
+#: the paper's Table 2, agent reward: (BC agent vs X adversary, X agent vs BC adversary); BC is BC vs BC
+PAPER = {
+    "predator-prey": {
+        "BC": (-93.20, -93.20),
+        "GAIL": (-93.71, -90.55),
+        "C": (-93.75, -91.36),
+        "D": (-95.22, -85.00),
+        "ZS": (-95.48, -89.4),
+    },
+    "keep-away": {
+        "BC": (24.22, 24.22),
+        "GAIL": (24.04, 26.22),
+        "C": (23.28, 26.61),
+        "D": (23.56, 28.73),
+        "ZS": (23.19, 27.80),
+    },
+}
+
+
+def _paired_interval(diffs: np.ndarray) -> tuple[float, float, float]:
+    """Mean of paired per-seed differences and its two-sided 95% t-interval (NaN width for one seed)."""
+    try:
+        from sb3_magail.common.stats import paired_difference  # the shared helper, once it exists
+
+        res = paired_difference(diffs, np.zeros_like(diffs))
+        return float(res.mean), float(res.low), float(res.high)
+    except ImportError:
+        from scipy import stats
+
+        mean = float(diffs.mean())
+        if len(diffs) < 2:
+            return mean, float("nan"), float("nan")
+        half = float(stats.t.ppf(0.975, len(diffs) - 1) * diffs.std(ddof=1) / np.sqrt(len(diffs)))
+        return mean, mean - half, mean + half
+
+
+def train(task: str, seed: int, args, runs: Path) -> None:
+    """Train (or reuse) every method's model for one task and seed."""
+    folder = runs / task
+    folder.mkdir(parents=True, exist_ok=True)
+    bc_path = folder / f"BC-s{seed}.zip"
+    if bc_path.exists():
+        bc = BC.load(bc_path)
+    else:
+        t0 = time.time()
+        bc = BC(task, seed=seed, n_batches=args.bc_batches).learn()
+        bc.save(bc_path)
+        print(f"[{task} s{seed}] BC {time.time() - t0:.0f}s", flush=True)
+    path = folder / f"GAIL-s{seed}.zip"
+    if not path.exists():
+        t0 = time.time()
+        GAIL(task, seed=seed, bc=bc, total_timesteps=args.gail_steps).learn().save(path)
+        print(f"[{task} s{seed}] GAIL {time.time() - t0:.0f}s", flush=True)
+    bc_actors = None  # MAGAIL's own BC start, shared by its three variants (pretrain_bc ignores the discriminator)
+    for method, kind in DISCRIMINATORS.items():
+        path = folder / f"{method}-s{seed}.zip"
+        if path.exists():
+            continue
+        t0 = time.time()
+        model = MAGAIL("MlpPolicy", task, discriminator=kind, seed=seed, bc_pretrain_steps=args.bc_batches)
+        if bc_actors is None:
+            model.pretrain_bc()
+            bc_actors = {k: v.clone() for k, v in model.policy.state_dict().items()}
+        else:
+            model.policy.load_state_dict(bc_actors)
+            model.bc_done = True
+        model.learn(args.magail_steps)
+        model.save(path)
+        print(f"[{task} s{seed}] MAGAIL {kind} {time.time() - t0:.0f}s", flush=True)
+
+
+def _load(method: str, path: Path):
+    if method == "BC":
+        return BC.load(path)
+    if method == "GAIL":
+        return GAIL.load(path)
+    return MAGAIL.load(path, device="cpu")
+
+
+def cross_play_table(task: str, seeds: list[int], args, runs: Path) -> dict:
+    """Every cell of one task for the seeds whose models all exist."""
+    done = [s for s in seeds if all((runs / task / f"{m}-s{s}.zip").exists() for m in ("BC", *METHODS))]
+    cells: dict[str, dict[str, float]] = {}
+    references = None
+    for s in done:
+        models = {m: _load(m, runs / task / f"{m}-s{s}.zip") for m in ("BC", *METHODS)}
+        row: dict[str, float] = {}
+        kw = {"n_episodes": args.episodes, "seed": args.eval_seed, "backend": "batched", "n_envs": 20}
+        base = cross_play(models["BC"], models["BC"], task, **kw)
+        references = {"expert": base.expert_return, "random": base.random_return}
+        row["BC|BC"] = base.agent_return
+        for m in METHODS:
+            row[f"BC|{m}"] = cross_play(models["BC"], models[m], task, **kw).agent_return
+            row[f"{m}|BC"] = cross_play(models[m], models["BC"], task, **kw).agent_return
+        cells[str(s)] = row
+    return {"seeds": done, "cells": cells, "references": references}
+
+
+def _fmt(values: list[float]) -> str:
+    arr = np.asarray(values)
+    return f"{arr.mean():.2f} +- {arr.std():.2f}" if len(arr) > 1 else f"{arr.mean():.2f}"
+
+
+def markdown(results: dict, args, stamp: dict) -> str:
+    lines = [
+        "# Competitive tasks: cross-play against BC",
+        "",
+        "The paper's Table 2 protocol on keep-away (`simple_push_v3`) and predator-prey (`simple_tag_v4`, 3 predators",
+        "against 1 prey). Every method imitates the bundled demonstrations (200 episodes of the MACK experts in",
+        "`sb3_magail/experts/checkpoints/`); its policies are then played against BC's: **BC agent vs X adversary**",
+        "(BC plays the agent side, method X the adversary side) and **X agent vs BC adversary**. The number is the",
+        "agent side's mean episode return (keep-away: the agent; predator-prey: the prey), from",
+        "`sb3_magail.evaluation.cross_play`. Higher is better for the agent side, so a stronger imitated agent",
+        "raises the right column above BC-vs-BC and a stronger imitated adversary lowers the left one.",
+        "",
+        "Budgets, chosen for this shared 2-core machine, far below the paper's (5.5e7 steps per MAGAIL run):",
+        f"BC {args.bc_batches} minibatches of 256 per policy group (MAGAIL's own BC pretraining the same); GAIL",
+        f"{args.gail_steps:.0e} environment steps per agent (PPO generator from the agent's BC policy, other",
+        f"agents fixed to BC); MAGAIL {args.magail_steps:.0e} joint steps (`zoo_configs/magail.yml` entry of the",
+        "task, discriminator as named, 20 batched games). Cells: mean +- std over seeds of the per-seed values",
+        f"({args.episodes} episodes each, evaluation seed {args.eval_seed}, stochastic actions, batched simulator).",
+        "",
+        "The paper's environment fork differs from mpe2 (its rewards are on another scale: predator-prey agent",
+        "rewards near -90, keep-away near +24, where mpe2 gives the numbers below), so compare directions and",
+        "orderings, not raw values.",
+        "",
+    ]
+    for task in TASKS:
+        res = results.get(task)
+        if not res or not res["seeds"]:
+            lines += [f"## {task}", "", "Not measured (no seed finished).", ""]
+            continue
+        seeds = [str(s) for s in res["seeds"]]
+        cells = res["cells"]
+        ref = res["references"]
+        lines += [
+            f"## {task}",
+            "",
+            f"Seeds {', '.join(seeds)}. References (agent side's return, same episodes): expert vs expert "
+            f"{ref['expert']:.2f}, random vs random {ref['random']:.2f}.",
+            "",
+            "| method X | BC agent vs X adversary | X agent vs BC adversary | paper: BC agent vs X adv. | "
+            "paper: X agent vs BC adv. |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        bcbc = [cells[s]["BC|BC"] for s in seeds]
+        p = PAPER[task]
+        lines.append(f"| BC | {_fmt(bcbc)} | {_fmt(bcbc)} | {p['BC'][0]:.2f} | {p['BC'][1]:.2f} |")
+        for m in METHODS:
+            left = [cells[s][f"BC|{m}"] for s in seeds]
+            right = [cells[s][f"{m}|BC"] for s in seeds]
+            lines.append(f"| {NAMES[m]} | {_fmt(left)} | {_fmt(right)} | {p[m][0]:.2f} | {p[m][1]:.2f} |")
+        lines += [
+            "",
+            "Paired per-seed differences from BC vs BC, mean [95% t-interval]; the paper's direction is a negative",
+            "left difference (X's adversary beats BC's) and a positive right one (X's agent beats BC's):",
+            "",
+            "| method X | BC agent vs X adv. - BC vs BC | holds here? | X agent vs BC adv. - BC vs BC | holds here? |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for m in METHODS:
+            row = [f"| {NAMES[m]} "]
+            for key, sign in ((f"BC|{m}", -1), (f"{m}|BC", 1)):
+                diffs = np.array([cells[s][key] - cells[s]["BC|BC"] for s in seeds])
+                mean, low, high = _paired_interval(diffs)
+                if not np.isfinite(low):
+                    verdict = "one seed: no interval"
+                elif (sign < 0 and high < 0) or (sign > 0 and low > 0):
+                    verdict = "yes"
+                elif (sign < 0 and low > 0) or (sign > 0 and high < 0):
+                    verdict = "no, reversed"
+                else:
+                    verdict = "not resolved (interval spans 0)"
+                row.append(f"| {mean:+.2f} [{low:+.2f}, {high:+.2f}] | {verdict} ")
+            lines.append("".join(row) + "|")
+        paper_order = sorted(METHODS, key=lambda m: -p[m][1])
+        our_order = sorted(METHODS, key=lambda m: -np.mean([cells[s][f"{m}|BC"] for s in seeds]))
+        lines += [
+            "",
+            "Ordering of the agents against BC's adversary (best first): paper "
+            f"{' > '.join(NAMES[m] for m in paper_order)}; here {' > '.join(NAMES[m] for m in our_order)} (means; the "
+            "intervals above say which gaps are real).",
+            "",
+        ]
+    lines += [
+        f"Generated by `{stamp['command']}` on {stamp['date']} (commit {stamp['commit']}, {stamp['machine']}).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks", nargs="+", default=list(TASKS), choices=TASKS)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--bc-batches", type=int, default=5000)
+    parser.add_argument("--gail-steps", type=int, default=20_000)
+    parser.add_argument("--magail-steps", type=int, default=100_000)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--eval-seed", type=int, default=1000)
+    parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "competitive")
+    parser.add_argument("--doc", type=Path, default=ROOT / "docs" / "competitive.md")
+    parser.add_argument("--tables-only", action="store_true", help="do not train; tabulate the finished seeds")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    if not args.tables_only:
+        for seed in args.seeds:  # seed-major: both tables get their first seed early
+            for task in args.tasks:
+                train(task, seed, args, args.runs)
+    results = {task: cross_play_table(task, args.seeds, args, args.runs) for task in args.tasks}
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+    stamp = {
+        "command": "python benchmarks/competitive.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "date": time.strftime("%Y-%m-%d"),
+        "commit": commit.stdout.strip() or "unknown",
+        "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
+    }
+    config = {k: v for k, v in vars(args).items() if k not in ("runs", "doc")}
+    args.doc.write_text(markdown(results, args, stamp))
+    args.doc.with_suffix(".json").write_text(
+        json.dumps({"config": config, "stamp": stamp, "results": results}, indent=1, sort_keys=True) + "\n"
+    )
+    print(f"wrote {args.doc}")
+
+
+if __name__ == "__main__":
+    main()
