@@ -57,19 +57,13 @@ PAPER = {
 
 def _paired_interval(diffs: np.ndarray) -> tuple[float, float, float]:
     """Mean of paired per-seed differences and its two-sided 95% t-interval (NaN width for one seed)."""
-    try:
-        from sb3_magail.common.stats import paired_difference  # the shared helper, once it exists
+    from scipy import stats
 
-        res = paired_difference(diffs, np.zeros_like(diffs))
-        return float(res.mean), float(res.low), float(res.high)
-    except ImportError:
-        from scipy import stats
-
-        mean = float(diffs.mean())
-        if len(diffs) < 2:
-            return mean, float("nan"), float("nan")
-        half = float(stats.t.ppf(0.975, len(diffs) - 1) * diffs.std(ddof=1) / np.sqrt(len(diffs)))
-        return mean, mean - half, mean + half
+    mean = float(diffs.mean())
+    if len(diffs) < 2:
+        return mean, float("nan"), float("nan")
+    half = float(stats.t.ppf(0.975, len(diffs) - 1) * diffs.std(ddof=1) / np.sqrt(len(diffs)))
+    return mean, mean - half, mean + half
 
 
 def train(task: str, seed: int, args, runs: Path) -> None:
@@ -115,23 +109,19 @@ def _load(method: str, path: Path):
     return MAGAIL.load(path, device="cpu")
 
 
-def cross_play_table(task: str, seeds: list[int], args, runs: Path) -> dict:
-    """Every cell of one task for the seeds whose models all exist."""
-    done = [s for s in seeds if all((runs / task / f"{m}-s{s}.zip").exists() for m in ("BC", *METHODS))]
-    cells: dict[str, dict[str, float]] = {}
-    references = None
-    for s in done:
-        models = {m: _load(m, runs / task / f"{m}-s{s}.zip") for m in ("BC", *METHODS)}
-        row: dict[str, float] = {}
-        kw = {"n_episodes": args.episodes, "seed": args.eval_seed, "backend": "batched", "n_envs": 20}
-        base = cross_play(models["BC"], models["BC"], task, **kw)
-        references = {"expert": base.expert_return, "random": base.random_return}
-        row["BC|BC"] = base.agent_return
-        for m in METHODS:
-            row[f"BC|{m}"] = cross_play(models["BC"], models[m], task, **kw).agent_return
-            row[f"{m}|BC"] = cross_play(models[m], models["BC"], task, **kw).agent_return
-        cells[str(s)] = row
-    return {"seeds": done, "cells": cells, "references": references}
+def seed_cells(task: str, seed: int, args, runs: Path) -> tuple[dict[str, float], dict[str, float]] | None:
+    """Every cell of one task and seed (``None`` until all its models exist), and the references."""
+    paths = {m: runs / task / f"{m}-s{seed}.zip" for m in ("BC", *METHODS)}
+    if not all(p.exists() for p in paths.values()):
+        return None
+    models = {m: _load(m, p) for m, p in paths.items()}
+    kw = {"n_episodes": args.episodes, "seed": args.eval_seed, "backend": "batched", "n_envs": 20}
+    base = cross_play(models["BC"], models["BC"], task, **kw)
+    row = {"BC|BC": base.agent_return}
+    for m in METHODS:
+        row[f"BC|{m}"] = cross_play(models["BC"], models[m], task, **kw).agent_return
+        row[f"{m}|BC"] = cross_play(models[m], models["BC"], task, **kw).agent_return
+    return row, {"expert": base.expert_return, "random": base.random_return}
 
 
 def _fmt(values: list[float]) -> str:
@@ -232,8 +222,8 @@ def main(argv=None) -> None:
     parser.add_argument("--tasks", nargs="+", default=list(TASKS), choices=TASKS)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--bc-batches", type=int, default=5000)
-    parser.add_argument("--gail-steps", type=int, default=20_000)
-    parser.add_argument("--magail-steps", type=int, default=100_000)
+    parser.add_argument("--gail-steps", type=int, default=10_000)
+    parser.add_argument("--magail-steps", type=int, default=50_000)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--eval-seed", type=int, default=1000)
     parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "competitive")
@@ -241,11 +231,20 @@ def main(argv=None) -> None:
     parser.add_argument("--tables-only", action="store_true", help="do not train; tabulate the finished seeds")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    if not args.tables_only:
-        for seed in args.seeds:  # seed-major: both tables get their first seed early
-            for task in args.tasks:
+    results = {task: {"seeds": [], "cells": {}, "references": None} for task in args.tasks}
+    for seed in args.seeds:  # seed-major: both tables get their first seed early; the doc is rewritten per seed
+        for task in args.tasks:
+            if not args.tables_only:
                 train(task, seed, args, args.runs)
-    results = {task: cross_play_table(task, args.seeds, args, args.runs) for task in args.tasks}
+            cells = seed_cells(task, seed, args, args.runs)
+            if cells is not None:
+                results[task]["seeds"].append(seed)
+                results[task]["cells"][str(seed)] = cells[0]
+                results[task]["references"] = cells[1]
+        write(results, args, argv)
+
+
+def write(results: dict, args, argv) -> None:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
     stamp = {
         "command": "python benchmarks/competitive.py " + " ".join(argv if argv is not None else sys.argv[1:]),

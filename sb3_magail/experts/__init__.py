@@ -40,6 +40,8 @@ class ExpertSpec:
     :param kind: ``"analytic"`` (built from code), ``"mack"`` or ``"ppo"`` (loaded from a checkpoint)
     :param description: one line for tables and ``--help``
     :param build: for analytic experts, ``build(layout, **kwargs)`` returns the expert
+    :param file_stem: name of its checkpoint (``<file_stem>.zip``) and bundled demonstrations (``<file_stem>.npz``)
+        when it is not the task's default expert (default: the task id)
     """
 
     task_id: str
@@ -47,11 +49,14 @@ class ExpertSpec:
     kind: str
     description: str
     build: Callable[..., Any] | None = None
+    file_stem: str | None = None
 
     @property
     def checkpoint(self) -> Path | None:
         """Where a MACK or PPO expert's checkpoint lives (``None`` for analytic experts)."""
-        return checkpoint_path(self.task_id) if self.kind in ("mack", "ppo") else None
+        if self.kind not in ("mack", "ppo"):
+            return None
+        return CHECKPOINT_DIR / f"{self.file_stem}.zip" if self.file_stem else checkpoint_path(self.task_id)
 
     @property
     def available(self) -> bool:
@@ -90,18 +95,44 @@ _EXPERTS: dict[str, ExpertSpec] = {
 #: the registered experts, by task id (read-only view)
 EXPERTS: Mapping[str, ExpertSpec] = MappingProxyType(_EXPERTS)
 
+#: experts a task offers besides its default one, by task id and kind (``make_expert(task, expert=kind)``): the
+#: paper's protocol for the cooperative tasks, MACK trained on the true reward (``benchmarks/mack_experts.py``)
+_ALTERNATIVE_EXPERTS: dict[tuple[str, str], ExpertSpec] = {
+    (task, "mack"): ExpertSpec(
+        task,
+        f"mack-{task}",
+        "mack",
+        "MACK trained on the true reward, the paper's expert protocol (benchmarks/mack_experts.py)",
+        file_stem=f"{task}-mack",
+    )
+    for task in ("coop-nav", "coop-comm")
+}
+#: the alternative experts, by (task id, kind) (read-only view)
+ALTERNATIVE_EXPERTS: Mapping[tuple[str, str], ExpertSpec] = MappingProxyType(_ALTERNATIVE_EXPERTS)
+
 
 def checkpoint_path(task: str) -> Path:
     """Path of the shipped MACK checkpoint of a task (which may not exist yet)."""
     return CHECKPOINT_DIR / f"{get_task(task).task_id}.zip"
 
 
-def expert_spec(task: str) -> ExpertSpec:
-    """The registered expert of a task id (or alias); ``KeyError`` listing the tasks that have one."""
+def expert_spec(task: str, expert: str | None = None) -> ExpertSpec:
+    """The registered expert of a task id (or alias); ``KeyError`` listing the tasks that have one.
+
+    :param task: the task
+    :param expert: ``None`` for the task's default expert, or a kind (``"analytic"``, ``"mack"``, ``"ppo"``):
+        the default one when it is of that kind, else one of :data:`ALTERNATIVE_EXPERTS`
+    """
     task_id = get_task(task).task_id
     if task_id not in _EXPERTS:
         raise KeyError(f"no expert is registered for task {task_id!r}; experts exist for {sorted(_EXPERTS)}")
-    return _EXPERTS[task_id]
+    default = _EXPERTS[task_id]
+    if expert is None or expert == default.kind:
+        return default
+    if (task_id, expert) in _ALTERNATIVE_EXPERTS:
+        return _ALTERNATIVE_EXPERTS[(task_id, expert)]
+    kinds = [default.kind] + [k for t, k in _ALTERNATIVE_EXPERTS if t == task_id]
+    raise KeyError(f"task {task_id!r} has no {expert!r} expert; its experts are {kinds}")
 
 
 def task_layout(task: str, env_kwargs: Mapping[str, Any] | None = None) -> AgentLayout:
@@ -141,6 +172,7 @@ def make_expert(
     backend: str = "pettingzoo",
     env_kwargs: Mapping[str, Any] | None = None,
     checkpoint: str | Path | None = None,
+    expert: str | None = None,
     **expert_kwargs: Any,
 ) -> Any:
     """The expert of a particle task, as a policy :func:`~sb3_magail.evaluation.evaluate` accepts.
@@ -154,12 +186,14 @@ def make_expert(
     :param env_kwargs: game keywords overriding the task's protocol, used to check that the analytic expert
         understands the observations (e.g. ``{"N": 4}`` for navigation with four agents)
     :param checkpoint: a MACK expert's ``.zip`` instead of the shipped one
+    :param expert: which of the task's experts (see :func:`expert_spec`): ``None`` the default one, ``"mack"``
+        the MACK expert of the cooperative tasks (the paper's protocol)
     :param expert_kwargs: keywords of the analytic expert's constructor (controller and assignment options)
     :raises FileNotFoundError: for a MACK expert whose checkpoint is missing
     """
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
-    spec = expert_spec(task)
+    spec = expert_spec(task, expert)
     if spec.kind == "analytic":
         if checkpoint is not None:
             raise ValueError(f"the {spec.task_id!r} expert is analytic and has no checkpoint")
@@ -176,7 +210,17 @@ def make_expert(
                 "`python benchmarks/multiwalker_expert.py` and bundle it with its --bundle option"
             )
         return NormalizedPPOExpert.load(stem, name=spec.name)  # type: ignore[arg-type]
-    return load_mack_expert(spec.task_id, checkpoint)
+    if spec.file_stem is not None and checkpoint is None:
+        if not spec.checkpoint.exists():  # type: ignore[union-attr]
+            raise FileNotFoundError(
+                f"no {spec.name} checkpoint at {spec.checkpoint}; train it with "
+                f"`python benchmarks/mack_experts.py --tasks {spec.task_id}`"
+            )
+        checkpoint = spec.checkpoint
+    model = load_mack_expert(spec.task_id, checkpoint)
+    if spec.file_stem is not None:
+        model.name = spec.name  # recorded in the demonstrations it collects
+    return model
 
 
 def expert_name(expert: Any) -> str:
@@ -190,6 +234,7 @@ def expert_name(expert: Any) -> str:
 
 
 __all__ = [
+    "ALTERNATIVE_EXPERTS",
     "CHECKPOINT_DIR",
     "EXPERTS",
     "AnalyticExpert",
