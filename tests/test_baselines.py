@@ -106,7 +106,7 @@ def test_single_agent_view_episodes_depend_on_the_seed_only(comm_bc):
 
 def test_gail_end_to_end_and_round_trip(comm_bc, tmp_path):
     gail = GAIL("coop-comm", seed=0, bc=comm_bc, n_envs=2, n_steps=64, demo_batch_size=64).learn(total_timesteps=256)
-    assert gail.groups == ((0,), (1,))
+    assert gail.groups == ((0,), (1,)) and gail.num_timesteps == 2 * 256
     # each generator started from its agent's BC policy and was then trained
     bc_params = th.nn.utils.parameters_to_vector(comm_bc.agent_policy("listener_0").parameters())
     gail_params = th.nn.utils.parameters_to_vector(gail.agent_policy("listener_0").parameters())

@@ -122,6 +122,7 @@ class GAIL(MultiAgentBaseline):
         self.ppo_kwargs = dict(ppo_kwargs or {})
         self.init_from_bc = bool(init_from_bc)
         self.game_fn = game_fn
+        self.num_timesteps = 0
         self.groups = tuple((i,) for i in range(self.agent_layout.n_agents))
 
     def _views(self, agent: int, others: Any) -> VecEnv:
@@ -136,8 +137,9 @@ class GAIL(MultiAgentBaseline):
     def learn(self, total_timesteps: int | None = None) -> GAIL:
         """Train BC (unless given), then each agent's GAIL generator for ``total_timesteps`` of its own view.
 
-        :param total_timesteps: environment steps per agent (default: the constructor's, 100000)
-        :return: this model
+        :param total_timesteps: environment steps per agent (default: the constructor's, 100000); imitation runs
+            whole rounds of ``n_envs * n_steps`` steps, so each agent takes the largest multiple not above it
+        :return: this model, with ``num_timesteps`` the environment steps taken over all agents' views
         """
         from stable_baselines3 import PPO
 
@@ -163,6 +165,7 @@ class GAIL(MultiAgentBaseline):
                 f"total_timesteps={total_timesteps} is less than one GAIL round (n_envs * n_steps = {round_steps})"
             )
         policies = []
+        self.num_timesteps = 0
         for i in range(layout.n_agents):
             self._seed_torch(offset=i)
             venv = self._views(i, bc)
@@ -206,6 +209,7 @@ class GAIL(MultiAgentBaseline):
             if self.verbose >= 1:
                 print(f"GAIL: agent {layout.agent_ids[i]!r}, {total_timesteps} steps")
             trainer.train(total_timesteps)
+            self.num_timesteps += int(gen.num_timesteps)
             policies.append(gen.policy)
             venv.close()
         self.policies = policies
