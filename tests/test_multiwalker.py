@@ -124,7 +124,7 @@ def test_continuous_magail_end_to_end_sees_applied_actions(monkeypatch):
     monkeypatch.setattr(model.discriminator, "loss", spy)
     model.learn(30)
     assert len(seen) == 3
-    assert model.rollout_samples()[1].abs().max() > 1.0
+    assert model.rollout_policy_actions().abs().max() > 1.0
     for expert, generator in seen:
         assert expert.abs().max() <= 1.0 and generator.abs().max() <= 1.0
         assert (generator.abs() == 1.0).any()
