@@ -148,7 +148,7 @@ def tasks_cmd(args: argparse.Namespace) -> int:
     from sb3_magail.envs import TASKS
 
     for task_id, spec in TASKS.items():
-        print(f"{task_id:<18} {spec.title:<60} aliases: {', '.join((spec.gym_id, *spec.aliases))}")
+        print(f"{task_id:<18} {spec.title:<60} aliases: {', '.join(spec.aliases)}")
     return 0
 
 

@@ -7,11 +7,13 @@ measured on the same environment configuration (``sb3-magail random-scores`` wri
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, EventCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_magail.envs import AgentLayout, get_agent_layout, make_vec_env
@@ -175,6 +177,18 @@ def _combined_policy(policies: Mapping[str, PolicyLike], layout: AgentLayout, de
     return act
 
 
+def _check_same_game(policy: PolicyLike, layout: AgentLayout) -> None:
+    """A model (or each model of a cross-play mapping) must have been trained on the game it is evaluated on."""
+    models = policy.values() if isinstance(policy, Mapping) else [policy]
+    for model in models:
+        trained = getattr(model, "agent_layout", None)
+        if isinstance(trained, AgentLayout) and not trained.same_game(layout):
+            raise ValueError(
+                f"the model was trained on {trained.game_name} and cannot play {layout.game_name}: agents or "
+                "spaces differ. Evaluate it on its own task, or pass a model trained on this one"
+            )
+
+
 def evaluate(
     policy_or_model: PolicyLike,
     task_or_venv: str | VecEnv,
@@ -190,18 +204,19 @@ def evaluate(
 
     :param policy_or_model: an SB3 model (``.predict``), a callable ``obs_batch -> action_batch`` over the
         VecEnv's slots, ``"random"``, or a mapping ``{agent id or role: policy}`` for cross-play
-    :param task_or_venv: a task id (a fresh VecEnv of ``n_envs`` games is built) or a multi-agent VecEnv
+    :param task_or_venv: what :func:`~sb3_magail.envs.make_vec_env` accepts (a task id or a callable returning a
+        PettingZoo ``ParallelEnv``; a fresh VecEnv of ``n_envs`` games is built and closed) or a multi-agent VecEnv
     :param n_episodes: number of episodes (split evenly over the games, as SB3's ``evaluate_policy`` does)
     :param deterministic: passed to ``predict``
     :param seed: seeds the environment (and the random policy); ``None`` leaves the VecEnv's state alone
-    :param n_envs: game copies when a task id is given
+    :param n_envs: game copies when a task id or factory is given
     :param backend: simulator when a task id is given
     :param callback: called after each step with ``(obs, rewards, dones, infos)``
-    :param env_kwargs: game keywords when a task id is given
+    :param env_kwargs: ``make_vec_env`` keywords (``roles=``, game keywords) when a task id or factory is given
     """
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    own_env = isinstance(task_or_venv, str)
+    own_env = not isinstance(task_or_venv, VecEnv)
     venv = (
         make_vec_env(task_or_venv, n_envs=min(n_envs, n_episodes), seed=seed, backend=backend, **env_kwargs)
         if own_env
@@ -209,6 +224,7 @@ def evaluate(
     )
     try:
         layout = get_agent_layout(venv)
+        _check_same_game(policy_or_model, layout)
         if not own_env and seed is not None:
             venv.seed(seed)
         act = as_policy_fn(policy_or_model, layout, deterministic=deterministic, seed=seed)
@@ -402,12 +418,153 @@ def _task_layout(task: str, env_kwargs: dict[str, Any]) -> AgentLayout:
     return task_layout(task, env_kwargs)
 
 
+def predict_game(
+    model: Any, observations: Mapping[str, np.ndarray], deterministic: bool = False
+) -> dict[str, np.ndarray | int]:
+    """Actions of every agent of *one* game, from that game's observations as PettingZoo gives them.
+
+    ``model.predict`` takes whole games, the VecEnv's flat padded batch ``(k * n_agents, obs_dim)`` (game-major,
+    as :func:`~sb3_magail.envs.make_vec_env` returns it): a centralized critic and a policy shared by a role
+    need every agent of a game at once. This helper pads one game's ``{agent: observation}`` dict into that
+    batch, predicts, and returns ``{agent: action}`` in each agent's own action space, ready for
+    ``parallel_env.step``.
+
+    :param model: a MACK or MAGAIL model (anything with ``predict`` and ``agent_layout``)
+    :param observations: ``{agent id: observation}`` for every agent of the model's game
+    :param deterministic: passed to ``predict``
+    """
+    layout = getattr(model, "agent_layout", None)
+    if not isinstance(layout, AgentLayout):
+        raise TypeError(f"predict_game needs a MACK or MAGAIL model (with an agent_layout), got {type(model).__name__}")
+    missing = [a for a in layout.agent_ids if a not in observations]
+    if missing:
+        raise KeyError(f"no observation for agents {missing}; a game's observations are {list(layout.agent_ids)}")
+    batch = np.stack([layout.pad_observation(a, observations[a]) for a in layout.agent_ids])
+    actions, _ = model.predict(batch, deterministic=deterministic)
+    out: dict[str, np.ndarray | int] = {}
+    for i, agent in enumerate(layout.agent_ids):
+        action = layout.unpad_action(i, actions[i])
+        out[agent] = int(action) if layout.discrete else action
+    return out
+
+
+class TeamEvalCallback(EventCallback):
+    """SB3's ``EvalCallback`` for multi-agent VecEnvs: evaluates whole games and logs the team score.
+
+    SB3's ``evaluate_policy`` and ``EvalCallback`` treat every VecEnv slot as an environment: they count one
+    episode per (game, agent) slot and warn about a missing ``Monitor`` on every call. This callback runs
+    :func:`evaluate` instead, so ``n_eval_episodes`` counts games, and logs ``eval/mean_reward`` (the team
+    score: mean over agents of each agent's return), ``eval/std_reward``, ``eval/mean_ep_length`` and
+    ``eval/<agent>/mean_reward``; the best model by team score is saved like ``EvalCallback`` does.
+
+    :param eval_env: a multi-agent VecEnv, or what :func:`~sb3_magail.envs.make_vec_env` accepts (a task id or a
+        PettingZoo factory; ``min(n_eval_episodes, 10)`` games are built)
+    :param callback_on_new_best: called when the team score reaches a new best
+    :param callback_after_eval: called after every evaluation
+    :param n_eval_episodes: episodes (games played to the end) per evaluation
+    :param eval_freq: evaluate every ``eval_freq`` calls of the callback, i.e. VecEnv steps, as in SB3 (one VecEnv
+        step of a MACK model is ``n_games`` joint environment steps)
+    :param log_path: folder for ``evaluations.npz`` (``timesteps``, ``results`` = team returns, ``agent_results``,
+        ``ep_lengths``); ``None`` writes nothing
+    :param best_model_save_path: folder for ``best_model.zip``; ``None`` saves nothing
+    :param deterministic: deterministic actions
+    :param seed: seeds the evaluation games at every evaluation (the same episodes each time); ``None`` lets them run on
+    :param verbose: 1 prints each evaluation
+    """
+
+    def __init__(
+        self,
+        eval_env: Any,
+        callback_on_new_best: BaseCallback | None = None,
+        callback_after_eval: BaseCallback | None = None,
+        n_eval_episodes: int = 5,
+        eval_freq: int = 10000,
+        log_path: str | None = None,
+        best_model_save_path: str | None = None,
+        deterministic: bool = True,
+        seed: int | None = None,
+        verbose: int = 1,
+    ):
+        super().__init__(callback_after_eval, verbose=verbose)
+        self.callback_on_new_best = callback_on_new_best
+        if callback_on_new_best is not None:
+            callback_on_new_best.parent = self
+        if not isinstance(eval_env, VecEnv):
+            eval_env = make_vec_env(eval_env, n_envs=min(n_eval_episodes, 10), seed=seed)
+        get_agent_layout(eval_env)  # a multi-agent VecEnv, or a clear error
+        self.eval_env = eval_env
+        self.n_eval_episodes = n_eval_episodes
+        self.eval_freq = eval_freq
+        self.log_path = log_path
+        self.best_model_save_path = best_model_save_path
+        self.deterministic = deterministic
+        self.seed = seed
+        self.best_mean_reward = -np.inf
+        self.last_mean_reward = -np.inf
+        self.evaluations_timesteps: list[int] = []
+        self.evaluations_results: list[np.ndarray] = []
+        self.evaluations_agent_results: list[np.ndarray] = []
+        self.evaluations_length: list[np.ndarray] = []
+
+    def _init_callback(self) -> None:
+        for folder in (self.log_path, self.best_model_save_path):
+            if folder is not None:
+                os.makedirs(folder, exist_ok=True)
+        if self.callback_on_new_best is not None:
+            self.callback_on_new_best.init_callback(self.model)
+
+    def _on_step(self) -> bool:
+        if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
+            return True
+        result = evaluate(
+            self.model, self.eval_env, n_episodes=self.n_eval_episodes, deterministic=self.deterministic, seed=self.seed
+        )
+        mean, std = result.team_mean, result.team_std
+        self.last_mean_reward = mean
+        if self.log_path is not None:
+            self.evaluations_timesteps.append(self.num_timesteps)
+            self.evaluations_results.append(result.team_returns)
+            self.evaluations_agent_results.append(result.episode_returns)
+            self.evaluations_length.append(result.episode_lengths)
+            np.savez(
+                os.path.join(self.log_path, "evaluations.npz"),
+                timesteps=np.array(self.evaluations_timesteps),
+                results=np.array(self.evaluations_results),
+                agent_results=np.array(self.evaluations_agent_results),
+                ep_lengths=np.array(self.evaluations_length),
+                agent_ids=np.array(result.agent_ids),
+            )
+        if self.verbose >= 1:
+            print(f"Eval num_timesteps={self.num_timesteps}, team score={mean:.2f} +/- {std:.2f} ({result})")
+        self.logger.record("eval/mean_reward", mean)
+        self.logger.record("eval/std_reward", std)
+        self.logger.record("eval/mean_ep_length", float(result.episode_lengths.mean()))
+        for agent, value in result.per_agent_mean.items():
+            self.logger.record(f"eval/{agent}/mean_reward", value)
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(self.num_timesteps)
+        keep_going = True
+        if mean > self.best_mean_reward:
+            if self.verbose >= 1:
+                print("New best team score!")
+            if self.best_model_save_path is not None:
+                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+            self.best_mean_reward = mean
+            if self.callback_on_new_best is not None:
+                keep_going = self.callback_on_new_best.on_step()
+        if self.callback is not None:
+            keep_going = keep_going and self._on_event()
+        return keep_going
+
+
 __all__ = [
     "CrossPlayResult",
     "EvaluationResult",
     "RandomPolicy",
+    "TeamEvalCallback",
     "as_policy_fn",
     "cross_play",
     "evaluate",
     "normalized_score",
+    "predict_game",
 ]

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import functools
+import numbers
 import re
 from collections.abc import Callable
 from typing import Any
@@ -101,6 +102,13 @@ def layout_of_game(
     )
 
 
+def _count(value: Any, name: str, meaning: str, minimum: int) -> int:
+    """``value`` as a Python int: any integral number (``int``, ``np.int64``, ...) but not a bool or a float."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ValueError(f"{name} is {meaning} and must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
 def make_vec_env(
     task_or_env_fn: str | Callable[..., Any],
     n_envs: int = 1,
@@ -117,17 +125,17 @@ def make_vec_env(
     :param n_envs: number of game copies (the VecEnv has ``n_envs * n_agents`` slots)
     :param seed: seeds game ``g`` with ``seed + g`` at the first reset
     :param backend: ``"pettingzoo"`` (the games themselves) or ``"batched"`` (vectorized particle simulator)
-    :param num_cpus: ``> 1`` runs the games in that many subprocesses (PettingZoo backend)
+    :param num_cpus: ``> 1`` runs the games in that many subprocesses (PettingZoo backend). The subprocesses
+        import the main script again: a script must build such a VecEnv under ``if __name__ == "__main__":``,
+        as with SB3's ``SubprocVecEnv``
     :param roles: explicit agent roles for a user-supplied game (default: agent id without numeric suffix)
     :param env_kwargs: keywords for the game's constructor, overriding the task's protocol
     :return: a VecEnv with an ``agent_layout`` attribute (:class:`AgentLayout`)
     """
-    if not isinstance(n_envs, int) or isinstance(n_envs, bool) or n_envs < 1:
-        raise ValueError(f"n_envs is the number of game copies and must be an integer >= 1, got {n_envs!r}")
+    n_envs = _count(n_envs, "n_envs", "the number of game copies", minimum=1)
+    num_cpus = _count(num_cpus, "num_cpus", "the number of worker processes", minimum=0)
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
-    if num_cpus < 0:
-        raise ValueError(f"num_cpus must be >= 0, got {num_cpus}")
     task: TaskSpec | None = None
     if isinstance(task_or_env_fn, str):
         task = get_task(task_or_env_fn)

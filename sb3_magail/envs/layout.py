@@ -167,6 +167,22 @@ class AgentLayout:
         except ValueError:
             raise KeyError(f"unknown agent {agent!r}; this game's agents are {list(self.agent_ids)}") from None
 
+    def agents_matching(self, key: str | int) -> tuple[int, ...]:
+        """Indices of the agents ``key`` names: an agent index, an agent id, or a role (all its agents)."""
+        if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
+            if 0 <= int(key) < self.n_agents:
+                return (int(key),)
+        elif isinstance(key, str):
+            if key in self.agent_ids:
+                return (self.agent_ids.index(key),)
+            members = tuple(i for i, r in enumerate(self.roles) if r == key)
+            if members:
+                return members
+        raise KeyError(
+            f"{key!r} names no agent of this game: expected an agent index 0..{self.n_agents - 1}, an agent id "
+            f"{list(self.agent_ids)} or a role {sorted(set(self.roles))}"
+        )
+
     def groups_for(self, policy_sharing: str | Sequence[Sequence[int]]) -> tuple[tuple[int, ...], ...]:
         """Policy-sharing groups (tuples of agent indices) for a sharing mode.
 
@@ -225,6 +241,12 @@ class AgentLayout:
             share_groups=self.share_groups,
             task_id=self.task_id,
         )
+
+    @property
+    def game_name(self) -> str:
+        """``task 'coop-nav' (agents [...])`` or ``a game with agents [...]``, for messages."""
+        agents = f"agents {list(self.agent_ids)}"
+        return f"task {self.task_id!r} ({agents})" if self.task_id is not None else f"a game with {agents}"
 
     def same_game(self, other: AgentLayout) -> bool:
         """Whether two layouts describe the same game (agents, roles and spaces; ``n_games`` may differ)."""

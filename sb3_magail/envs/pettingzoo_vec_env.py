@@ -21,6 +21,9 @@ Semantics (checked in ``tests/test_envs.py``):
   ``rollout/ep_rew_mean`` is the team score (mean over agents of per-agent returns);
 - ``seed(s)`` seeds game ``g`` with ``s + g`` at the next ``reset()``;
 - ``num_cpus > 1`` splits the games over that many worker processes; results are identical to in-process.
+  The workers are started with ``forkserver`` (``spawn`` where there is none), which imports the main script
+  again in every worker: as with SB3's ``SubprocVecEnv``, a script that builds such a VecEnv must do it under
+  ``if __name__ == "__main__":`` (:data:`MAIN_GUARD_HINT`).
 """
 
 from __future__ import annotations
@@ -34,6 +37,14 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv, VecEnvIndices
 
 from sb3_magail.envs.layout import AgentLayout
+
+#: what goes wrong when a script without a main guard starts worker processes, and the fix
+MAIN_GUARD_HINT = (
+    "num_cpus > 1 starts worker processes (forkserver or spawn), and each worker imports your main script "
+    "again: a script that calls make_vec_env(..., num_cpus=k) at top level re-runs it in every worker. Put the "
+    'code that builds the VecEnv under `if __name__ == "__main__":` (as for SB3\'s SubprocVecEnv), or use '
+    "num_cpus=0 to step the games in this process"
+)
 
 
 class AgentSetError(RuntimeError):
@@ -239,6 +250,11 @@ class MultiAgentVecEnv(VecEnv):
         else:
             bounds = np.linspace(0, len(env_fns), n_workers + 1).astype(int)
             self._chunks = [range(bounds[k], bounds[k + 1]) for k in range(n_workers)]
+            if getattr(mp.current_process(), "_inheriting", False):
+                # this process is a worker importing the main script again (no main guard)
+                raise RuntimeError(
+                    f"make_vec_env was called while a worker process imported the main script. {MAIN_GUARD_HINT}"
+                )
             methods = mp.get_all_start_methods()
             ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
             for chunk in self._chunks:
@@ -249,8 +265,15 @@ class MultiAgentVecEnv(VecEnv):
                 work_remote.close()
                 self.remotes.append(remote)
                 self.processes.append(proc)
-            for remote in self.remotes:
-                self._receive(remote)
+            try:
+                for remote in self.remotes:
+                    self._receive(remote)
+            except EOFError:
+                for proc in self.processes:
+                    proc.join(timeout=5)
+                raise RuntimeError(
+                    f"a worker process exited before building its games (its error is printed above). {MAIN_GUARD_HINT}"
+                ) from None
         self._game_seeds: list[int | None] = [None] * len(env_fns)
         self._actions: np.ndarray | None = None
         self.closed = False

@@ -35,7 +35,9 @@ class TaskSpec:
         network of their own
     :param sides: for two-sided games, the roles making up each side (zero-sum discriminator)
     :param extra: the ``sb3-magail`` extra that installs the game
-    :param aliases: other ids that resolve to this task (PettingZoo names, gymnasium-style ids)
+    :param aliases: other ids that resolve to this task (the PettingZoo game's name). There are no
+        Gymnasium-style ids (``namespace/Name-v0``): a task is a multi-agent game, not a ``gymnasium.Env``, so
+        ``gymnasium.make`` cannot build it; :func:`sb3_magail.envs.make_vec_env` does
     :param factory: a callable building the parallel game, used instead of ``env_module``
     :param batched: whether ``backend="batched"`` simulates this task
     :param game: tasks declaring the same game are variants of one game (same agents and spaces, other terrain
@@ -60,11 +62,6 @@ class TaskSpec:
         # plain dict copies (picklable, so a game factory built from a spec can go to a subprocess)
         object.__setattr__(self, "default_kwargs", dict(self.default_kwargs))
         object.__setattr__(self, "roles", dict(self.roles))
-
-    @property
-    def gym_id(self) -> str:
-        """Gymnasium-style id, e.g. ``sb3_magail/CoopNav-v0``."""
-        return "sb3_magail/" + "".join(part.capitalize() for part in self.task_id.split("-")) + "-v0"
 
     def env_kwargs(self, **overrides: Any) -> dict[str, Any]:
         """The entry's default constructor keywords updated with ``overrides``."""
@@ -102,7 +99,7 @@ _REGISTRY: dict[str, TaskSpec] = {}
 
 def register_task(spec: TaskSpec, overwrite: bool = False) -> TaskSpec:
     """Add a task to the registry (its id and aliases must be new unless ``overwrite``)."""
-    names = (spec.task_id, spec.gym_id, *spec.aliases)
+    names = (spec.task_id, *spec.aliases)
     if not overwrite:
         for name in names:
             if _lookup(name) is not None:
@@ -115,7 +112,7 @@ def _lookup(name: str) -> TaskSpec | None:
     if name in _REGISTRY:
         return _REGISTRY[name]
     for spec in _REGISTRY.values():
-        if name == spec.gym_id or name in spec.aliases:
+        if name in spec.aliases:
             return spec
     return None
 

@@ -27,6 +27,7 @@ from stable_baselines3.common.utils import LinearSchedule, explained_variance, o
 from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
+from sb3_magail.common.checkpoints import check_checkpoint
 from sb3_magail.envs import AgentLayout, get_agent_layout, make_vec_env
 from sb3_magail.mack.policies import MACKPolicy
 
@@ -257,17 +258,22 @@ class MACK(OnPolicyAlgorithm):
 
     @classmethod
     def load(cls, path, env: GymEnv | None = None, device: th.device | str = "auto", **kwargs: Any):  # type: ignore[override]
+        """SB3's ``load``, after checking that ``path`` was saved by this class and that ``env`` (if given) is
+        the saved model's game (:func:`~sb3_magail.common.checkpoints.check_checkpoint`)."""
+        check_checkpoint(cls, path, env)
         model = super().load(path, env=env, device=device, **kwargs)
         model._optimizer_saved = True
         if env is not None:
-            layout = get_agent_layout(env)
-            if not layout.same_game(model.agent_layout):
-                raise ValueError(
-                    f"the saved model plays {model.agent_layout!r}, the given env is {layout!r}: "
-                    "agents or spaces differ"
-                )
-            model.agent_layout = layout
+            model.agent_layout = get_agent_layout(env)
         return model
+
+    def _check_env_for_learning(self) -> None:
+        if self.env is None:
+            raise ValueError(
+                f"this {type(self).__name__} model has no environment to learn in (it was loaded without env=): "
+                f"pass one to load, {type(self).__name__}.load(path, env=make_vec_env(...)), or call "
+                "model.set_env(venv) before learn()"
+            )
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         if isinstance(callback, list):
@@ -506,6 +512,7 @@ class MACK(OnPolicyAlgorithm):
         progress_bar: bool = False,
     ) -> SelfMACK:
         """Train for ``total_timesteps`` joint environment steps (summed over games)."""
+        self._check_env_for_learning()
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,

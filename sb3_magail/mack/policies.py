@@ -279,7 +279,8 @@ class MACKPolicy(BasePolicy):
         if obs.ndim != 2 or obs.shape[0] % self._n_agents or obs.shape[1] != self._obs_pad:
             raise ValueError(
                 f"MACK expects the flat VecEnv batch of shape (n_games * {self._n_agents}, {self._obs_pad}) with "
-                f"slots game-major ({', '.join(self.agent_layout.agent_ids)}); got {tuple(obs.shape)}"
+                f"slots game-major ({', '.join(self.agent_layout.agent_ids)}); got {tuple(obs.shape)}. predict() "
+                "takes whole games: for one game's {agent: observation} dict use sb3_magail.evaluation.predict_game"
             )
         return obs.shape[0] // self._n_agents
 

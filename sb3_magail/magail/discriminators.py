@@ -287,7 +287,8 @@ class ZeroSumDiscriminator(CentralizedDiscriminator):
     ``v(pi_E1, pi_2) >= v(pi_E1, pi_E2) >= v(pi_1, pi_E2)``).
 
     :param layout: the game's agent layout
-    :param sides: agent indices of side 1 and side 2 (e.g. from the task's declared ``sides``)
+    :param sides: the members of side 1 and side 2, each named by role, agent id or agent index
+        (``[["adversary"], ["agent"]]``, ``[["adversary_0"], [1, 2]]``; the task's declared ``sides`` by default)
     :param hidden: hidden layer sizes
     :param activation_fn: activation between hidden layers
     """
@@ -303,11 +304,13 @@ class ZeroSumDiscriminator(CentralizedDiscriminator):
     ):
         # no use_actions here: the zero-sum labels are defined by whose actions are paired on expert states
         super().__init__(layout, hidden, activation_fn)
-        sides = [sorted(int(i) for i in side) for side in sides]
+        given = sides
+        sides = [sorted({i for key in _side_keys(side) for i in layout.agents_matching(key)}) for side in sides]
         if len(sides) != 2 or sorted(sides[0] + sides[1]) != list(range(layout.n_agents)) or not all(sides):
             raise ValueError(
-                f"a zero-sum discriminator needs two non-empty sides that partition agents 0..{layout.n_agents - 1}, "
-                f"got {sides}"
+                f"a zero-sum discriminator needs two non-empty sides that partition the game's agents, got {given!r} "
+                f"(agents {sides}); name each side's members by role {sorted(set(layout.roles))}, agent id "
+                f"{list(layout.agent_ids)} or index 0..{layout.n_agents - 1}, e.g. sides=[[{layout.roles[0]!r}], [...]]"
             )
         self.sides = sides
         signs = th.ones(layout.n_agents)
@@ -333,6 +336,11 @@ class ZeroSumDiscriminator(CentralizedDiscriminator):
         positives = th.where(side2, policy_actions.to(expert.actions.dtype), expert.actions)  # E side 1, pi side 2
         negatives = th.where(side2, expert.actions, policy_actions.to(expert.actions.dtype))  # pi side 1, E side 2
         return JointSamples(expert.obs, positives), JointSamples(expert.obs, negatives)
+
+
+def _side_keys(side: str | int | Sequence[str | int]) -> Sequence[str | int]:
+    """One side's members: a single role, agent id or index, or a sequence of them."""
+    return [side] if isinstance(side, str) or not isinstance(side, Sequence) else list(side)
 
 
 DISCRIMINATORS = {

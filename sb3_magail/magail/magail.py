@@ -19,7 +19,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import safe_mean
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
 from sb3_magail.common.joint import applied_actions
 from sb3_magail.common.kfac import KFAC
@@ -81,6 +81,23 @@ def _task_keywords(init):
     return wrapper
 
 
+def _refuse_normalization(env: VecEnv) -> None:
+    """MAGAIL compares the generator's samples with raw demonstrations (BC, the discriminator and its reward), so
+    an observation-normalizing wrapper would make the two trivially separable; and the discriminator's reward
+    replaces the environment's outside any wrapper, so reward normalization would not touch it."""
+    wrapper = env
+    while isinstance(wrapper, VecEnvWrapper):
+        if isinstance(wrapper, VecNormalize):
+            raise TypeError(
+                "MAGAIL does not train under VecNormalize: the demonstrations are raw observations, so BC and the "
+                "discriminator would compare normalized generator samples with raw expert ones (the discriminator "
+                "then separates them perfectly and its reward stops being informative), and the discriminator's "
+                "reward replaces the environment's reward outside VecNormalize, so norm_reward would not apply to "
+                "it. Pass the multi-agent VecEnv without VecNormalize"
+            )
+        wrapper = wrapper.venv
+
+
 class MAGAIL(MACK):
     """Multi-agent GAIL with a MACK generator.
 
@@ -96,7 +113,9 @@ class MAGAIL(MACK):
     :param env: a multi-agent VecEnv or a registered task id. A task id builds the task's games from its
         ``zoo_configs/magail.yml`` entry (number of games, backend), and that entry's other keys are the task's
         tuned MAGAIL keywords: each one the caller does not pass is taken from there (recorded in
-        ``task_keywords``). A VecEnv gets the class defaults below
+        ``task_keywords``), and ``learn()`` without ``total_timesteps`` runs the entry's ``n_timesteps``. A VecEnv
+        (even one of a registered task) gets the class defaults below, and ``learn()`` needs ``total_timesteps``.
+        ``VecNormalize`` is refused: the demonstrations are raw observations
     :param demonstrations: a :class:`~sb3_magail.data.Demonstrations`, a path to a saved set, or a bundled
         task name; ``None`` uses the task's bundled set (first ``DEFAULT_DEMO_EPISODES`` episodes) for a
         registered task and raises at ``learn()`` otherwise
@@ -108,8 +127,8 @@ class MAGAIL(MACK):
     :param disc_learning_rate: discriminator learning rate
     :param disc_optimizer: ``"adam"`` or ``"kfac"``
     :param disc_kwargs: discriminator keywords (``hidden=[128, 128]``, ``use_actions=False`` for a state-only
-        centralized or decentralized discriminator, ``sharing`` for decentralized, ``sides`` for zero-sum; sides
-        default to the task's declaration)
+        centralized or decentralized discriminator, ``sharing`` for decentralized, ``sides`` for zero-sum: two lists
+        of roles, agent ids or agent indices such as ``[["adversary"], ["agent"]]``, by default the task's declaration)
     :param gen_buffer_freshness: fraction of generator samples drawn from the current rollout; the rest come
         from a FIFO of earlier rollouts (the authors' code: 0.1; default 1.0 = current rollout only)
     :param gen_buffer_size: capacity of that FIFO in joint samples (default: 10 rollouts)
@@ -228,6 +247,8 @@ class MAGAIL(MACK):
         if isinstance(env, str):
             task = get_task(env)
             hp = _magail_hyperparams(task.task_id)
+            if "n_timesteps" in hp:  # learn() with no total_timesteps runs the task's tuned budget
+                self._task_budget = int(float(hp["n_timesteps"]))
             env = make_vec_env(
                 task.task_id, n_envs=int(hp.get("n_envs", 8)), seed=seed, backend=hp.get("backend", "pettingzoo")
             )
@@ -296,6 +317,7 @@ class MAGAIL(MACK):
             self._wrap_reward(self.env)
 
     def _wrap_reward(self, env: VecEnv) -> None:
+        _refuse_normalization(env)
         if not isinstance(env, DiscriminatorRewardWrapper):
             env = DiscriminatorRewardWrapper(env, self._reward_fn)
         self.env = env
@@ -428,12 +450,15 @@ class MAGAIL(MACK):
     ) -> SelfMAGAIL:
         """Adversarial imitation for ``total_timesteps`` joint environment steps.
 
-        ``total_timesteps=None`` uses the task's tuned budget from ``zoo_configs/magail.yml``.
+        ``total_timesteps=None`` follows the rule of ``env``: a model built from a task id
+        (``MAGAIL(policy, "coop-comm")``) runs that task's tuned budget, the ``n_timesteps`` of its
+        ``zoo_configs/magail.yml`` entry, like the entry's other keywords; a model built on a VecEnv got the class
+        defaults and needs ``total_timesteps``, even for a VecEnv of a registered task. With ``verbose >= 1`` the
+        chosen budget is printed.
         """
+        self._check_env_for_learning()
         if total_timesteps is None:
-            if self.agent_layout.task_id is None:
-                raise ValueError("learn() needs total_timesteps for a game that is not a registered task")
-            total_timesteps = int(float(_magail_hyperparams(self.agent_layout.task_id)["n_timesteps"]))
+            total_timesteps = self._default_budget()
         self._resolve_demonstrations()
         if self.bc_pretrain_steps > 0 and not self.bc_done:
             self.pretrain_bc()
@@ -445,6 +470,27 @@ class MAGAIL(MACK):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+    def _default_budget(self) -> int:
+        budget = getattr(self, "_task_budget", None)
+        if budget is None:
+            task_id = self.agent_layout.task_id
+            hint = (
+                f"; {task_id!r} has a tuned budget in zoo_configs/magail.yml, which MAGAIL(policy, {task_id!r}) "
+                "takes together with the entry's keywords"
+                if task_id is not None
+                else " (a game that is not a registered task has no tuned budget)"
+            )
+            raise ValueError(
+                "learn() needs total_timesteps: this model was built on a VecEnv, which gets the class defaults, "
+                f"not a task's zoo_configs entry{hint}"
+            )
+        if self.verbose >= 1:
+            print(
+                f"MAGAIL: learn() without total_timesteps runs the task's zoo_configs/magail.yml budget of "
+                f"{budget} joint environment steps"
+            )
+        return budget
 
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
         super()._update_info_buffer(infos, dones)
