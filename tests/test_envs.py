@@ -226,7 +226,7 @@ def test_unknown_task_lists_known_ones():
 def test_aliases_resolve():
     assert get_task("simple_spread_v4").task_id == "coop-nav"
     assert get_task("mpe2.simple_tag_v4").task_id == "predator-prey"
-    assert get_task("sb3_magail/CoopComm-v0").task_id == "coop-comm"
+    assert get_task("mpe2/simple_speaker_listener_v4").task_id == "coop-comm"
     assert set(PARTICLE_TASKS) <= set(TASKS)
 
 
