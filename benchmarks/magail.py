@@ -84,9 +84,9 @@ SEEDS = (0, 1, 2)
 METHODS = ("centralized MAGAIL", "decentralized MAGAIL", "BC")
 DISCRIMINATORS = {"centralized MAGAIL": "centralized", "decentralized MAGAIL": "decentralized"}
 EVAL_SEED_OFFSET = 10_000
-#: joint environment steps per MAGAIL run in the paper (REFERENCE.md section 3)
+#: joint environment steps per MAGAIL run in the paper (docs/background.md, section 3)
 PAPER_BUDGET = 5.5e7
-#: the paper's normalized scores at 100 / 200 demonstrations (REFERENCE.md section 2, from its tables)
+#: the paper's normalized scores at 100 / 200 demonstrations (docs/background.md, section 2, from its tables)
 PAPER = {
     "coop-nav": {
         "BC": {100: 0.62, 200: 0.74},
@@ -542,7 +542,7 @@ def render(results: Results, args: argparse.Namespace) -> str:
         "",
         "Train time: mean per seed; MAGAIL's includes its BC pretraining. Steps/s: joint environment steps of",
         "`learn()` per second of `learn()` (rollouts, discriminator and K-FAC updates). Paper: the normalized score",
-        f"from its tables (REFERENCE.md section 2), after {PAPER_BUDGET:.1e} steps per run on the authors' MPE fork.",
+        f"from its tables ([background.md](background.md), section 2), after {PAPER_BUDGET:.1e} steps per run on the authors' MPE fork.",
         "",
     ]
 

@@ -1,6 +1,6 @@
 """Evaluation on the true reward: per-agent returns, the paper's team score, normalized scores, cross-play.
 
-Team score (``shared/REFERENCE.md`` section 2): the mean over agents of each agent's episode return on the
+Team score (``docs/background.md``, section 2): the mean over agents of each agent's episode return on the
 true reward. The normalized score is ``(R - R_random) / (R_expert - R_random)``, with both references
 measured on the same environment configuration (``sb3-magail random-scores`` writes them to ``docs/``).
 """

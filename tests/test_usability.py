@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -258,8 +259,6 @@ def test_num_cpus_without_main_guard_explains_the_guard(tmp_path):
 
 # 11. no Gymnasium-looking ids -------------------------------------------------------------------------
 def test_no_gymnasium_style_aliases():
-    import re
-
     from sb3_magail.envs import TASKS
 
     gym_like = re.compile(r"^[\w.-]+/[A-Z]\w*-v\d+$")
@@ -269,3 +268,31 @@ def test_no_gymnasium_style_aliases():
             assert get_task(alias) is spec
     with pytest.raises(KeyError, match="unknown task 'sb3_magail/CoopNav-v0'"):
         get_task("sb3_magail/CoopNav-v0")
+
+
+# 10. self-contained docs ------------------------------------------------------------------------------
+_SKIP_DIRS = {".git", ".venv", "logs", "build", "dist", "__pycache__", ".pytest_cache", ".ruff_cache"}
+_TEXT = {".py", ".md", ".cfg", ".toml", ".yml", ".yaml", ".txt", ".ipynb", ".cff", ".json", ".rst"}
+
+
+def _project_text_files():
+    for path in ROOT.rglob("*"):
+        parts = set(path.relative_to(ROOT).parts)
+        if parts & _SKIP_DIRS or any(p.endswith(".egg-info") for p in parts) or not path.is_file():
+            continue
+        if path.suffix in _TEXT or path.name in ("Makefile", "run"):
+            yield path
+
+
+def test_no_reference_to_files_outside_the_repository():
+    # built from pieces so that this file does not match itself
+    outside = re.compile("|".join([r"\bshared" + "/", "REFERENCE" + r"\.md", "/work" + "/", "seeds" + "/000_"]))
+    files = list(_project_text_files())
+    assert any(p.name == "README.md" for p in files) and any(p.name == "background.md" for p in files)
+    hits = [
+        f"{path.relative_to(ROOT)}:{n}: {line.strip()}"
+        for path in files
+        for n, line in enumerate(path.read_text(errors="replace").splitlines(), 1)
+        if outside.search(line)
+    ]
+    assert not hits, "files outside the repository are mentioned:\n" + "\n".join(hits)

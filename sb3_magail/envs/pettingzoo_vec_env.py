@@ -4,7 +4,7 @@ Why our own adapter and not SuperSuit's vector layer: ``pettingzoo_env_to_vec_en
 ``concat_vec_envs_v1(..., base_class="stable_baselines3")`` has the right slot order (game-major,
 agent-minor) but, with SB3 2.x, ``seed()`` and ``get_attr`` raise, and time-limit ends are reported as
 terminations without ``TimeLimit.truncated`` so SB3 never bootstraps at MPE's time limit
-(``shared/REFERENCE.md`` section 5). It also needs identical spaces, i.e. SuperSuit's padding wrappers,
+(``docs/background.md``, section 5). It also needs identical spaces, i.e. SuperSuit's padding wrappers,
 after which the true per-agent spaces are lost. What is left once those are fixed is a loop over games,
 which is what :class:`_GameBatch` is. SuperSuit is still used where it is right: ``black_death_v3`` keeps
 agents that leave a game (multiwalker without ``terminate_on_fall``) as zero slots.

@@ -1,7 +1,7 @@
 """Registry of the paper's tasks.
 
 Every entry fixes the paper's protocol on top of the library defaults: discrete actions and 50-step
-episodes for the particle tasks (mpe2's default is 25 steps, section 4 of ``shared/REFERENCE.md``), mpe2's
+episodes for the particle tasks (mpe2's default is 25 steps, section 4 of ``docs/background.md``), mpe2's
 scenario parameters otherwise (navigation keeps ``local_ratio=0.5``). Any keyword given to
 :func:`sb3_magail.envs.make_vec_env` overrides the entry's defaults and is recorded in the layout, so
 demonstrations and models remember the exact configuration.

@@ -1,7 +1,7 @@
 """A VecEnv wrapper that replaces every slot's reward with a discriminator's reward.
 
 The reward of step ``t`` is computed from the observation *before* the step and the action taken at that
-step, ``r_t = r(o_t, a_t)`` (the authors' code used ``(o_t, a_{t-1})``, ``shared/REFERENCE.md`` section 3).
+step, ``r_t = r(o_t, a_t)`` (the authors' code used ``(o_t, a_{t-1})``, ``docs/background.md``, section 3).
 After an automatic reset the next pre-step observation is the new episode's first one, as the VecEnv
 returns it. ``a_t`` is the action the game *applies* (:meth:`AgentLayout.applied_actions`: a padded Discrete
 action outside an agent's range becomes 0, a Box action is clipped to the agent's bounds), the form the

@@ -6,7 +6,7 @@ of array operations whatever the number of games, with no Python loop over games
 per-slot Python work is building the ``infos`` list SB3 requires, and the episode statistics at episode ends).
 
 Why our own simulator: mpe2 steps one game at a time in Python. VMAS vectorizes MPE in torch but is GPLv3,
-depends on legacy ``gym``, and its dynamics are not mpe2's (``shared/REFERENCE.md`` section 4); JaxMARL
+depends on legacy ``gym``, and its dynamics are not mpe2's (``docs/background.md``, section 4); JaxMARL
 (Apache-2.0) needs JAX. Nothing else reproduces mpe2, and demonstrations, experts and trained models must move
 between backends unchanged, so the maths here is mpe2's, written vectorized (``core.py``: ``World.step``;
 ``scenarios.py``: ``simple_spread``, ``simple_speaker_listener``, ``simple_push``, ``simple_tag``), with mpe2's
