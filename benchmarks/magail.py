@@ -542,7 +542,8 @@ def render(results: Results, args: argparse.Namespace) -> str:
         "",
         "Train time: mean per seed; MAGAIL's includes its BC pretraining. Steps/s: joint environment steps of",
         "`learn()` per second of `learn()` (rollouts, discriminator and K-FAC updates). Paper: the normalized score",
-        f"from its tables ([background.md](background.md), section 2), after {PAPER_BUDGET:.1e} steps per run on the authors' MPE fork.",
+        "from its tables ([background.md](background.md), section 2), "
+        f"after {PAPER_BUDGET:.1e} steps per run on the authors' MPE fork.",
         "",
     ]
 
