@@ -296,3 +296,23 @@ def test_no_reference_to_files_outside_the_repository():
         if outside.search(line)
     ]
     assert not hits, "files outside the repository are mentioned:\n" + "\n".join(hits)
+
+
+# 12. bring your own game: docs/your-own-game.md runs as written -----------------------------------------
+def test_your_own_game_page_runs(tmp_path, monkeypatch, capsys):
+    page = (ROOT / "docs" / "your-own-game.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", page, flags=re.S)
+    assert len(blocks) >= 8
+    for topic in ("roles=", "policy_sharing", "pad", "sides", "to_imitation_trajectories", "total_timesteps"):
+        assert topic in page, topic
+    assert "docs/your-own-game.md" in (ROOT / "README.md").read_text()
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {"__name__": "your_own_game"}
+    for k, block in enumerate(blocks):
+        try:
+            exec(compile(block, f"your-own-game.md block {k}", "exec"), namespace)
+        except Exception as exc:
+            raise AssertionError(f"block {k} of docs/your-own-game.md failed:\n{block}") from exc
+    assert namespace["imitator"].discriminator.sides == [[0], [1, 2]]
+    assert namespace["game"].agents == []  # the raw-game loop played an episode to its end
+    assert "team" in capsys.readouterr().out
