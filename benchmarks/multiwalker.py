@@ -5,7 +5,7 @@ Writes ``docs/multiwalker.md`` (+ ``docs/multiwalker.json``, curves and GIFs und
     python benchmarks/multiwalker.py collect     # 50 demonstrations of the bundled expert on multiwalker-easy (bundled)
     python benchmarks/multiwalker.py run         # expert reference + BC / MAGAIL grid, resumable; renders the doc
     python benchmarks/multiwalker.py render      # the doc from the JSON only
-    python benchmarks/multiwalker.py gifs        # the three GIFs (expert on easy, BC and MAGAIL on hard)
+    python benchmarks/multiwalker.py gifs        # the three GIFs (expert on easy, BC and MAGAIL seed 0 on hard)
 
 Protocol (``run``):
 
@@ -208,8 +208,51 @@ def score(policy, task: str, seed: int, args: argparse.Namespace):
     return result, time.time() - start
 
 
-def cmd_run(args: argparse.Namespace) -> None:
+def expert_job(task: str, args: argparse.Namespace) -> list[tuple[str, dict, Any]]:
     torch.set_num_threads(1)
+    expert = make_expert(EASY, checkpoint=args.expert)
+    start = time.time()
+    result = evaluate(expert, task, n_episodes=args.expert_episodes, seed=EVAL_SEED, n_envs=10, deterministic=True)
+    rec = record(result, time.time() - start, seed=0, method=f"expert on {task}")
+    rec["episode_failures"] = result.episode_failures.tolist()
+    rec["episode_team_returns"] = result.team_returns.tolist()
+    return [(f"expert on {task}", rec, None)]
+
+
+def cell_job(seed: int, discriminator: str, need_bc: bool, args: argparse.Namespace) -> list[tuple[str, dict, Any]]:
+    """BC (when ``need_bc``) and one MAGAIL run of a seed; models are saved under ``--models``."""
+    torch.set_num_threads(1)
+    out = []
+    demos = load_demonstrations(args.demo_file or EASY, n_episodes=args.demos)
+    model = magail_model(seed, demos, discriminator, args)
+    start = time.time()
+    nll = model.pretrain_bc()
+    bc_seconds = time.time() - start
+    args.models.mkdir(parents=True, exist_ok=True)
+    if need_bc:
+        state = torch.get_rng_state()
+        result, eval_seconds = score(model, HARD, seed, args)
+        torch.set_rng_state(state)  # the MAGAIL run trains as if BC had not been evaluated
+        rec = record(result, bc_seconds, eval_seconds=round(eval_seconds, 1), seed=seed, method="BC", bc_nll=nll)
+        out.append((f"BC/{seed}", rec, None))
+        model.save(args.models / f"bc-{seed}.zip")
+    curve = Curve(model.agent_layout.n_agents)
+    start = time.time()
+    model.learn(args.budget, callback=curve)
+    train_seconds = time.time() - start
+    result, eval_seconds = score(model, HARD, seed, args)
+    method = f"{discriminator} MAGAIL"
+    rec = record(result, train_seconds, eval_seconds=round(eval_seconds, 1), seed=seed, method=method, bc_nll=nll)
+    out.append((f"{method}/{seed}", rec, curve.rows))
+    model.save(args.models / f"{discriminator}-magail-{seed}.zip")
+    model.get_env().close()
+    return out
+
+
+def cmd_run(args: argparse.Namespace) -> None:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
     config = {
         "demos": args.demos,
         "bc_steps": args.bc_steps,
@@ -220,55 +263,23 @@ def cmd_run(args: argparse.Namespace) -> None:
         "magail_kwargs": json.loads(args.magail_kwargs),
     }
     results = Results(args.out, config)
-    demos = load_demonstrations(args.demo_file or EASY, n_episodes=args.demos)
-    expert = make_expert(EASY, checkpoint=args.expert)
-    for task in (EASY, HARD):
-        key = f"expert on {task}"
-        if not results.has(key):
-            start = time.time()
-            result = evaluate(
-                expert, task, n_episodes=args.expert_episodes, seed=EVAL_SEED, n_envs=10, deterministic=True
-            )
-            results.add(key, record(result, time.time() - start, seed=0, method=f"expert on {task}"))
-            results.data["expert_episodes"] = {
-                **results.data.get("expert_episodes", {}),
-                task: {"failures": result.episode_failures.tolist(), "returns": result.team_returns.tolist()},
-            }
-            results.add(key, results.data["runs"][key])
-            print(key, result, flush=True)
+    results.data["command"] = f"python benchmarks/multiwalker.py {args.argv}"
+    jobs = [(expert_job, (task, args)) for task in (EASY, HARD) if not results.has(f"expert on {task}")]
     for seed in args.seeds:
         for discriminator in ("centralized", "decentralized"):
-            method = f"{discriminator} MAGAIL"
-            key = f"{method}/{seed}"
-            if results.has(key):
-                continue
-            model = magail_model(seed, demos, discriminator, args)
-            start = time.time()
-            nll = model.pretrain_bc()
-            bc_seconds = time.time() - start
-            if discriminator == "centralized" and not results.has(f"BC/{seed}"):
-                state = torch.get_rng_state()
-                result, eval_seconds = score(model, HARD, seed, args)
-                torch.set_rng_state(state)
-                results.add(
-                    f"BC/{seed}",
-                    record(result, bc_seconds, eval_seconds=round(eval_seconds, 1), seed=seed, method="BC", bc_nll=nll),
+            if not results.has(f"{discriminator} MAGAIL/{seed}"):
+                need_bc = discriminator == "centralized" and not results.has(f"BC/{seed}")
+                jobs.append((cell_job, (seed, discriminator, need_bc, args)))
+    print(f"{len(jobs)} jobs on {args.jobs} processes", flush=True)
+    with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("fork")) as pool:
+        futures = [pool.submit(fn, *fn_args) for fn, fn_args in jobs]
+        for future in as_completed(futures):
+            for key, rec, curve in future.result():
+                results.add(key, rec, curve)
+                print(
+                    f"{key}: failure {rec['failure_rate']:.3f}, return {rec['team_mean']:.2f} ({rec['seconds']:.0f} s)",
+                    flush=True,
                 )
-                print(f"BC/{seed}", result, flush=True)
-            curve = Curve(model.agent_layout.n_agents)
-            start = time.time()
-            model.learn(args.budget, callback=curve)
-            train_seconds = time.time() - start
-            result, eval_seconds = score(model, HARD, seed, args)
-            results.add(
-                key,
-                record(
-                    result, train_seconds, eval_seconds=round(eval_seconds, 1), seed=seed, method=method, bc_nll=nll
-                ),
-                curve.rows,
-            )
-            print(key, result, f"({train_seconds:.0f} s)", flush=True)
-            model.get_env().close()
     cmd_render(args)
 
 
@@ -374,7 +385,8 @@ def cmd_render(args: argparse.Namespace) -> None:
         "Failure = the episode ends because a walker or the package fell (`EvaluationResult.failure_rate`); "
         "success = it did not (the walkers kept the package up until the end of the terrain or the 500-step limit).",
         "",
-        f"Generated by `python benchmarks/multiwalker.py {args.argv}` ({_describe(cfg)}); do not edit by hand. "
+        f"Generated by `{results.get('command', 'python benchmarks/multiwalker.py run')}` ({_describe(cfg)}); "
+        "do not edit by hand (`python benchmarks/multiwalker.py render` rewrites it from the JSON). "
         f"{os.cpu_count()} CPUs shared with other jobs; rendered "
         f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC.",
         "",
@@ -396,8 +408,7 @@ def cmd_render(args: argparse.Namespace) -> None:
     ]
     for task in (EASY, HARD):
         r = runs.get(f"expert on {task}")
-        ep = results.get("expert_episodes", {}).get(task)
-        if r is None or ep is None:
+        if r is None:
             continue
         lines.append(
             f"| {task} | {1 - r['failure_rate']:.1%} | {r['failure_rate']:.1%} | {r['team_mean']:.2f} +- "
@@ -510,15 +521,15 @@ def _describe(cfg: dict[str, Any]) -> str:
 def cmd_gifs(args: argparse.Namespace) -> None:
     import imageio.v2 as imageio
 
+    from sb3_magail.magail import MAGAIL
+
     ASSETS.mkdir(parents=True, exist_ok=True)
-    demos = load_demonstrations(args.demo_file or EASY, n_episodes=args.demos)
-    bc = magail_model(0, demos, "centralized", args)
-    bc.pretrain_bc()
-    clips = [("expert-easy.gif", make_expert(EASY, checkpoint=args.expert), EASY), ("bc-hard.gif", bc, HARD)]
-    if args.budget > 0:
-        magail = magail_model(0, demos, "centralized", args)
-        magail.learn(args.budget)
-        clips.append(("magail-hard.gif", magail, HARD))
+    clips = [("expert-easy.gif", make_expert(EASY, checkpoint=args.expert), EASY)]
+    for name, saved in (("bc-hard.gif", "bc-0.zip"), ("magail-hard.gif", "centralized-magail-0.zip")):
+        path = args.models / saved
+        if not path.exists():
+            raise FileNotFoundError(f"{path} is missing: `python benchmarks/multiwalker.py run` saves it")
+        clips.append((name, MAGAIL.load(path, device="cpu"), HARD))
     for name, policy, task in clips:
         venv = make_vec_env(task, n_envs=1, seed=EVAL_SEED, render_mode="rgb_array")
         obs = venv.reset()
@@ -555,6 +566,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--gif-steps", type=int, default=300)
     parser.add_argument("--gif-every", type=int, default=4, help="keep every k-th frame")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "multiwalker.json")
+    parser.add_argument("--jobs", type=int, default=1, help="run: worker processes")
+    parser.add_argument("--models", type=Path, default=ROOT / "runs" / "multiwalker", help="run: saved models")
     parser.add_argument("--demo-file", type=Path, help="demonstrations file instead of the bundled set")
     parser.add_argument("--expert", type=Path, help="PPO expert checkpoint stem instead of the bundled one")
     args = parser.parse_args(argv)

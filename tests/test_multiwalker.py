@@ -152,3 +152,30 @@ def test_ppo_expert_round_trip_uses_frozen_statistics(tmp_path):
     (tmp_path / "ckpt.npz").unlink()
     with pytest.raises(FileNotFoundError, match="ckpt.npz is missing"):
         NormalizedPPOExpert.load(stem)
+
+
+@pytest.mark.parametrize("task", ["multiwalker-easy", "multiwalker-hard"])
+def test_direct_game_steps_exactly_like_pettingzoos_path(task):
+    """The direct parallel game and PettingZoo's AEC-to-parallel path give identical observations, rewards,
+    terminations, truncations and failure flags, across resets (random torques, actions out of bounds too)."""
+    spec = get_task(task)
+    kwargs = spec.env_kwargs(max_cycles=40)
+    direct, stock = (spec.factory(direct=d, **kwargs) for d in (True, False))
+    assert type(direct).__name__ == "DirectMultiwalker" and type(stock).__name__ != "DirectMultiwalker"
+    rng = np.random.default_rng(0)
+    ends = 0
+    for episode in range(4):
+        (o1, _), (o2, _) = direct.reset(seed=episode), stock.reset(seed=episode)
+        for agent in direct.possible_agents:
+            np.testing.assert_array_equal(o1[agent], o2[agent])
+        while direct.agents:
+            scale = 1.5 if episode % 2 else 0.4  # odd episodes: out of bounds (clipped), falls
+            actions = {a: (scale * rng.standard_normal(4)).astype(np.float32) for a in direct.agents}
+            r1, r2 = direct.step(actions), stock.step(dict(actions))
+            for d1, d2 in zip(r1, r2):
+                assert set(d1) == set(d2)
+                for agent in d1:
+                    np.testing.assert_array_equal(d1[agent], d2[agent])
+            assert direct.agents == stock.agents
+        ends += 1
+    assert ends == 4

@@ -26,11 +26,18 @@ HEAVY_PACKAGE_DENSITY = 1.0
 LIGHT_PACKAGE_DENSITY = 0.5
 
 
-def multiwalker_parallel_env(hardcore: bool = False, package_density: float = HEAVY_PACKAGE_DENSITY, **kwargs: Any):
+def multiwalker_parallel_env(
+    hardcore: bool = False, package_density: float = HEAVY_PACKAGE_DENSITY, direct: bool = True, **kwargs: Any
+):
     """A PettingZoo parallel multiwalker game with configurable terrain and package density.
 
     :param hardcore: bumpy terrain (stumps, stairs, pits) instead of flat ground
     :param package_density: density of the package the walkers carry (stock: 1.0)
+    :param direct: with ``terminate_on_fall`` (the default), step the game directly instead of through
+        PettingZoo's AEC game, order-enforcing and clipping wrappers and AEC-to-parallel conversion: the same
+        observations, rewards and ends (``tests/test_multiwalker.py`` checks them step by step) at a fraction of
+        the Python overhead (``docs/performance.md``). Without ``terminate_on_fall`` walkers leave one by one
+        and the PettingZoo path is used
     :param kwargs: passed to PettingZoo's multiwalker ``raw_env`` (``n_walkers``, ``max_cycles``, ...)
     """
     require("pettingzoo.sisl", "sisl", "the multiwalker tasks")
@@ -53,8 +60,73 @@ def multiwalker_parallel_env(hardcore: bool = False, package_density: float = HE
     raw = mw.raw_env(**kwargs)
     raw.env.close()
     raw.env = _Variant(**kwargs)
+    if direct and raw.env.terminate_on_fall:
+        return _direct_env_class()(raw)
     env = wrappers.OrderEnforcingWrapper(wrappers.ClipOutOfBoundsWrapper(raw))
     return _FailureInfo(aec_to_parallel(env), raw.env)
+
+
+def _direct_env_class():
+    from pettingzoo import ParallelEnv
+
+    class DirectMultiwalker(ParallelEnv):
+        """Multiwalker as a parallel game without the AEC round trip (``terminate_on_fall`` only: every walker's
+        episode ends on the same step). ``env`` is the underlying ``MultiWalkerEnv``, as for ``raw_env``."""
+
+        def __init__(self, raw: Any):
+            self.env = raw.env
+            self.metadata = raw.metadata
+            self.render_mode = raw.render_mode
+            self.possible_agents = list(raw.possible_agents)
+            self.agents: list[str] = []
+            self.observation_spaces = dict(raw.observation_spaces)
+            self.action_spaces = dict(raw.action_spaces)
+            self.state_space = raw.state_space
+
+        def observation_space(self, agent):
+            return self.observation_spaces[agent]
+
+        def action_space(self, agent):
+            return self.action_spaces[agent]
+
+        def reset(self, seed=None, options=None):
+            if seed is not None:
+                self.env._seed(seed=seed)
+            self.env.reset()
+            self.agents = self.possible_agents[:]
+            return {a: self.env.observe(i) for i, a in enumerate(self.agents)}, {a: {} for a in self.agents}
+
+        def step(self, actions):
+            game, agents = self.env, self.agents
+            last = len(agents) - 1
+            for i, agent in enumerate(agents):
+                action = np.clip(np.asarray(actions[agent], dtype=np.float32), -1.0, 1.0)
+                game.step(action, i, i == last)
+            dones = game.last_dones
+            rewards = {a: np.float64(game.last_rewards[i]) for i, a in enumerate(agents)}
+            terms = {a: bool(dones[i]) for i, a in enumerate(agents)}
+            truncated = game.frames >= game.max_cycles
+            truncs = dict.fromkeys(agents, truncated)
+            obs = {a: game.observe(i) for i, a in enumerate(agents)}
+            ended = any(terms.values()) or truncated
+            if ended:
+                failed = any(terms.values()) and game_failed(game)
+                infos = {a: {"failure": failed} for a in agents}
+                self.agents = []
+            else:
+                infos = {a: {} for a in agents}
+            return obs, rewards, terms, truncs, infos
+
+        def render(self):
+            return self.env.render()
+
+        def state(self):
+            return self.env.state()
+
+        def close(self):
+            self.env.close()
+
+    return DirectMultiwalker
 
 
 def game_failed(game: Any) -> bool:
