@@ -179,3 +179,29 @@ def test_direct_game_steps_exactly_like_pettingzoos_path(task):
             assert direct.agents == stock.agents
         ends += 1
     assert ends == 4
+
+
+def test_bundled_expert_and_demonstrations_load_and_validate():
+    from sb3_magail.data import DemonstrationError, load_demonstrations
+    from sb3_magail.experts import make_expert
+
+    full = load_demonstrations("multiwalker-easy")
+    assert len(full) == 50
+    meta = full.metadata
+    assert meta.task_id == "multiwalker-easy" and meta.expert == "ppo-multiwalker-easy"
+    ten = load_demonstrations("multiwalker-easy", n_episodes=10, env="multiwalker-hard")  # nested, validated
+    five = load_demonstrations("multiwalker-easy", n_episodes=5)
+    assert full[:10].equals(ten) and ten[:5].equals(five)
+    for episode in ten:
+        for agent in episode.agent_ids:
+            assert episode.observations[agent].dtype == np.float32
+            assert np.abs(episode.actions[agent]).max() <= 1.0  # applied (clipped) actions
+    with pytest.raises(DemonstrationError, match="holds 50 episodes; 51 were requested"):
+        load_demonstrations("multiwalker-easy", n_episodes=51)
+    with pytest.raises(DemonstrationError, match="task 'multiwalker-easy'"):
+        load_demonstrations("multiwalker-easy", n_episodes=1, env="coop-nav")
+    # the expert keeps the package up on flat ground (a short episode; the full figures are in docs/multiwalker.md)
+    result = evaluate(
+        make_expert("multiwalker-easy"), "multiwalker-easy", n_episodes=2, n_envs=2, seed=0, deterministic=True, **SHORT
+    )
+    assert result.failure_rate == 0.0
