@@ -11,8 +11,11 @@ and each figure is the best round. A cProfile of the adapter row splits its time
 Rows:
 
 - ``stock multiwalker_v10``: ``pettingzoo.sisl.multiwalker_v10.parallel_env(n_walkers=3)``, stepped with action dicts;
-- ``task game``: ``get_task(task).make_parallel_env()``: our variant (terrain and package density settable, the
-  ``info["failure"]`` flag) through the same PettingZoo AEC-to-parallel conversion;
+- ``task game through PettingZoo's AEC path``: ``get_task(task).make_parallel_env(direct=False)``: our variant
+  (terrain and package density settable, the ``info["failure"]`` flag) through PettingZoo's AEC game, wrappers and
+  AEC-to-parallel conversion, as the stock game;
+- ``task game (direct)``: ``get_task(task).make_parallel_env()``, the default: the same game stepped directly as a
+  parallel game (identical steps, ``tests/test_multiwalker.py``), which removes the AEC round trip;
 - ``VecEnv, k games``: ``make_vec_env(task, n_envs=k)`` (our adapter, in process);
 - ``VecEnv, k games, num_cpus=2``: the same games in two subprocesses.
 
@@ -97,9 +100,9 @@ def _layer(filename: str) -> str:
     return "other"
 
 
-def profile_layers(task: str, games: int, seconds: float) -> dict[str, float]:
+def profile_layers(task: str, games: int, seconds: float, **env_kwargs) -> dict[str, float]:
     """Share of the adapter's time spent in each layer (cProfile self time grouped by source file)."""
-    venv = make_vec_env(task, n_envs=games, seed=0)
+    venv = make_vec_env(task, n_envs=games, seed=0, **env_kwargs)
     step = vec_stepper(venv)
     profiler = cProfile.Profile()
     profiler.enable()
@@ -135,7 +138,10 @@ def main(argv: list[str] | None = None) -> str:
         ),
     }
     for task in ("multiwalker-easy", "multiwalker-hard"):
-        rows[f"{task}: task game, 1 game"] = lambda t=task: parallel_stepper(get_task(t).make_parallel_env())
+        rows[f"{task}: task game through PettingZoo's AEC path, 1 game"] = lambda t=task: parallel_stepper(
+            get_task(t).make_parallel_env(direct=False)
+        )
+        rows[f"{task}: task game (direct), 1 game"] = lambda t=task: parallel_stepper(get_task(t).make_parallel_env())
         for k in (1, args.games):
             rows[f"{task}: VecEnv, {k} games"] = lambda t=task, k=k: vec_stepper(make_vec_env(t, n_envs=k, seed=0))
         rows[f"{task}: VecEnv, {args.games} games, num_cpus=2"] = lambda t=task: vec_stepper(
@@ -150,7 +156,10 @@ def main(argv: list[str] | None = None) -> str:
             for name, step in steppers.items():
                 best[name] = max(best[name], rate(step, args.seconds))
                 print(f"{name}: {best[name]:,.0f}", flush=True)
-        layers = profile_layers("multiwalker-easy", 1, args.seconds * 2)
+        layers = {
+            path: profile_layers("multiwalker-easy", 1, args.seconds * 2, direct=direct)
+            for path, direct in (("PettingZoo's AEC path", False), ("direct (default)", True))
+        }
     finally:
         if args.pause_pid:
             os.kill(args.pause_pid, signal.SIGCONT)
@@ -177,15 +186,18 @@ def main(argv: list[str] | None = None) -> str:
     ]
     for name, value in best.items():
         lines.append(f"| {name} | {value:,.0f} | {value / stock:.2f}x |")
+    names = sorted(
+        {k for sh in layers.values() for k in sh}, key=lambda k: -max(sh.get(k, 0) for sh in layers.values())
+    )
     lines += [
         "",
-        'Where the time of `make_vec_env("multiwalker-easy", n_envs=1)` goes (cProfile self time by source; '
-        "profiling inflates the Python layers):",
+        'Where the time of `make_vec_env("multiwalker-easy", n_envs=1)` goes through each path (cProfile self '
+        "time by source; profiling inflates the Python layers):",
         "",
-        "| layer | share |",
-        "| --- | ---: |",
+        "| layer | " + " | ".join(layers) + " |",
+        "| --- |" + " ---: |" * len(layers),
     ]
-    lines += [f"| {k} | {v:.0%} |" for k, v in layers.items()]
+    lines += [f"| {k} | " + " | ".join(f"{sh.get(k, 0):.0%}" for sh in layers.values()) + " |" for k in names]
     lines += ["", END]
     section = "\n".join(lines) + "\n"
     print(section)

@@ -35,3 +35,15 @@ predator-prey:
   n_timesteps: !!float 2e6
   policy: MlpPolicy
   discriminator: decentralized
+
+multiwalker-hard:
+  # the configuration of docs/multiwalker.md (python benchmarks/multiwalker.py run): imitation on bumpy ground
+  # from the bundled multiwalker-easy demonstrations; longer rollouts and a shorter critic warm-up than the
+  # particle defaults, to fit the budget of that run
+  n_envs: 8
+  n_timesteps: !!float 3e4
+  policy: MlpPolicy
+  n_steps: 25
+  vf_warmup_updates: 20
+  bc_pretrain_steps: 5000
+  demonstrations: multiwalker-easy
