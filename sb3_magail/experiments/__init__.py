@@ -1,0 +1,252 @@
+"""``sb3-magail reproduce``: the paper's experiments as one resumable grid, on a process pool or a Ray cluster.
+
+::
+
+    sb3-magail reproduce --quick                       # reduced grid, small budgets (<= 15 min on 2 cores)
+    sb3-magail reproduce --tasks coop-nav coop-comm    # the cooperative grid at the zoo budgets
+    sb3-magail reproduce --backend ray --address ray://head:10001 --out runs/full
+    sb3-magail reproduce --report-only --out runs/full # regenerate report.md and figure2.png
+
+The grid (:mod:`~sb3_magail.experiments.grid`) is tasks x expert protocols x demonstrations x methods x seeds,
+plus the expert/random references of every (task, protocol, seed) and the cross-play of the competitive tasks.
+Each cell's JSON lands under ``--out`` (:mod:`~sb3_magail.experiments.store`); a rerun skips finished cells,
+refuses cells recorded with another configuration, and reruns failed or interrupted ones. The report
+(:mod:`~sb3_magail.experiments.report`) is regenerated from the directory after every run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shlex
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from sb3_magail.experiments.backends import BACKENDS, default_jobs, expected_seconds, make_backend, run_cells
+from sb3_magail.experiments.grid import (
+    COOPERATIVE_TASKS,
+    DEMOS,
+    EXPERTS,
+    METHODS,
+    QUICK,
+    SEEDS,
+    TASKS,
+    Cell,
+    Method,
+    build_grid,
+)
+from sb3_magail.experiments.report import write_report
+from sb3_magail.experiments.store import ConfigMismatchError, ResultsDir
+
+#: measured speeds used to predict a cell's wall time before any cell of its kind has run (one core)
+DEFAULT_SPEEDS = {
+    "magail_steps_per_s": 2000.0,
+    "bc_steps_per_s": 400.0,
+    "startup_s": 8.0,
+    "eval_s": 5.0,
+    "baseline_s": {"bc": 60.0, "gail": 600.0},
+}
+
+
+def estimator(store: ResultsDir):
+    """``estimate(cell) -> seconds``: from the finished cells of the same kind, task and method in ``store`` when
+    there are some (scaled by their budgets), else from :data:`DEFAULT_SPEEDS`."""
+    seen: dict[tuple, list[tuple[float, float]]] = {}
+    for record in store.records():
+        if record.get("status") != "done":
+            continue
+        c = record["config"]
+        budget = float(c.get("hyperparams", {}).get("n_timesteps", 0) or 0)
+        seen.setdefault((c["kind"], c["task"], c.get("method")), []).append((record["wall_seconds"], budget))
+
+    def estimate(cell: Cell) -> float:
+        budget = float(cell.config.get("hyperparams", {}).get("n_timesteps", 0) or 0)
+        past = seen.get((cell.kind, cell.task, cell.method))
+        if past:
+            scaled = [s * (budget / b if b and budget else 1.0) for s, b in past]
+            return float(sum(scaled) / len(scaled))
+        d = DEFAULT_SPEEDS
+        if cell.kind != "train":
+            return d["startup_s"] + 2 * d["eval_s"]
+        hp = cell.config.get("hyperparams", {})
+        method = METHODS.get(cell.method)
+        if method is not None and method.is_magail:
+            bc = float(hp.get("bc_pretrain_steps", 10_000))
+            return d["startup_s"] + d["eval_s"] + budget / d["magail_steps_per_s"] + bc / d["bc_steps_per_s"]
+        return d["startup_s"] + d["eval_s"] + d["baseline_s"].get(method.kind if method else "", 60.0)
+
+    return estimate
+
+
+def machine() -> str:
+    cpu = platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
+
+
+def reproduce(
+    out: str | os.PathLike,
+    tasks: Sequence[str] | None = None,
+    demos: Sequence[int] | None = None,
+    methods: Sequence[str] | None = None,
+    seeds: Sequence[int] | None = None,
+    experts: Sequence[str] | None = None,
+    quick: bool = False,
+    backend: str = "local",
+    address: str | None = None,
+    jobs: int | None = None,
+    max_retries: int = 2,
+    registry: Mapping[str, Method] | None = None,
+    progress: bool = True,
+    command: str | None = None,
+    dry_run: bool = False,
+) -> dict[str, Any]:
+    """Run (or resume) a grid into ``out`` and regenerate its report.
+
+    Arguments left ``None`` take the full grid's values, or the quick grid's with ``quick``.
+
+    :return: ``{"done", "failed", "skipped", "expected_seconds", "report"}``
+    """
+    registry = dict(METHODS if registry is None else registry)
+    if quick:
+        tasks = QUICK["tasks"] if tasks is None else tasks
+        demos = QUICK["demos"] if demos is None else demos
+        seeds = QUICK["seeds"] if seeds is None else seeds
+        experts = QUICK["experts"] if experts is None else experts
+    cells = build_grid(
+        tasks=COOPERATIVE_TASKS if tasks is None else tasks,
+        demos=DEMOS if demos is None else demos,
+        methods=list(registry) if methods is None else methods,
+        seeds=SEEDS if seeds is None else seeds,
+        experts=EXPERTS if experts is None else experts,
+        quick=quick,
+        registry=registry,
+    )
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+    store = ResultsDir(out)
+    store.check(cells)
+    estimate = estimator(store)
+    todo = [c for c in cells if store.status(c.key) != "done"]
+    n_jobs = jobs or default_jobs()
+    expected = expected_seconds(todo, estimate, n_jobs)
+    print(
+        f"reproduce: {len(cells)} cells, {len(cells) - len(todo)} already finished in {store.root}; expected time of "
+        f"the other {len(todo)}: {expected / 3600:.1f} h ({expected / 60:.0f} min) on {n_jobs} worker(s)",
+        flush=True,
+    )
+    summary: dict[str, Any] = {"expected_seconds": expected, "done": 0, "failed": 0, "skipped": len(cells) - len(todo)}
+    if dry_run:
+        return summary
+    session = {
+        "command": command or "sb3_magail.experiments.reproduce(...)",
+        "started": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "cells": len(cells),
+        "backend": backend,
+        "jobs": n_jobs,
+        "machine": machine(),
+        "load_average": " ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "?",
+    }
+    for key, value in {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}.items():
+        os.environ.setdefault(key, value)
+    start = time.perf_counter()
+    try:
+        runner = make_backend(backend, store, jobs, address, registry)
+        counts = run_cells(cells, store, runner, max_retries=max_retries, estimate=estimate, progress=progress)
+        summary.update(counts)
+    finally:
+        session["seconds"] = round(time.perf_counter() - start, 1)
+        session.update({k: summary.get(k) for k in ("done", "failed")})
+        store.log_session(session)
+        summary["report"] = str(write_report(store.root))
+    return summary
+
+
+# ---------------------------------------------------------------------------------------------------------
+# command line
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The ``reproduce`` sub-command's arguments."""
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="reduced grid (one cooperative and one competitive task, "
+        "2 demonstration counts, every method, 2 seeds, small budgets)",
+    )
+    p.add_argument(
+        "--tasks",
+        nargs="+",
+        default=None,
+        help=f"task ids (default: {' '.join(COOPERATIVE_TASKS)}; all: {' '.join(TASKS)})",
+    )
+    p.add_argument("--demos", nargs="+", type=int, default=None, help=f"demonstration counts (default {DEMOS})")
+    p.add_argument("--methods", nargs="+", default=None, choices=sorted(METHODS), help="methods (default: all)")
+    p.add_argument("--seeds", nargs="+", type=int, default=None, help=f"seeds (default {SEEDS})")
+    p.add_argument(
+        "--experts",
+        nargs="+",
+        default=None,
+        choices=EXPERTS,
+        help="expert protocols of the cooperative tasks (default: both)",
+    )
+    p.add_argument(
+        "--out", default=None, help="results directory (default: reproduce-results, or reproduce-quick with --quick)"
+    )
+    p.add_argument("--backend", default="local", choices=BACKENDS, help="local process pool or Ray")
+    p.add_argument("--address", default=None, help="Ray cluster address (--backend ray; default: a local cluster)")
+    p.add_argument("--jobs", type=int, default=None, help="cells at once (default: the CPUs available)")
+    p.add_argument("--max-retries", type=int, default=2, help="reruns of a cell whose worker died")
+    p.add_argument("--dry-run", action="store_true", help="print the grid's size and expected time, run nothing")
+    p.add_argument("--report-only", action="store_true", help="only regenerate report.md and figure2.png")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run_command(args: argparse.Namespace, argv: Sequence[str] | None = None) -> int:
+    """Run the ``reproduce`` sub-command from parsed arguments."""
+    out = args.out or ("reproduce-quick" if args.quick else "reproduce-results")
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.report_only:
+        if not (Path(out) / "cells").exists():
+            raise FileNotFoundError(f"--report-only: {out} holds no results (no cells/ folder)")
+        print(write_report(out))
+        return 0
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        summary = reproduce(
+            out,
+            tasks=args.tasks,
+            demos=args.demos,
+            methods=args.methods,
+            seeds=args.seeds,
+            experts=args.experts,
+            quick=args.quick,
+            backend=args.backend,
+            address=args.address,
+            jobs=args.jobs,
+            max_retries=args.max_retries,
+            progress=not args.no_progress,
+            command="sb3-magail " + " ".join(shlex.quote(a) for a in argv),
+            dry_run=args.dry_run,
+        )
+    except ConfigMismatchError as exc:
+        print(f"sb3-magail reproduce: error: {exc}", file=sys.stderr)
+        return 2
+    if not args.dry_run:
+        print(
+            f"reproduce: {summary['done']} cells done, {summary['failed']} failed, {summary['skipped']} skipped; "
+            f"report {summary['report']}"
+        )
+    return 1 if summary.get("failed") else 0
+
+
+__all__ = ["add_arguments", "build_grid", "reproduce", "run_command", "write_report"]

@@ -1,0 +1,286 @@
+"""Running one cell: references, a training run (with its evaluation and reward recovery), or cross-play.
+
+:func:`execute` never raises for an error of the cell itself: the returned record then has ``status="failed"``
+and the traceback, so that the grid goes on. Everything a result depends on is seeded by the cell's seed, and
+torch runs on one thread, so the same cell gives the same numbers in a local worker and on a Ray worker.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import socket
+import subprocess
+import tempfile
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, METHODS, RECOVERY_SEED_OFFSET, Cell, Method
+
+#: environment keys of a zoo entry (the rest are the algorithm's keywords)
+_ENV_KEYS = ("backend", "n_envs", "n_timesteps", "policy", "env_kwargs")
+
+
+def execute(cell: Cell, inputs: dict[str, bytes] | None = None, registry: dict[str, Method] | None = None):
+    """Run a cell and return ``(record, artifacts)``.
+
+    :param cell: the cell
+    :param inputs: the artifacts of the cell's dependencies (cross-play: the two models' zip files, by key)
+    :param registry: the methods (default :data:`~sb3_magail.experiments.grid.METHODS`)
+    :return: the JSON record and ``{name: bytes}`` files to store next to it (a trained model)
+    """
+    import torch as th
+
+    th.set_num_threads(1)
+    registry = METHODS if registry is None else registry
+    start = time.perf_counter()
+    record: dict[str, Any] = {
+        "key": cell.key,
+        "config": cell.full_config(),
+        "config_hash": cell.config_hash(),
+        "versions": versions(),
+        "commit": git_commit(),
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+        "started": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
+    }
+    artifacts: dict[str, bytes] = {}
+    try:
+        if cell.kind == "reference":
+            result = run_reference(cell)
+        elif cell.kind == "train":
+            result, artifacts = run_train(cell, registry[cell.method])
+        elif cell.kind == "crossplay":
+            result = run_crossplay(cell, inputs or {}, registry)
+        else:
+            raise ValueError(f"unknown cell kind {cell.kind!r}")
+        record.update(status="done", result=result, env_steps=int(result.pop("env_steps", 0)))
+    except Exception as exc:  # the grid records the failure and goes on
+        record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
+    record["wall_seconds"] = round(time.perf_counter() - start, 2)
+    return record, artifacts
+
+
+# ---------------------------------------------------------------------------------------------------------
+# experts, demonstrations, evaluation
+def expert_policy(task: str, expert: str) -> Any:
+    """The expert of a protocol, as a policy :func:`~sb3_magail.evaluation.evaluate` accepts."""
+    from sb3_magail.experts import expert_spec, load_mack_expert, make_expert
+
+    spec = expert_spec(task)
+    if expert == spec.kind:
+        return make_expert(task, backend="batched")
+    if expert == "mack":
+        return load_mack_expert(task)
+    raise ValueError(f"task {task!r} has no {expert!r} expert (its shipped expert is {spec.kind!r})")
+
+
+def demonstrations(task: str, expert: str, n_episodes: int):
+    """The first ``n_episodes`` bundled demonstrations of the protocol's expert."""
+    from sb3_magail.data import load_demonstrations
+    from sb3_magail.experts import expert_spec
+
+    if expert == expert_spec(task).kind:
+        return load_demonstrations(task, n_episodes=n_episodes)
+    return load_demonstrations(task, n_episodes=n_episodes, expert=expert)
+
+
+def _score(result) -> dict[str, Any]:
+    return {
+        "team_mean": result.team_mean,
+        "team_std": result.team_std,
+        "per_agent": result.per_agent_mean,
+        "episodes": result.n_episodes,
+    }
+
+
+def _evaluate(policy: Any, cell: Cell) -> dict[str, Any]:
+    from sb3_magail.evaluation import evaluate
+
+    result = evaluate(
+        policy,
+        cell.task,
+        n_episodes=int(cell.config["eval_episodes"]),
+        seed=EVAL_SEED_OFFSET + cell.seed,
+        backend=cell.config.get("eval_backend", "batched"),
+    )
+    return _score(result)
+
+
+def run_reference(cell: Cell) -> dict[str, Any]:
+    """The expert's and the random policy's scores on the cell's evaluation seed."""
+    return {"expert": _evaluate(expert_policy(cell.task, cell.expert), cell), "random": _evaluate("random", cell)}
+
+
+# ---------------------------------------------------------------------------------------------------------
+# training
+def train_magail(task: str, demos, seed: int, hyperparams: dict[str, Any]):
+    """MAGAIL with a zoo entry's keywords on its own games; returns ``(model, info)`` (env steps and times)."""
+    from sb3_magail import MAGAIL
+    from sb3_magail.envs import make_vec_env
+
+    hp = dict(hyperparams)
+    env = {k: hp.pop(k) for k in _ENV_KEYS if k in hp}
+    venv = make_vec_env(
+        task,
+        n_envs=int(env.get("n_envs", 20)),
+        seed=seed,
+        backend=env.get("backend", "batched"),
+        **env.get("env_kwargs", {}),
+    )
+    model = MAGAIL(env.get("policy", "MlpPolicy"), venv, demonstrations=demos, seed=seed, **hp)
+    start = time.perf_counter()
+    model.pretrain_bc()
+    bc_seconds = time.perf_counter() - start
+    start = time.perf_counter()
+    model.learn(int(env["n_timesteps"]))
+    learn_seconds = time.perf_counter() - start
+    return model, {"env_steps": int(model.num_timesteps), "bc_seconds": bc_seconds, "learn_seconds": learn_seconds}
+
+
+def train_baseline(kind: str, task: str, demos, seed: int, hyperparams: dict[str, Any]):
+    """``sb3_magail.baselines.BC`` or ``GAIL`` with a zoo entry's keywords; returns ``(model, info)``."""
+    from sb3_magail import baselines
+
+    hp = dict(hyperparams)
+    budget = hp.pop("n_timesteps", None)
+    for key in ("policy", "backend", "n_envs", "env_kwargs"):
+        hp.pop(key, None)
+    cls = {"bc": baselines.BC, "gail": baselines.GAIL}[kind]
+    model = cls(task, demonstrations=demos, seed=seed, **hp)
+    model = model.learn() if budget is None else model.learn(int(float(budget)))
+    return model, {"env_steps": int(getattr(model, "num_timesteps", 0) or 0)}
+
+
+def _train(method: Method, task: str, demos, seed: int, hyperparams: dict[str, Any]):
+    if method.train is not None:
+        return method.train(task, demos, seed, hyperparams)
+    if method.kind == "magail":
+        return train_magail(task, demos, seed, hyperparams)
+    return train_baseline(method.kind, task, demos, seed, hyperparams)
+
+
+def run_train(cell: Cell, method: Method) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """Train, evaluate on the evaluation seed, measure reward recovery (MAGAIL), keep the model if asked."""
+    import torch as th
+
+    th.manual_seed(cell.seed)
+    np.random.seed(cell.seed)  # noqa: NPY002  (code that draws from numpy's global generator)
+    demos = demonstrations(cell.task, cell.expert, int(cell.demos))
+    start = time.perf_counter()
+    model, info = _train(method, cell.task, demos, cell.seed, dict(cell.config.get("hyperparams", {})))
+    train_seconds = time.perf_counter() - start
+    env_steps = int(info.get("env_steps", 0))
+    result = {"score": _evaluate(model, cell), "train_seconds": round(train_seconds, 2), "env_steps": env_steps}
+    for name in ("bc_seconds", "learn_seconds"):
+        if name in info:
+            result[name] = round(float(info[name]), 2)
+    learn_seconds = result.get("learn_seconds", train_seconds)
+    if env_steps and learn_seconds > 0:
+        result["steps_per_second"] = round(env_steps / learn_seconds, 1)
+    n_recovery = int(cell.config.get("recovery_episodes", 0))
+    if n_recovery and hasattr(model, "discriminator"):
+        from sb3_magail.experiments.recovery import reward_recovery
+
+        result["reward_recovery"] = reward_recovery(
+            model, cell.task, expert_policy(cell.task, cell.expert), n_recovery, RECOVERY_SEED_OFFSET + cell.seed
+        )
+    artifacts = {}
+    if cell.config.get("save_model"):
+        artifacts["model.zip"] = model_bytes(model)
+    return result, artifacts
+
+
+def model_bytes(model: Any) -> bytes:
+    """The model's ``save()`` zip, as bytes (so that a Ray worker can return it to the driver)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "model.zip"
+        try:
+            model.save(path, include_optimizer=False)
+        except TypeError:  # a model whose save() has no include_optimizer
+            model.save(path)
+        return path.read_bytes()
+
+
+def load_model(method: Method, data: bytes) -> Any:
+    """Load a model saved by :func:`model_bytes`."""
+    if method.load is not None:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "model.zip"
+            path.write_bytes(data)
+            return method.load(path)
+    if method.kind == "magail":
+        from sb3_magail import MAGAIL as cls
+    else:
+        from sb3_magail import baselines
+
+        cls = {"bc": baselines.BC, "gail": baselines.GAIL}[method.kind]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "model.zip"
+        path.write_bytes(data)
+        return cls.load(path, device="cpu")
+
+
+# ---------------------------------------------------------------------------------------------------------
+# cross-play
+def run_crossplay(cell: Cell, inputs: dict[str, bytes], registry: dict[str, Method]) -> dict[str, Any]:
+    """The paper's Table 2 cell: the BC agent against this method's adversary and this method's agent against
+    the BC adversary; the number is the agent side's mean episode return."""
+    from sb3_magail.experiments.recovery import cross_play_score
+
+    bc_key, method_key = cell.deps[0], cell.deps[-1]
+    missing = [k for k in (bc_key, method_key) if k not in inputs]
+    if missing:
+        raise FileNotFoundError(f"cross-play needs the trained models of {missing}; rerun those cells")
+    bc = load_model(registry["bc"], inputs[bc_key])
+    other = load_model(registry[cell.method], inputs[method_key])
+    kw = {"n_episodes": int(cell.config["eval_episodes"]), "seed": EVAL_SEED_OFFSET + cell.seed}
+    return {
+        "bc_agent_vs_method_adversary": cross_play_score(bc, other, cell.task, **kw),
+        "method_agent_vs_bc_adversary": cross_play_score(other, bc, cell.task, **kw),
+    }
+
+
+# ---------------------------------------------------------------------------------------------------------
+# provenance
+def versions() -> dict[str, str]:
+    import stable_baselines3
+    import torch
+
+    import sb3_magail
+
+    return {
+        "sb3_magail": sb3_magail.__version__,
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+    }
+
+
+_COMMIT: str | None = None
+
+
+def git_commit() -> str:
+    """The commit of the checkout the package was imported from (``+dirty`` when ``sb3_magail/`` differs)."""
+    global _COMMIT
+    if _COMMIT is None:
+        root = Path(__file__).resolve().parents[2]
+        try:
+
+            def git(*args: str) -> str:
+                return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=10).stdout
+
+            head = git("rev-parse", "--short", "HEAD").strip()
+            dirty = git("status", "--porcelain", "--untracked-files=no", "--", "sb3_magail").strip()
+            _COMMIT = (head or "unknown") + ("+dirty" if head and dirty else "")
+        except (OSError, subprocess.SubprocessError):
+            _COMMIT = "unknown"
+    return _COMMIT
+
+
+__all__ = ["demonstrations", "execute", "expert_policy", "train_baseline", "train_magail"]

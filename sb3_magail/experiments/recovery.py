@@ -1,0 +1,150 @@
+"""Reward recovery (MA-AIRL's metric) and cross-play scores of trained models.
+
+Reward recovery: how well MAGAIL's learned per-agent reward (the discriminator's reward to the generator,
+``model.discriminator.reward(samples, model.reward_transform)``, the reward the generator was trained on) tracks
+each agent's true reward. On held-out rollouts of the expert and of the trained policy (fresh initial states:
+seed ``RECOVERY_SEED_OFFSET + seed``, not the demonstrations'), it gives per agent the Pearson and the Spearman
+correlation between learned and true reward over every step (``step``) and between learned and true episode
+returns (``episode``, MA-AIRL's table), and their mean over agents.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def _rollouts(policy: Any, task: str, n_episodes: int, seed: int, n_envs: int = 10):
+    """(obs, actions, true rewards) of ``n_episodes`` complete fixed-length episodes, slot form per step:
+    arrays of shape (steps, n_slots, ...), with the episode index of every (step, game)."""
+    from sb3_magail.envs import get_agent_layout, make_vec_env
+    from sb3_magail.evaluation import as_policy_fn
+
+    n_envs = min(n_envs, n_episodes)
+    rounds = -(-n_episodes // n_envs)
+    venv = make_vec_env(task, n_envs=n_envs, seed=seed, backend="batched")
+    try:
+        layout = get_agent_layout(venv)
+        act = as_policy_fn(policy, layout, deterministic=False, seed=seed)
+        obs = venv.reset()
+        all_obs, all_actions, all_rewards, episode_ids = [], [], [], []
+        episode = np.arange(n_envs)
+        done_rounds = 0
+        while done_rounds < rounds:
+            actions = np.asarray(act(obs))
+            next_obs, rewards, dones, _ = venv.step(actions)
+            all_obs.append(obs)
+            all_actions.append(actions)
+            all_rewards.append(np.asarray(rewards, dtype=np.float64))
+            episode_ids.append(episode.copy())
+            game_done = np.asarray(dones).reshape(n_envs, layout.n_agents).all(axis=1)
+            if game_done.any():
+                if not game_done.all():
+                    raise ValueError(f"reward recovery needs fixed-length episodes; {task!r} games ended apart")
+                done_rounds += 1
+                episode = episode + n_envs
+            obs = next_obs
+        return layout, np.stack(all_obs), np.stack(all_actions), np.stack(all_rewards), np.stack(episode_ids)
+    finally:
+        venv.close()
+
+
+def _correlations(learned: np.ndarray, true: np.ndarray) -> dict[str, float | None]:
+    from scipy import stats
+
+    if learned.size < 3 or np.ptp(learned) == 0 or np.ptp(true) == 0:
+        return {"pearson": None, "spearman": None, "n": int(learned.size)}
+    return {
+        "pearson": float(stats.pearsonr(learned, true)[0]),
+        "spearman": float(stats.spearmanr(learned, true)[0]),
+        "n": int(learned.size),
+    }
+
+
+def _mean(values: list[float | None]) -> float | None:
+    kept = [v for v in values if v is not None]
+    return float(np.mean(kept)) if kept else None
+
+
+def learned_rewards(model: Any, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """The model's per-slot generator reward of every (step, slot): shape (steps, n_slots)."""
+    import torch as th
+
+    from sb3_magail.magail.discriminators import JointSamples
+
+    steps, n_slots = obs.shape[:2]
+    samples = JointSamples(
+        th.as_tensor(obs.reshape(steps * n_slots, -1), dtype=th.float32),
+        th.as_tensor(actions.reshape(steps * n_slots, *actions.shape[2:])),
+    )
+    return model.discriminator.reward(samples, model.reward_transform).cpu().numpy().reshape(steps, n_slots)
+
+
+def reward_recovery(model: Any, task: str, expert: Any, n_episodes: int, seed: int) -> dict[str, Any]:
+    """Correlations between a MAGAIL model's learned rewards and the true rewards (module docstring).
+
+    :param model: a trained :class:`~sb3_magail.MAGAIL`
+    :param task: its task id
+    :param expert: the expert policy whose held-out rollouts are scored
+    :param n_episodes: episodes per source (expert, policy)
+    :param seed: environment seed of the held-out rollouts
+    :return: ``{source: {"step"|"episode": {"pearson", "spearman", "per_agent": {...}}}}``
+    """
+    out: dict[str, Any] = {"episodes": n_episodes, "seed": seed, "transform": model.reward_transform}
+    for source, policy in (("expert", expert), ("policy", model)):
+        layout, obs, actions, true, episode_ids = _rollouts(policy, task, n_episodes, seed)
+        learned = learned_rewards(model, obs, actions)
+        n_agents = layout.n_agents
+        per_level: dict[str, Any] = {}
+        for level in ("step", "episode"):
+            per_agent = {}
+            for i, agent in enumerate(layout.agent_ids):
+                r_hat, r = learned[:, i::n_agents], true[:, i::n_agents]  # (steps, n_games)
+                if level == "episode":
+                    ids = episode_ids.reshape(-1)
+                    r_hat = np.bincount(ids, weights=r_hat.reshape(-1))
+                    r = np.bincount(ids, weights=r.reshape(-1))
+                per_agent[agent] = _correlations(r_hat.reshape(-1), r.reshape(-1))
+            per_level[level] = {
+                "pearson": _mean([c["pearson"] for c in per_agent.values()]),
+                "spearman": _mean([c["spearman"] for c in per_agent.values()]),
+                "per_agent": per_agent,
+            }
+        out[source] = per_level
+    return out
+
+
+def agent_side(task: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(agent-side roles, adversary-side roles) of a two-sided task: the paper's "agent" is the side of the good
+    agents (mpe2's ``agent_*``: keep-away's agent, predator-prey's prey), the other side is the adversary."""
+    from sb3_magail.envs import get_task
+
+    spec = get_task(task)
+    if spec.sides is None or len(spec.sides) != 2:
+        raise ValueError(f"cross-play needs a two-sided task; {task!r} has sides {spec.sides}")
+    good = {role for agent, role in spec.roles.items() if agent.startswith("agent")}
+    first, second = spec.sides
+    return (second, first) if good <= set(second) else (first, second)
+
+
+def cross_play_score(agent_model: Any, adversary_model: Any, task: str, n_episodes: int, seed: int) -> dict[str, Any]:
+    """The agent side's mean episode return when ``agent_model`` plays the agent side and ``adversary_model``
+    the adversary side (stochastic actions, batched backend)."""
+    from sb3_magail.evaluation import evaluate
+
+    agent_roles, adversary_roles = agent_side(task)
+    policies = {role: agent_model for role in agent_roles} | {role: adversary_model for role in adversary_roles}
+    result = evaluate(policies, task, n_episodes=n_episodes, seed=seed, backend="batched")
+    from sb3_magail.envs import get_task
+
+    roles = get_task(task).roles
+    agents = [a for a in result.agent_ids if roles.get(a, a) in agent_roles]
+    per_agent = result.per_agent_mean
+    returns = result.episode_returns[:, [result.agent_ids.index(a) for a in agents]].mean(axis=1)
+    return {
+        "agent_return": float(returns.mean()),
+        "agent_return_std": float(returns.std()),
+        "per_agent": per_agent,
+        "episodes": result.n_episodes,
+    }

@@ -1,0 +1,440 @@
+"""The report of a results directory: Figure 2, the cooperative table, Table 2's cross-play, paired statistics and
+reward recovery, generated from the cell records alone (``report.md`` and ``figure2.png`` in the directory).
+
+Statistics: a cell's normalized score uses the expert and random references measured on its own evaluation seed.
+Mean +- std are over seeds (sample std, ``ddof=1``). "MAGAIL - BC" is the per-seed paired difference of normalized
+scores (same seed, same demonstrations, same evaluation states) with its 95% t-interval; the words "above" and
+"met" appear only when that interval excludes zero (above) or the shortfall (met: the interval of our normalized
+score lies entirely at or above the paper's value).
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_magail.experiments import paper
+from sb3_magail.experiments.grid import METHODS, is_competitive
+from sb3_magail.experiments.store import ResultsDir
+
+FIGURE = "figure2.png"
+REPORT = "report.md"
+_ORDER = ("bc", "gail", "centralized", "decentralized", "zero-sum")
+
+
+def _rank(method: str) -> tuple[int, str]:
+    return (_ORDER.index(method) if method in _ORDER else len(_ORDER), method)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# statistics
+def mean_interval(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
+    """(mean, low, high): the mean and its two-sided t-interval (``nan`` bounds for fewer than 2 values)."""
+    from scipy import stats
+
+    x = np.asarray(values, dtype=float)
+    mean = float(x.mean())
+    if x.size < 2:
+        return mean, float("nan"), float("nan")
+    half = float(stats.t.ppf(0.5 + confidence / 2, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
+    return mean, mean - half, mean + half
+
+
+def paired(a: Sequence[float], b: Sequence[float]) -> dict[str, float]:
+    """Paired difference ``a - b`` over seeds with its 95% interval."""
+    mean, low, high = mean_interval(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
+    return {"mean": mean, "low": low, "high": high, "n": len(a)}
+
+
+def above_verdict(low: float, high: float) -> str:
+    if not np.isfinite(low):
+        return "too few seeds"
+    if low > 0:
+        return "above"
+    if high < 0:
+        return "below"
+    return "not distinguishable"
+
+
+def met_verdict(low: float, high: float, target: float) -> str:
+    if not np.isfinite(low):
+        return "too few seeds"
+    if low >= target:
+        return "met"
+    if high < target:
+        return "not met"
+    return "not distinguishable"
+
+
+# ---------------------------------------------------------------------------------------------------------
+# collecting the records
+class Results:
+    """The records of a results directory, indexed for the report."""
+
+    def __init__(self, store: ResultsDir):
+        self.store = store
+        self.refs: dict[tuple[str, str, int], dict[str, Any]] = {}
+        self.train: dict[tuple[str, str, int, str], dict[int, dict[str, Any]]] = defaultdict(dict)
+        self.plays: dict[tuple[str, str, int, str], dict[int, dict[str, Any]]] = defaultdict(dict)
+        self.failed: list[dict[str, Any]] = []
+        self.records: list[dict[str, Any]] = []
+        for record in store.records():
+            self.records.append(record)
+            if record.get("status") != "done":
+                self.failed.append(record)
+                continue
+            c = record["config"]
+            if c["kind"] == "reference":
+                self.refs[(c["task"], c["expert"], c["seed"])] = record["result"]
+            elif c["kind"] == "train":
+                self.train[(c["task"], c["expert"], c["demos"], c["method"])][c["seed"]] = record
+            elif c["kind"] == "crossplay":
+                self.plays[(c["task"], c["expert"], c["demos"], c["method"])][c["seed"]] = record
+
+    def normalized(self, task: str, expert: str, seed: int, score: float) -> float | None:
+        from sb3_magail.evaluation import normalized_score
+
+        ref = self.refs.get((task, expert, seed))
+        if ref is None:
+            return None
+        return normalized_score(score, ref["random"]["team_mean"], ref["expert"]["team_mean"])
+
+    def per_seed(self, key: tuple[str, str, int, str]) -> dict[int, tuple[float, float | None]]:
+        """seed -> (team score, normalized score) of a (task, expert, demos, method)."""
+        task, expert = key[0], key[1]
+        out = {}
+        for seed, record in sorted(self.train.get(key, {}).items()):
+            score = record["result"]["score"]["team_mean"]
+            out[seed] = (score, self.normalized(task, expert, seed, score))
+        return out
+
+    def keys(self, competitive: bool) -> list[tuple[str, str, int, str]]:
+        def order(k):
+            return (k[0], k[1], k[2], _rank(k[3]))
+
+        return sorted((k for k in self.train if is_competitive(k[0]) == competitive), key=order)
+
+
+def _label(method: str) -> str:
+    return METHODS[method].label if method in METHODS else method
+
+
+def _pm(values: Sequence[float], digits: int = 3) -> str:
+    values = [v for v in values if v is not None]
+    if not values:
+        return "-"
+    if len(values) == 1:
+        return f"{values[0]:.{digits}f}"
+    return f"{np.mean(values):.{digits}f} +- {np.std(values, ddof=1):.{digits}f}"
+
+
+def _num(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def _interval(stat: dict[str, float], digits: int = 3) -> str:
+    if not np.isfinite(stat["low"]):
+        return f"{stat['mean']:+.{digits}f}"
+    return f"{stat['mean']:+.{digits}f} [{stat['low']:+.{digits}f}, {stat['high']:+.{digits}f}]"
+
+
+# ---------------------------------------------------------------------------------------------------------
+# figure
+def figure(results: Results, path: Path) -> bool:
+    """Figure 2: normalized score against demonstrations, a line per method, error bars over seeds (std), the
+    paper's values dashed. One panel per (expert protocol, cooperative task). Returns whether it was drawn."""
+    panels = sorted({(k[1], k[0]) for k in results.keys(competitive=False)})
+    if not panels:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    experts = sorted({e for e, _ in panels})
+    tasks = sorted({t for _, t in panels})
+    fig, axes = plt.subplots(len(experts), len(tasks), figsize=(5 * len(tasks), 3.6 * len(experts)), squeeze=False)
+    colors = {m: f"C{i}" for i, m in enumerate(_ORDER)}
+    for r, expert in enumerate(experts):
+        for c, task in enumerate(tasks):
+            ax = axes[r][c]
+            methods = sorted({k[3] for k in results.train if k[0] == task and k[1] == expert}, key=_rank)
+            for method in methods:
+                xs, ys, es = [], [], []
+                for key in sorted(k for k in results.train if k[:2] == (task, expert) and k[3] == method):
+                    norms = [n for _, n in results.per_seed(key).values() if n is not None]
+                    if norms:
+                        xs.append(key[2])
+                        ys.append(np.mean(norms))
+                        es.append(np.std(norms, ddof=1) if len(norms) > 1 else 0.0)
+                if xs:
+                    ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3, color=colors.get(method), label=_label(method))
+                ref = paper.NORMALIZED.get(task, {}).get(method)
+                if ref:
+                    px = sorted(ref)
+                    ax.plot(px, [ref[x] for x in px], "--", color=colors.get(method), alpha=0.6)
+            ax.set_title(f"{task}, {expert} expert")
+            ax.set_xlabel("demonstrations")
+            ax.set_ylabel("normalized score")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle("Figure 2 reproduced: solid = ours (mean +- std over seeds), dashed = the paper", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+# ---------------------------------------------------------------------------------------------------------
+# tables
+def cooperative_table(results: Results) -> list[str]:
+    keys = results.keys(competitive=False)
+    if not keys:
+        return []
+    lines = [
+        "| task | expert | demos | method | seeds | team score | normalized | paper | vs paper (95% interval) |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for key in keys:
+        task, expert, demos, method = key
+        seeds = results.per_seed(key)
+        scores = [s for s, _ in seeds.values()]
+        norms = [n for _, n in seeds.values() if n is not None]
+        target = paper.NORMALIZED.get(task, {}).get(method, {}).get(demos)
+        verdict = "-"
+        if target is not None and norms:
+            _, low, high = mean_interval(norms)
+            verdict = f"{met_verdict(low, high, target)}" + (f" ([{low:.3f}, {high:.3f}])" if np.isfinite(low) else "")
+        lines.append(
+            f"| {task} | {expert} | {demos} | {_label(method)} | {len(seeds)} | {_pm(scores, 2)} | {_pm(norms)} | "
+            f"{'-' if target is None else f'{target:.2f}'} | {verdict} |"
+        )
+    return lines
+
+
+def references_table(results: Results) -> list[str]:
+    if not results.refs:
+        return []
+    grouped: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for (task, expert, _), ref in sorted(results.refs.items()):
+        grouped[(task, expert)].append(ref)
+    lines = ["| task | expert | seeds | expert team score | random team score |", "| --- | --- | ---: | ---: | ---: |"]
+    for (task, expert), refs in grouped.items():
+        lines.append(
+            f"| {task} | {expert} | {len(refs)} | {_pm([r['expert']['team_mean'] for r in refs], 2)} | "
+            f"{_pm([r['random']['team_mean'] for r in refs], 2)} |"
+        )
+    return lines
+
+
+def paired_table(results: Results) -> list[str]:
+    rows = []
+    for key in results.keys(competitive=False):
+        task, expert, demos, method = key
+        if method in ("bc",) or not METHODS.get(method, METHODS["centralized"]).is_magail:
+            continue
+        bc = results.per_seed((task, expert, demos, "bc"))
+        ours = results.per_seed(key)
+        seeds = sorted(s for s in ours if s in bc and ours[s][1] is not None and bc[s][1] is not None)
+        if not seeds:
+            continue
+        stat = paired([ours[s][1] for s in seeds], [bc[s][1] for s in seeds])
+        rows.append(
+            f"| {task} | {expert} | {demos} | {_label(method)} - BC | {len(seeds)} | {_interval(stat)} | "
+            f"{above_verdict(stat['low'], stat['high'])} |"
+        )
+    if not rows:
+        return []
+    return [
+        "| task | expert | demos | difference | paired seeds | mean [95% interval] | verdict |",
+        "| --- | --- | ---: | --- | ---: | --- | --- |",
+        *rows,
+    ]
+
+
+def _agent_return(task: str, per_agent: dict[str, float]) -> float:
+    from sb3_magail.envs import get_task
+    from sb3_magail.experiments.recovery import agent_side
+
+    roles = get_task(task).roles
+    agent_roles = agent_side(task)[0]
+    values = [v for a, v in per_agent.items() if roles.get(a, a) in agent_roles]
+    return float(np.mean(values))
+
+
+def crossplay_table(results: Results) -> list[str]:
+    if not results.plays:
+        return []
+    lines = [
+        "| task | demos | method | seeds | BC agent vs method's adversary | paper | method's agent vs BC adversary | "
+        "paper | agent - BC agent (95% interval) |",
+        "| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
+    keys = sorted(results.plays, key=lambda k: (k[0], k[1], k[2], _rank(k[3])))
+    for key in keys:
+        task, expert, demos, method = key
+        plays = results.plays[key]
+        a = [r["result"]["bc_agent_vs_method_adversary"]["agent_return"] for r in plays.values()]
+        b = [r["result"]["method_agent_vs_bc_adversary"]["agent_return"] for r in plays.values()]
+        ref = paper.CROSS_PLAY.get(task, {}).get(method, (None, None))
+        diff = "-"
+        base = results.plays.get((task, expert, demos, "bc"), {})
+        seeds = sorted(s for s in plays if s in base)
+        if method != "bc" and seeds:
+            stat = paired(
+                [plays[s]["result"]["method_agent_vs_bc_adversary"]["agent_return"] for s in seeds],
+                [base[s]["result"]["method_agent_vs_bc_adversary"]["agent_return"] for s in seeds],
+            )
+            diff = f"{_interval(stat, 2)}: {above_verdict(stat['low'], stat['high'])}"
+        lines.append(
+            f"| {task} | {demos} | {_label(method)} | {len(plays)} | {_pm(a, 2)} | "
+            f"{_num(ref[0])} | {_pm(b, 2)} | {_num(ref[1])} | {diff} |"
+        )
+    refs = sorted({(t, e) for t, e, _ in results.refs if is_competitive(t)})
+    for task, expert in refs:
+        seeds = [s for t, e, s in results.refs if (t, e) == (task, expert)]
+        ex = [_agent_return(task, results.refs[(task, expert, s)]["expert"]["per_agent"]) for s in seeds]
+        rn = [_agent_return(task, results.refs[(task, expert, s)]["random"]["per_agent"]) for s in seeds]
+        lines.append(f"| {task} | - | expert vs expert | {len(seeds)} | {_pm(ex, 2)} | - | - | - | - |")
+        lines.append(f"| {task} | - | random vs random | {len(seeds)} | {_pm(rn, 2)} | - | - | - | - |")
+    return lines
+
+
+def recovery_table(results: Results) -> list[str]:
+    rows = []
+    for competitive in (False, True):
+        for key in results.keys(competitive):
+            recs = [r["result"].get("reward_recovery") for r in results.train[key].values()]
+            recs = [r for r in recs if r]
+            if not recs:
+                continue
+            cells = []
+            for source in ("expert", "policy"):
+                for stat in ("pearson", "spearman"):
+                    cells.append(_pm([r[source]["episode"][stat] for r in recs], 2))
+                cells.append(_pm([r[source]["step"]["pearson"] for r in recs], 2))
+            task, expert, demos, method = key
+            rows.append(f"| {task} | {expert} | {demos} | {_label(method)} | {len(recs)} | " + " | ".join(cells) + " |")
+    if not rows:
+        return []
+    return [
+        "| task | expert | demos | method | seeds | expert: episode Pearson | Spearman | step Pearson | "
+        "policy: episode Pearson | Spearman | step Pearson |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        *rows,
+    ]
+
+
+def timing_table(results: Results) -> list[str]:
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for record in results.records:
+        if record.get("status") == "done" and record["config"]["kind"] == "train":
+            groups[(record["config"]["task"], record["config"]["method"])].append(record)
+    if not groups:
+        return []
+    lines = [
+        "| task | method | cells | wall time per cell | env steps per cell | env steps/s (training) |",
+        "| --- | --- | ---: | ---: | ---: | ---: |",
+    ]
+    for (task, method), recs in sorted(groups.items()):
+        sps = [r["result"].get("steps_per_second") for r in recs if r["result"].get("steps_per_second")]
+        lines.append(
+            f"| {task} | {_label(method)} | {len(recs)} | {np.mean([r['wall_seconds'] for r in recs]):.0f} s | "
+            f"{np.mean([r.get('env_steps', 0) for r in recs]):,.0f} | {f'{np.mean(sps):,.0f}' if sps else '-'} |"
+        )
+    return lines
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the page
+def render(store: ResultsDir, figure_link: str | None = None, title: str | None = None) -> str:
+    """The markdown report of a results directory (the figure is written next to the records)."""
+    results = Results(store)
+    drawn = figure(results, store.root / FIGURE)
+    sessions = store.sessions()
+    done = sum(1 for r in results.records if r.get("status") == "done")
+    planned = max((s.get("cells", 0) for s in sessions), default=len(results.records))
+    commits = sorted({r.get("commit", "?") for r in results.records})
+    lines = [
+        f"# {title or 'Reproduction of the paper: ' + store.root.name}",
+        "",
+        "Generated from the cell records of this directory by `sb3-magail reproduce --report-only --out "
+        f"{store.root}`; do not edit by hand.",
+        "",
+        f"- cells finished: {done} of {planned} planned; {len(results.failed)} failed"
+        + (" (listed at the end)" if results.failed else ""),
+        "- commands: " + "; ".join(f"`{s.get('command', '?')}` ({s.get('started', '?')})" for s in sessions[-5:]),
+        f"- code: commit(s) {', '.join(commits) or '-'}; machine {(sessions or [{}])[-1].get('machine', '?')}",
+        "- normalized score: `(R - R_random) / (R_expert - R_random)`, with the expert and the random policy measured "
+        "on each cell's own evaluation seed in the same grid; team score: mean over agents of per-agent episode "
+        "return on the true reward; mean +- std over seeds (sample std); 95% intervals are t-intervals over seeds",
+        "",
+    ]
+    if drawn:
+        link = figure_link or FIGURE
+        lines += ["## Figure 2", "", f"![Figure 2]({link})", ""]
+    sections = [
+        ("Cooperative tasks", cooperative_table(results), _coop_note()),
+        ("MAGAIL - BC, paired over seeds (normalized score)", paired_table(results), []),
+        ("References (expert and random, measured in this grid)", references_table(results), []),
+        ("Table 2: competitive cross-play (agent side's episode return)", crossplay_table(results), _play_note()),
+        ("Reward recovery (learned vs true reward, held-out rollouts)", recovery_table(results), _recovery_note()),
+        ("Time", timing_table(results), []),
+    ]
+    for heading, table, note in sections:
+        if table:
+            lines += [f"## {heading}", "", *table, "", *note]
+    if results.failed:
+        lines += ["## Failed cells", "", "| cell | error |", "| --- | --- |"]
+        for record in results.failed:
+            error = str(record.get("error", "?")).splitlines()[0][:300].replace("|", "\\|")
+            lines.append(f"| {record['key']} | {error} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _coop_note() -> list[str]:
+    return [
+        'Paper: the normalized score from its tables. "vs paper": met when the 95% interval of our mean lies at or',
+        "above the paper's value, not met when it lies below, otherwise not distinguishable.",
+        "",
+    ]
+
+
+def _play_note() -> list[str]:
+    return [
+        "Each row: the agent side's mean episode return (keep-away's agent, predator-prey's prey), mean +- std over",
+        "seeds. The last column is the paired difference, over seeds, between this method's agent and the BC agent,",
+        "both against the BC adversary. The paper's environment fork differs from mpe2, so compare directions and",
+        "orderings, not raw values.",
+        "",
+    ]
+
+
+def _recovery_note() -> list[str]:
+    return [
+        "Correlation between the discriminator's reward to the generator and the true reward, per agent then averaged",
+        "over agents: over episode returns (Pearson, Spearman) and over steps (Pearson), on held-out episodes of the",
+        "expert and of the trained policy. MA-AIRL (Yu et al. 2019) reports this metric for MAGAIL and MA-AIRL.",
+        "",
+    ]
+
+
+def write_report(root: str | os.PathLike) -> Path:
+    """Regenerate ``report.md`` (and ``figure2.png``) in a results directory; returns the report's path."""
+    store = ResultsDir(root)
+    path = store.root / REPORT
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(render(store) + "\n")
+    return path
+
+
+def utc_now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")

@@ -1,0 +1,322 @@
+"""The reproduction harness (``sb3-magail reproduce``): resumable cells, failures, backends, the report."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from sb3_magail.experiments import build_grid, reproduce, write_report
+from sb3_magail.experiments.backends import LocalBackend, ray_runtime_env, run_cells
+from sb3_magail.experiments.cells import train_magail
+from sb3_magail.experiments.grid import METHODS, Cell, Method
+from sb3_magail.experiments.report import Results, paired, render
+from sb3_magail.experiments.store import ConfigMismatchError, ResultsDir
+
+MARKER = "SB3_MAGAIL_TEST_MARKER"
+
+
+# ---------------------------------------------------------------------------------------------------------
+# toy methods (module level: the local backend's spawned workers import them by reference)
+class ToyModel:
+    """Acts uniformly at random from its own seeded generator (so its score depends on the seed only)."""
+
+    def __init__(self, seed: int):
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, obs, deterministic=False):
+        return self.rng.integers(0, 2, size=len(obs)), None
+
+    def save(self, path, include_optimizer=False):
+        Path(path).write_text(json.dumps({"seed": self.seed}))
+
+
+def toy_load(path):
+    return ToyModel(json.loads(Path(path).read_text())["seed"])
+
+
+def toy_train(task, demos, seed, hyperparams):
+    return ToyModel(seed), {"env_steps": 7}
+
+
+def boom_train(task, demos, seed, hyperparams):
+    raise RuntimeError("boom: this method always fails")
+
+
+def dies_once_train(task, demos, seed, hyperparams):
+    """Kills its own worker process the first time (a marker file remembers), then trains like ``toy_train``."""
+    marker = Path(os.environ[MARKER])
+    if not marker.exists():
+        marker.write_text("killed once")
+        os.kill(os.getpid(), signal.SIGKILL)
+    return toy_train(task, demos, seed, hyperparams)
+
+
+def tiny_magail_train(task, demos, seed, hyperparams):
+    return train_magail(task, demos, seed, {**hyperparams, "n_timesteps": 400, "bc_pretrain_steps": 20})
+
+
+TOY = {
+    "bc": Method("bc", "BC", "bc", train=toy_train, load=toy_load),
+    "boom": Method("boom", "Boom", "gail", train=boom_train, load=toy_load),
+    "dies": Method("dies", "Dies once", "gail", train=dies_once_train, load=toy_load),
+    "centralized": Method("centralized", "Centralized MAGAIL", "magail", "centralized", train=tiny_magail_train),
+}
+
+
+def run(out, methods, tasks=("coop-comm",), registry=TOY, **kw):
+    kw.setdefault("progress", False)
+    kw.setdefault("jobs", 2)
+    return reproduce(
+        out,
+        tasks=list(tasks),
+        demos=[100],
+        seeds=[0],
+        methods=methods,
+        experts=["analytic"],
+        quick=True,
+        registry=registry,
+        **kw,
+    )
+
+
+def records(out) -> dict[str, dict]:
+    return {r["key"]: r for r in ResultsDir(out).records()}
+
+
+# ---------------------------------------------------------------------------------------------------------
+def test_grid_shape():
+    cells = build_grid(
+        tasks=["coop-nav", "keep-away"], demos=[100, 200], methods=list(METHODS), seeds=[0, 1], experts=["analytic"]
+    )
+    kinds = {k: [c for c in cells if c.kind == k] for k in ("reference", "train", "crossplay")}
+    # references: (coop-nav analytic, keep-away mack) x 2 seeds; zero-sum only on the competitive task
+    assert len(kinds["reference"]) == 4
+    assert len(kinds["train"]) == 2 * 2 * 4 + 2 * 2 * 5
+    assert not [c for c in kinds["train"] if c.task == "coop-nav" and c.method == "zero-sum"]
+    # cross-play at 200 demonstrations only, each cell needing the BC model and its own method's model
+    assert {c.demos for c in kinds["crossplay"]} == {200} and len(kinds["crossplay"]) == 5 * 2
+    play = next(c for c in kinds["crossplay"] if c.method == "gail" and c.seed == 1)
+    assert play.deps == ("train/keep-away/mack/200-demos/bc/seed-1", "train/keep-away/mack/200-demos/gail/seed-1")
+    # budgets come from zoo_configs/magail.yml
+    from sb3_magail.training import load_hyperparams
+
+    nav = next(c for c in kinds["train"] if c.task == "coop-nav" and c.method == "centralized")
+    assert nav.config["hyperparams"]["n_timesteps"] == int(float(load_hyperparams("magail", "coop-nav")["n_timesteps"]))
+    with pytest.raises(ValueError, match="unknown methods"):
+        build_grid(methods=["bc", "dagger"])
+    with pytest.raises(ValueError, match="1..400"):
+        build_grid(demos=[500])
+
+
+def test_failing_cell_is_recorded_and_the_grid_goes_on(tmp_path):
+    out = tmp_path / "grid"
+    summary = run(out, ["bc", "boom"], tasks=("coop-comm", "keep-away"))
+    recs = records(out)
+    boom = recs["train/coop-comm/analytic/100-demos/boom/seed-0"]
+    assert boom["status"] == "failed" and "boom: this method always fails" in boom["error"]
+    assert "RuntimeError" in boom["traceback"]
+    assert recs["train/coop-comm/analytic/100-demos/bc/seed-0"]["status"] == "done"
+    assert recs["reference/keep-away/mack/seed-0"]["status"] == "done"
+    # keep-away at 100 demonstrations: cross-play needs 200 unless the grid has no 200 (then every count)
+    play_bc = recs["crossplay/keep-away/mack/100-demos/bc/seed-0"]
+    assert play_bc["status"] == "done"
+    assert "a cell it needs did not finish" in recs["crossplay/keep-away/mack/100-demos/boom/seed-0"]["error"]
+    assert summary["failed"] == 3 and summary["done"] == len(recs) - 3  # 2 trainings + 1 cross-play
+    report = (out / "report.md").read_text()
+    assert "## Failed cells" in report and "boom: this method always fails" in report
+    # a rerun retries the failed cells only (still failing) and keeps the finished ones
+    done_before = {k: r["started"] for k, r in recs.items() if r["status"] == "done"}
+    again = run(out, ["bc", "boom"], tasks=("coop-comm", "keep-away"))
+    assert again["skipped"] == len(done_before) and again["failed"] == 3
+    assert {k: r["started"] for k, r in records(out).items() if r["status"] == "done"} == done_before
+
+
+def test_killed_cell_is_rerun_and_finished_cells_are_kept(tmp_path, monkeypatch):
+    out = tmp_path / "grid"
+    monkeypatch.setenv(MARKER, str(tmp_path / "marker"))
+    # no retry: the killed cell is recorded as failed, its neighbour finishes
+    summary = run(out, ["bc", "dies"], max_retries=0)
+    recs = records(out)
+    killed = recs["train/coop-comm/analytic/100-demos/dies/seed-0"]
+    assert killed["status"] == "failed" and "died" in killed["error"] and "-9" in killed["error"]
+    assert recs["train/coop-comm/analytic/100-demos/bc/seed-0"]["status"] == "done"
+    assert summary["failed"] == 1
+    kept = {k: r["started"] for k, r in recs.items() if r["status"] == "done"}
+    # the rerun resumes: only the killed cell runs again, and now finishes
+    summary = run(out, ["bc", "dies"], max_retries=0)
+    recs = records(out)
+    assert summary == {**summary, "done": 1, "failed": 0, "skipped": len(kept)}
+    assert recs["train/coop-comm/analytic/100-demos/dies/seed-0"]["status"] == "done"
+    assert {k: recs[k]["started"] for k in kept} == kept
+
+
+def test_killed_worker_is_retried_within_the_run(tmp_path, monkeypatch):
+    out = tmp_path / "grid"
+    monkeypatch.setenv(MARKER, str(tmp_path / "marker"))
+    summary = run(out, ["dies"], max_retries=1, jobs=1)
+    assert (tmp_path / "marker").exists()  # it was killed once
+    assert summary["failed"] == 0
+    assert records(out)["train/coop-comm/analytic/100-demos/dies/seed-0"]["status"] == "done"
+
+
+def test_changed_config_is_refused(tmp_path):
+    out = tmp_path / "grid"
+    run(out, ["bc"])
+    with pytest.raises(ConfigMismatchError, match="eval_episodes: 50 -> 100"):
+        reproduce(
+            out,
+            tasks=["coop-comm"],
+            demos=[100],
+            seeds=[0],
+            methods=["bc"],
+            experts=["analytic"],
+            registry=TOY,
+            progress=False,
+        )  # not quick: other evaluation episodes
+    # an unfinished cell left by a killed run (its temporary file) does not count as finished
+    cell = next(
+        c
+        for c in build_grid(["coop-comm"], [100], ["bc"], [1], ["analytic"], quick=True, registry=TOY)
+        if c.kind == "train"
+    )
+    tmp = ResultsDir(out).record_path(cell.key).with_name(".seed-1.json.123.tmp")
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    tmp.write_text("{partial")
+    assert ResultsDir(out).status(cell.key) is None
+
+
+def test_local_backend_writes_the_same_record_as_execute(tmp_path):
+    from sb3_magail.experiments.cells import execute
+
+    cell = next(
+        c
+        for c in build_grid(["coop-comm"], [100], ["bc"], [3], ["analytic"], quick=True, registry=TOY)
+        if c.kind == "train"
+    )
+    store = ResultsDir(tmp_path)
+    run_cells([cell], store, LocalBackend(store, 1, TOY), progress=False)
+    record, _ = execute(cell, registry=TOY)
+    stored = store.record(cell.key)["result"]
+    assert stored == json.loads(json.dumps(record["result"])) | _timing(stored)
+
+
+def test_ray_and_local_agree_and_a_killed_ray_worker_loses_only_its_cell(tmp_path, monkeypatch):
+    ray = pytest.importorskip("ray")
+    from ray import cloudpickle  # Ray's own copy serializes the tasks' arguments
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import this test module
+    monkeypatch.setenv(MARKER, str(tmp_path / "marker"))
+    methods = ["bc", "centralized"]
+    run(tmp_path / "local", methods, jobs=2)
+    runtime_env = ray_runtime_env()
+    runtime_env["env_vars"][MARKER] = str(tmp_path / "marker")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env=runtime_env)
+    try:
+        run(tmp_path / "ray", methods, backend="ray", jobs=2)
+        # a worker killed mid-cell: only that cell is rerun, the other one finishes once
+        summary = run(tmp_path / "ray", ["bc", "centralized", "dies"], backend="ray", jobs=2, max_retries=1)
+    finally:
+        ray.shutdown()
+    local, remote = records(tmp_path / "local"), records(tmp_path / "ray")
+    assert set(local) <= set(remote)
+    for key, record in local.items():
+        assert record["status"] == "done", record.get("error")
+        assert remote[key]["result"] == record["result"] | _timing(remote[key]["result"]), key
+    assert (tmp_path / "marker").exists() and summary["failed"] == 0 and summary["done"] == 1
+    assert remote["train/coop-comm/analytic/100-demos/dies/seed-0"]["status"] == "done"
+    # the MAGAIL cell measured reward recovery on held-out expert and policy rollouts
+    recovery = local["train/coop-comm/analytic/100-demos/centralized/seed-0"]["result"]["reward_recovery"]
+    assert set(recovery) >= {"expert", "policy"} and -1 <= recovery["policy"]["episode"]["pearson"] <= 1
+
+
+def _timing(result: dict) -> dict:
+    """The wall-clock fields of a result (they differ between runs; everything else must not)."""
+    return {
+        k: v for k, v in result.items() if k in ("train_seconds", "bc_seconds", "learn_seconds", "steps_per_second")
+    }
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the report, from a fixture results directory with known numbers
+def _write(store: ResultsDir, cell: Cell, result: dict) -> None:
+    store.write(
+        {
+            "key": cell.key,
+            "config": cell.full_config(),
+            "config_hash": cell.config_hash(),
+            "status": "done",
+            "result": result,
+            "wall_seconds": 10.0,
+            "env_steps": 100,
+            "commit": "abc1234",
+        }
+    )
+
+
+def fixture_dir(root: Path, magail_gain: dict[int, float]) -> ResultsDir:
+    """coop-nav (analytic expert: 0 = random, 10 = expert score... shifted per seed), 5 seeds, BC and centralized
+    MAGAIL at 100 and 200 demonstrations; keep-away cross-play."""
+    store = ResultsDir(root)
+    rng = np.random.default_rng(0)
+    for seed in range(5):
+        ref = {
+            "expert": {"team_mean": -10.0 - seed, "per_agent": {}},
+            "random": {"team_mean": -110.0 - seed, "per_agent": {}},
+        }
+        _write(store, Cell("reference", "coop-nav", "analytic", seed), ref)
+        for demos in (100, 200):
+            bc_norm = 0.6 + 0.02 * seed
+            for method, norm in (("bc", bc_norm), ("centralized", bc_norm + magail_gain[demos] + rng.normal(0, 0.01))):
+                score = -110.0 - seed + 100.0 * norm
+                _write(
+                    store, Cell("train", "coop-nav", "analytic", seed, demos, method), {"score": {"team_mean": score}}
+                )
+        ka = {
+            "expert": {"team_mean": 0.0, "per_agent": {"adversary_0": 1.0, "agent_0": -5.0}},
+            "random": {"team_mean": 0.0, "per_agent": {"adversary_0": 3.0, "agent_0": -60.0}},
+        }
+        _write(store, Cell("reference", "keep-away", "mack", seed), ka)
+        for method, (a, b) in (("bc", (-9.0, -9.0)), ("decentralized", (-10.0 - seed * 0.1, -7.0 + seed * 0.1))):
+            play = {
+                "bc_agent_vs_method_adversary": {"agent_return": a},
+                "method_agent_vs_bc_adversary": {"agent_return": b},
+            }
+            _write(store, Cell("crossplay", "keep-away", "mack", seed, 200, method), play)
+    return store
+
+
+def test_report_from_a_fixture_directory(tmp_path):
+    store = fixture_dir(tmp_path, magail_gain={100: 0.1, 200: 0.0})
+    text = render(store)
+    png = tmp_path / "figure2.png"
+    assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    results = Results(store)
+    # normalized scores use each seed's own references
+    per_seed = results.per_seed(("coop-nav", "analytic", 100, "bc"))
+    assert [round(n, 6) for _, n in per_seed.values()] == [round(0.6 + 0.02 * s, 6) for s in range(5)]
+    # the paired MAGAIL - BC row: the t-interval of scipy; "above" only where it excludes zero
+    ours = [n for _, n in results.per_seed(("coop-nav", "analytic", 100, "centralized")).values()]
+    bc = [n for _, n in per_seed.values()]
+    diff = np.subtract(ours, bc)
+    low, high = stats.t.interval(0.95, len(diff) - 1, loc=diff.mean(), scale=stats.sem(diff))
+    stat = paired(ours, bc)
+    assert stat["low"] == pytest.approx(low) and stat["high"] == pytest.approx(high)
+    rows = {line.split("|")[3].strip(): line for line in text.splitlines() if "Centralized MAGAIL - BC" in line}
+    assert rows["100"].rstrip(" |").endswith("above")
+    assert "above" not in rows["200"] and "met" not in rows["200"]
+    # the cooperative table: the paper's value and the interval verdict (0.62 at 100 demos: our BC is 0.64 +- 0.03)
+    bc100 = next(line for line in text.splitlines() if line.startswith("| coop-nav | analytic | 100 | BC |"))
+    assert "| 0.640 +- 0.032 | 0.62 |" in bc100 and "not distinguishable" in bc100
+    # Table 2 with the paper's values next to ours
+    play = next(line for line in text.splitlines() if line.startswith("| keep-away | 200 | Decentralized MAGAIL |"))
+    assert "| 23.56 |" in play and "| 28.73 |" in play and "above" in play
+    assert "expert vs expert" in text and "random vs random" in text
+    assert write_report(tmp_path).read_text().startswith("# Reproduction")
