@@ -30,7 +30,7 @@ $(VENV)/.core: setup.cfg pyproject.toml $(VENV)/.torch
 	touch $@
 
 $(VENV)/.full: setup.cfg pyproject.toml $(VENV)/.torch
-	$(PIP) install -e ".[dev,sisl,baselines,zoo,notebooks]"
+	$(PIP) install -e ".[dev,sisl,baselines,zoo,notebooks,ray]"
 	$(PIP) install --no-deps "$(IMITATION_SPEC)"
 	touch $@
 

@@ -862,6 +862,20 @@ def demo_cmd(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce_args(p: argparse.ArgumentParser) -> None:
+    from sb3_magail.experiments import add_arguments
+
+    add_arguments(p)
+
+
+@command("reproduce", _reproduce_args, "sb3-magail reproduce --quick --out reproduce-quick")
+def reproduce_cmd(args: argparse.Namespace) -> int:
+    """The paper's experiments as one resumable grid (Figure 2, Table 2, reward recovery), local or on Ray."""
+    from sb3_magail.experiments import run_command
+
+    return run_command(args)
+
+
 def fresh_dir(base: str) -> str:
     """``base``, or ``base-2``, ``base-3``, ... : the first that does not exist (nothing earlier is overwritten)."""
     candidate, k = base, 1

@@ -314,9 +314,24 @@ def test_report_from_a_fixture_directory(tmp_path):
     assert "above" not in rows["200"] and "met" not in rows["200"]
     # the cooperative table: the paper's value and the interval verdict (0.62 at 100 demos: our BC is 0.64 +- 0.03)
     bc100 = next(line for line in text.splitlines() if line.startswith("| coop-nav | analytic | 100 | BC |"))
-    assert "| 0.640 +- 0.032 | 0.62 |" in bc100 and "not distinguishable" in bc100
+    assert "| 0.640 +- 0.032 | 0.62 |" in bc100 and "not shown" in bc100
     # Table 2 with the paper's values next to ours
     play = next(line for line in text.splitlines() if line.startswith("| keep-away | 200 | Decentralized MAGAIL |"))
     assert "| 23.56 |" in play and "| 28.73 |" in play and "above" in play
     assert "expert vs expert" in text and "random vs random" in text
     assert write_report(tmp_path).read_text().startswith("# Reproduction")
+
+
+def test_command_line(tmp_path, capsys):
+    from sb3_magail.cli import main
+
+    out = tmp_path / "full"
+    assert main(["reproduce", "--dry-run", "--out", str(out), "--jobs", "2"]) == 0
+    printed = capsys.readouterr().out
+    # the full cooperative grid: 2 tasks x 2 experts x (5 references + 4 demos x 4 methods x 5 seeds)
+    assert "340 cells, 0 already finished" in printed and "expected time" in printed
+    assert not out.exists()  # a dry run writes nothing
+    assert main(["reproduce", "--report-only", "--out", str(out)]) == 2
+    assert "holds no results" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # argparse's choices reject an unknown method
+        main(["reproduce", "--methods", "dagger"])

@@ -39,8 +39,8 @@ from sb3_magail.experiments.grid import (
     Method,
     build_grid,
 )
-from sb3_magail.experiments.report import write_report
-from sb3_magail.experiments.store import ConfigMismatchError, ResultsDir
+from sb3_magail.experiments.report import update_doc, write_report
+from sb3_magail.experiments.store import ResultsDir
 
 #: measured speeds used to predict a cell's wall time before any cell of its kind has run (one core)
 DEFAULT_SPEEDS = {
@@ -208,6 +208,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dry-run", action="store_true", help="print the grid's size and expected time, run nothing")
     p.add_argument("--report-only", action="store_true", help="only regenerate report.md and figure2.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--doc", default=None, help="also put the report into this markdown page (its block for --out)")
 
 
 def run_command(args: argparse.Namespace, argv: Sequence[str] | None = None) -> int:
@@ -219,28 +220,28 @@ def run_command(args: argparse.Namespace, argv: Sequence[str] | None = None) -> 
         if not (Path(out) / "cells").exists():
             raise FileNotFoundError(f"--report-only: {out} holds no results (no cells/ folder)")
         print(write_report(out))
+        if args.doc:
+            print(update_doc(args.doc, out))
         return 0
     argv = list(sys.argv[1:] if argv is None else argv)
-    try:
-        summary = reproduce(
-            out,
-            tasks=args.tasks,
-            demos=args.demos,
-            methods=args.methods,
-            seeds=args.seeds,
-            experts=args.experts,
-            quick=args.quick,
-            backend=args.backend,
-            address=args.address,
-            jobs=args.jobs,
-            max_retries=args.max_retries,
-            progress=not args.no_progress,
-            command="sb3-magail " + " ".join(shlex.quote(a) for a in argv),
-            dry_run=args.dry_run,
-        )
-    except ConfigMismatchError as exc:
-        print(f"sb3-magail reproduce: error: {exc}", file=sys.stderr)
-        return 2
+    summary = reproduce(
+        out,
+        tasks=args.tasks,
+        demos=args.demos,
+        methods=args.methods,
+        seeds=args.seeds,
+        experts=args.experts,
+        quick=args.quick,
+        backend=args.backend,
+        address=args.address,
+        jobs=args.jobs,
+        max_retries=args.max_retries,
+        progress=not args.no_progress,
+        command="sb3-magail " + " ".join(shlex.quote(a) for a in argv),
+        dry_run=args.dry_run,
+    )
+    if args.doc and not args.dry_run:
+        update_doc(args.doc, out)
     if not args.dry_run:
         print(
             f"reproduce: {summary['done']} cells done, {summary['failed']} failed, {summary['skipped']} skipped; "

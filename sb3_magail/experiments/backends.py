@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -288,18 +289,30 @@ def run_cells(
     estimate = estimate or (lambda cell: 1.0)
     left_seconds = sum(estimate(c) for c in pending)
     bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    if progress and sys.stderr.isatty():
+        try:
+            from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(pending), unit="cell", desc="reproduce", dynamic_ncols=True)
+            bar = tqdm(total=len(pending), unit="cell", desc="reproduce", dynamic_ncols=True)
+        except ImportError:  # tqdm comes with the baselines extra; without it, one line per cell
+            pass
+    n_total, start = len(pending), time.monotonic()
 
     def finish(cell: Cell, record: dict[str, Any]) -> None:
         nonlocal left_seconds
         counts["done" if record.get("status") == "done" else "failed"] += 1
-        left_seconds -= estimate(cell)
+        left_seconds = max(0.0, left_seconds - estimate(cell))
+        left = f"~{left_seconds / 60 / backend.jobs:.0f} min left (expected)"
         if bar is not None:
-            bar.set_postfix_str(f"{record.get('status')} {cell.key}; ~{left_seconds / 60 / backend.jobs:.0f} min left")
+            bar.set_postfix_str(f"{record.get('status')} {cell.key}; {left}")
             bar.update(1)
+        elif progress:
+            n = counts["done"] + counts["failed"]
+            print(
+                f"[{(time.monotonic() - start) / 60:6.1f} min] {n}/{n_total} {record.get('status')} {cell.key} "
+                f"({record.get('wall_seconds', 0):.0f} s); {left}",
+                flush=True,
+            )
         if on_finish is not None:
             on_finish(cell, record)
 

@@ -152,8 +152,12 @@ def train_baseline(kind: str, task: str, demos, seed: int, hyperparams: dict[str
         hp.pop(key, None)
     cls = {"bc": baselines.BC, "gail": baselines.GAIL}[kind]
     model = cls(task, demonstrations=demos, seed=seed, **hp)
+    start = time.perf_counter()
     model = model.learn() if budget is None else model.learn(int(float(budget)))
-    return model, {"env_steps": int(getattr(model, "num_timesteps", 0) or 0)}
+    info: dict[str, Any] = {"learn_seconds": time.perf_counter() - start}
+    if kind == "gail":  # every agent's generator takes total_timesteps steps of its own view of the game
+        info["env_steps"] = int(model.total_timesteps) * model.agent_layout.n_agents
+    return model, info
 
 
 def _train(method: Method, task: str, demos, seed: int, hyperparams: dict[str, Any]):

@@ -49,7 +49,10 @@ QUICK = {
     # joint environment steps of MAGAIL's learn(); BC steps of its pretraining; budget keywords of BC and GAIL
     "magail_timesteps": 5_000,
     "magail_bc_steps": 1_000,
-    "baseline_overrides": {"bc": {}, "gail": {}},
+    "baseline_overrides": {
+        "bc": {"n_batches": 1_000},
+        "gail": {"total_timesteps": 5_000, "bc_kwargs": {"n_batches": 1_000}},
+    },
 }
 
 
@@ -176,10 +179,23 @@ def method_hyperparams(method: Method, task: str, quick: bool) -> dict[str, Any]
             hp["bc_pretrain_steps"] = min(int(hp.get("bc_pretrain_steps", 10_000)), QUICK["magail_bc_steps"])
         hp["n_timesteps"] = int(float(hp["n_timesteps"]))
         return hp
-    hp = zoo_entry(method.kind, task)
+    hp = {**_baseline_defaults(method.kind), **zoo_entry(method.kind, task)}
     if quick:
         hp.update(QUICK["baseline_overrides"].get(method.kind, {}))
     return hp
+
+
+def _baseline_defaults(kind: str) -> dict[str, Any]:
+    """The documented default budget of a baseline class (recorded, so that a changed default is a changed config)."""
+    if kind == "bc":
+        from sb3_magail.baselines import DEFAULT_BC_BATCHES
+
+        return {"n_batches": DEFAULT_BC_BATCHES}
+    if kind == "gail":
+        from sb3_magail.baselines import DEFAULT_BC_BATCHES, DEFAULT_GAIL_TIMESTEPS
+
+        return {"total_timesteps": DEFAULT_GAIL_TIMESTEPS, "bc_kwargs": {"n_batches": DEFAULT_BC_BATCHES}}
+    return {}
 
 
 # ---------------------------------------------------------------------------------------------------------

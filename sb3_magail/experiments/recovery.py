@@ -116,35 +116,28 @@ def reward_recovery(model: Any, task: str, expert: Any, n_episodes: int, seed: i
 
 
 def agent_side(task: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(agent-side roles, adversary-side roles) of a two-sided task: the paper's "agent" is the side of the good
-    agents (mpe2's ``agent_*``: keep-away's agent, predator-prey's prey), the other side is the adversary."""
+    """(agent-side roles, adversary-side roles) of a two-sided task: the task registry's sides are (adversary,
+    agent), as :func:`sb3_magail.evaluation.cross_play` reads them (keep-away's agent, predator-prey's prey)."""
     from sb3_magail.envs import get_task
 
-    spec = get_task(task)
-    if spec.sides is None or len(spec.sides) != 2:
-        raise ValueError(f"cross-play needs a two-sided task; {task!r} has sides {spec.sides}")
-    good = {role for agent, role in spec.roles.items() if agent.startswith("agent")}
-    first, second = spec.sides
-    return (second, first) if good <= set(second) else (first, second)
+    sides = get_task(task).sides
+    if sides is None or len(sides) != 2:
+        raise ValueError(f"cross-play needs a two-sided task; {task!r} has sides {sides}")
+    return tuple(sides[1]), tuple(sides[0])
 
 
 def cross_play_score(agent_model: Any, adversary_model: Any, task: str, n_episodes: int, seed: int) -> dict[str, Any]:
-    """The agent side's mean episode return when ``agent_model`` plays the agent side and ``adversary_model``
-    the adversary side (stochastic actions, batched backend)."""
-    from sb3_magail.evaluation import evaluate
+    """One cross-play cell (:func:`sb3_magail.evaluation.cross_play`, stochastic actions, batched backend): the agent
+    side's mean episode return when ``agent_model`` plays the agent side and ``adversary_model`` the adversary."""
+    from sb3_magail.evaluation import cross_play
 
-    agent_roles, adversary_roles = agent_side(task)
-    policies = {role: agent_model for role in agent_roles} | {role: adversary_model for role in adversary_roles}
-    result = evaluate(policies, task, n_episodes=n_episodes, seed=seed, backend="batched")
-    from sb3_magail.envs import get_task
-
-    roles = get_task(task).roles
-    agents = [a for a in result.agent_ids if roles.get(a, a) in agent_roles]
-    per_agent = result.per_agent_mean
-    returns = result.episode_returns[:, [result.agent_ids.index(a) for a in agents]].mean(axis=1)
+    result = cross_play(
+        agent_model, adversary_model, task, n_episodes=n_episodes, seed=seed, backend="batched", references=False
+    )
     return {
-        "agent_return": float(returns.mean()),
-        "agent_return_std": float(returns.std()),
-        "per_agent": per_agent,
-        "episodes": result.n_episodes,
+        "agent_return": result.agent_return,
+        "agent_return_std": result.agent_std,
+        "adversary_return": result.adversary_return,
+        "per_agent": result.evaluation.per_agent_mean,
+        "episodes": result.evaluation.n_episodes,
     }

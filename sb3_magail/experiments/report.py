@@ -3,9 +3,9 @@ reward recovery, generated from the cell records alone (``report.md`` and ``figu
 
 Statistics: a cell's normalized score uses the expert and random references measured on its own evaluation seed.
 Mean +- std are over seeds (sample std, ``ddof=1``). "MAGAIL - BC" is the per-seed paired difference of normalized
-scores (same seed, same demonstrations, same evaluation states) with its 95% t-interval; the words "above" and
-"met" appear only when that interval excludes zero (above) or the shortfall (met: the interval of our normalized
-score lies entirely at or above the paper's value).
+scores (same seed, same demonstrations, same evaluation states) with its 95% t-interval
+(:mod:`sb3_magail.common.stats`); the words "above" and "met" appear only when that interval excludes zero (above)
+or the shortfall (met: the interval of our normalized score lies entirely above the paper's value).
 """
 
 from __future__ import annotations
@@ -34,42 +34,29 @@ def _rank(method: str) -> tuple[int, str]:
 
 # ---------------------------------------------------------------------------------------------------------
 # statistics
-def mean_interval(values: Sequence[float], confidence: float = 0.95) -> tuple[float, float, float]:
-    """(mean, low, high): the mean and its two-sided t-interval (``nan`` bounds for fewer than 2 values)."""
-    from scipy import stats
-
-    x = np.asarray(values, dtype=float)
-    mean = float(x.mean())
-    if x.size < 2:
-        return mean, float("nan"), float("nan")
-    half = float(stats.t.ppf(0.5 + confidence / 2, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
-    return mean, mean - half, mean + half
-
-
 def paired(a: Sequence[float], b: Sequence[float]) -> dict[str, float]:
-    """Paired difference ``a - b`` over seeds with its 95% interval."""
-    mean, low, high = mean_interval(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
-    return {"mean": mean, "low": low, "high": high, "n": len(a)}
+    """Paired difference ``a - b`` over seeds with its 95% interval and the verdict "above", "below" or "not
+    shown" (:func:`sb3_magail.common.stats.verdict`)."""
+    from sb3_magail.experiments._stats import paired_difference, verdict
+
+    interval = paired_difference(a, b)
+    return {
+        "mean": interval.mean,
+        "low": interval.low,
+        "high": interval.high,
+        "n": interval.n,
+        "verdict": verdict(interval),
+    }
 
 
-def above_verdict(low: float, high: float) -> str:
-    if not np.isfinite(low):
-        return "too few seeds"
-    if low > 0:
-        return "above"
-    if high < 0:
-        return "below"
-    return "not distinguishable"
+def met_verdict(values: Sequence[float], target: float) -> tuple[str, float, float]:
+    """("met" | "not met" | "not shown", low, high): "met" only when the 95% interval of the mean of ``values``
+    lies above ``target`` (it excludes the shortfall)."""
+    from sb3_magail.experiments._stats import mean_interval, paired_difference, verdict
 
-
-def met_verdict(low: float, high: float, target: float) -> str:
-    if not np.isfinite(low):
-        return "too few seeds"
-    if low >= target:
-        return "met"
-    if high < target:
-        return "not met"
-    return "not distinguishable"
+    interval = mean_interval(values)
+    word = verdict(paired_difference(values, target), passed="met", failed="not met")
+    return word, interval.low, interval.high
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -210,8 +197,8 @@ def cooperative_table(results: Results) -> list[str]:
         target = paper.NORMALIZED.get(task, {}).get(method, {}).get(demos)
         verdict = "-"
         if target is not None and norms:
-            _, low, high = mean_interval(norms)
-            verdict = f"{met_verdict(low, high, target)}" + (f" ([{low:.3f}, {high:.3f}])" if np.isfinite(low) else "")
+            word, low, high = met_verdict(norms, target)
+            verdict = word + (f" ([{low:.3f}, {high:.3f}])" if np.isfinite(low) else "")
         lines.append(
             f"| {task} | {expert} | {demos} | {_label(method)} | {len(seeds)} | {_pm(scores, 2)} | {_pm(norms)} | "
             f"{'-' if target is None else f'{target:.2f}'} | {verdict} |"
@@ -248,7 +235,7 @@ def paired_table(results: Results) -> list[str]:
         stat = paired([ours[s][1] for s in seeds], [bc[s][1] for s in seeds])
         rows.append(
             f"| {task} | {expert} | {demos} | {_label(method)} - BC | {len(seeds)} | {_interval(stat)} | "
-            f"{above_verdict(stat['low'], stat['high'])} |"
+            f"{stat['verdict']} |"
         )
     if not rows:
         return []
@@ -292,7 +279,7 @@ def crossplay_table(results: Results) -> list[str]:
                 [plays[s]["result"]["method_agent_vs_bc_adversary"]["agent_return"] for s in seeds],
                 [base[s]["result"]["method_agent_vs_bc_adversary"]["agent_return"] for s in seeds],
             )
-            diff = f"{_interval(stat, 2)}: {above_verdict(stat['low'], stat['high'])}"
+            diff = f"{_interval(stat, 2)}: {stat['verdict']}"
         lines.append(
             f"| {task} | {demos} | {_label(method)} | {len(plays)} | {_pm(a, 2)} | "
             f"{_num(ref[0])} | {_pm(b, 2)} | {_num(ref[1])} | {diff} |"
@@ -438,3 +425,27 @@ def write_report(root: str | os.PathLike) -> Path:
 
 def utc_now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def update_doc(doc: str | os.PathLike, root: str | os.PathLike) -> Path:
+    """Put a results directory's report into a markdown page, between ``<!-- reproduce: DIR -->`` and
+    ``<!-- end reproduce: DIR -->`` (appended when the page has no such block; the rest of the page is kept, so a
+    page can hold prose around several generated blocks). The figure link is made relative to the page."""
+    doc, root = Path(doc), Path(root)
+    store = ResultsDir(root)
+    write_report(root)
+    link = os.path.relpath(root / FIGURE, doc.parent)
+    body = render(store, figure_link=link).split("\n")
+    body = ["#" + line if line.startswith("#") else line for line in body]  # one level below the page's title
+    name = os.path.relpath(root, doc.parent)
+    begin, end = f"<!-- reproduce: {name} -->", f"<!-- end reproduce: {name} -->"
+    block = "\n".join([begin, *body, end])
+    text = doc.read_text() if doc.exists() else ""
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        text = head + block + rest.split(end, 1)[1]
+    else:
+        text = (text.rstrip("\n") + "\n\n" if text else "") + block + "\n"
+    doc.parent.mkdir(parents=True, exist_ok=True)
+    doc.write_text(text)
+    return doc

@@ -4,6 +4,7 @@ Layout of ``DIR``::
 
     cells/<kind>/<task>/<expert>/[<n>-demos/<method>/]seed-<s>.json    one record per cell
     models/<cell key>.zip                                              trained models of competitive tasks
+                                                                       (for cross-play; git-ignored)
     sessions.jsonl                                                     one line per run of the command
     report.md, figure2.png                                             regenerated after every run
 
@@ -120,6 +121,9 @@ class ResultsDir:
             if name != "model.zip":
                 raise ValueError(f"unknown artifact {name!r}")
             atomic_write(self.model_path(key), data)
+            ignore = self.root / "models" / ".gitignore"
+            if not ignore.exists():  # models (~1 MB each) stay out of version control; the records go in
+                ignore.write_text("*\n")
         atomic_write(self.record_path(key), (json.dumps(record, indent=1, sort_keys=False) + "\n").encode())
 
     def log_session(self, entry: Mapping[str, Any]) -> None:
