@@ -67,26 +67,26 @@ def execute(cell: Cell, inputs: dict[str, bytes] | None = None, registry: dict[s
 
 # ---------------------------------------------------------------------------------------------------------
 # experts, demonstrations, evaluation
+def _expert_keyword(task: str, expert: str) -> str | None:
+    """``expert=`` of :func:`~sb3_magail.experts.make_expert` and :func:`~sb3_magail.data.load_demonstrations`:
+    ``None`` for the task's default expert, else the protocol's kind (``"mack"`` on the cooperative tasks)."""
+    from sb3_magail.experts import expert_spec
+
+    return None if expert == expert_spec(task).kind else expert
+
+
 def expert_policy(task: str, expert: str) -> Any:
     """The expert of a protocol, as a policy :func:`~sb3_magail.evaluation.evaluate` accepts."""
-    from sb3_magail.experts import expert_spec, load_mack_expert, make_expert
+    from sb3_magail.experts import make_expert
 
-    spec = expert_spec(task)
-    if expert == spec.kind:
-        return make_expert(task, backend="batched")
-    if expert == "mack":
-        return load_mack_expert(task)
-    raise ValueError(f"task {task!r} has no {expert!r} expert (its shipped expert is {spec.kind!r})")
+    return make_expert(task, backend="batched", expert=_expert_keyword(task, expert))
 
 
 def demonstrations(task: str, expert: str, n_episodes: int):
-    """The first ``n_episodes`` bundled demonstrations of the protocol's expert."""
+    """The first ``n_episodes`` bundled demonstrations of the protocol's expert (nested: 100 of 200 of 400)."""
     from sb3_magail.data import load_demonstrations
-    from sb3_magail.experts import expert_spec
 
-    if expert == expert_spec(task).kind:
-        return load_demonstrations(task, n_episodes=n_episodes)
-    return load_demonstrations(task, n_episodes=n_episodes, expert=expert)
+    return load_demonstrations(task, n_episodes=n_episodes, expert=_expert_keyword(task, expert))
 
 
 def _score(result) -> dict[str, Any]:
@@ -155,8 +155,7 @@ def train_baseline(kind: str, task: str, demos, seed: int, hyperparams: dict[str
     start = time.perf_counter()
     model = model.learn() if budget is None else model.learn(int(float(budget)))
     info: dict[str, Any] = {"learn_seconds": time.perf_counter() - start}
-    if kind == "gail":  # every agent's generator takes total_timesteps steps of its own view of the game
-        info["env_steps"] = int(model.total_timesteps) * model.agent_layout.n_agents
+    info["env_steps"] = int(getattr(model, "num_timesteps", 0) or 0)  # GAIL: over all agents' views; BC: 0
     return model, info
 
 
