@@ -258,18 +258,20 @@ def build_grid(
             for seed in seeds:
                 refs.append(Cell("reference", task, expert, int(seed), config=eval_config))
             for n in demos:
+                configs = {}
                 for name in methods:
                     method = registry[name]
                     if method.competitive_only and not competitive:
                         continue
-                    hp = method_hyperparams(method, task, quick)
-                    config = {
+                    configs[name] = {
                         **eval_config,
-                        "hyperparams": hp,
+                        "hyperparams": method_hyperparams(method, task, quick),
                         "recovery_episodes": recovery if method.is_magail else 0,
                         "save_model": competitive,
                     }
-                    for seed in seeds:
+                # seed-major: an interrupted grid has whole seeds (every method) for the paired statistics
+                for seed in seeds:
+                    for name, config in configs.items():
                         trains.append(Cell("train", task, expert, int(seed), int(n), name, config))
                 if not competitive or n not in crossplay_demos or "bc" not in methods:
                     continue
