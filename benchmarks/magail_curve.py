@@ -1,7 +1,7 @@
 """MAGAIL's team score along training: how the normalized score grows with the joint-step budget.
 
 One MAGAIL run (task, demonstrations, seed, hyperparameters), evaluated right after behaviour cloning and then
-every ``--eval-every`` joint steps, so the budget of ``benchmarks/magail.py`` can be chosen from a curve
+every ``--eval-every`` joint steps, so the budget of ``sb3-magail reproduce`` can be chosen from a curve
 rather than guessed::
 
     python benchmarks/magail_curve.py --task coop-nav --demos 200 --budget 2e6 --eval-every 2e5
@@ -9,7 +9,7 @@ rather than guessed::
     python benchmarks/magail_curve.py ... --out docs/curves/magail-coop-nav-200.csv
 
 Each evaluation is ``evaluate(model, task, n_episodes, seed=10_000 + seed, backend="batched")`` with
-stochastic actions, the same protocol as ``benchmarks/magail.py``; the expert and the random policy are
+stochastic actions, the same protocol as ``sb3-magail reproduce``; the expert and the random policy are
 evaluated on the same seed once, at the start, and every row carries its normalized score. Evaluation does not
 touch the training env or torch's global random state (it is saved and restored around each evaluation), so a
 run with a curve trains exactly as one without. Torch, BLAS and OpenMP use one thread.

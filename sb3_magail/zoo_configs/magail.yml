@@ -9,9 +9,8 @@ coop-comm:
   policy: MlpPolicy
 
 coop-nav:
-  # the configuration of docs/results-magail-coop-nav-wide.md (python benchmarks/magail.py --tasks coop-nav
-  # --magail-kwargs with these keys), measured at 3e5 steps: symmetry augmentation, a longer BC of a wider
-  # actor with a decaying step, and a BC term in the generator's loss
+  # the "wider actor" configuration of docs/magail.md ("Symmetry augmentation"), measured at 3e5 steps:
+  # symmetry augmentation, a longer BC of a wider actor with a decaying step, and a BC term in the generator's loss
   backend: batched
   n_envs: 20
   n_timesteps: !!float 3e5
