@@ -752,12 +752,13 @@ def _render_args(p: argparse.ArgumentParser) -> None:
         "models", nargs="+", metavar="MODEL", help="as for `evaluate`: a .zip, 'expert', 'random', ROLE=MODEL"
     )
     p.add_argument("--task", type=_task_id, required=True, help="a particle task id")
-    p.add_argument("--out", required=True, help="the video: FILE.gif or FILE.mp4")
+    p.add_argument("--out", required=True, help="FILE.gif or FILE.mp4 (a video), or FILE.png (a strip of frames)")
     p.add_argument("--episodes", type=_steps, default=3, help="episodes in the video")
     p.add_argument("--seed", type=int, default=0, help="environment seed")
     _backend_arg(p, None, "whose frames: 'batched' draws its own state in mpe2's colours, 'pettingzoo' is mpe2's")
     p.add_argument("--size", type=_steps, default=350, help="frame width and height in pixels")
     p.add_argument("--fps", type=_steps, default=10, help="frames per second")
+    p.add_argument("--strip", type=_steps, default=6, help="frames side by side in a .png strip (evenly spaced)")
     p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampled ones")
     p.add_argument("--overwrite", action="store_true", help="replace an existing video")
 
@@ -766,15 +767,16 @@ def _render_args(p: argparse.ArgumentParser) -> None:
     "render",
     _render_args,
     "sb3-magail render expert --task predator-prey --out predator-prey.gif --episodes 2\n"
-    "  sb3-magail render runs/magail-coop-comm-seed0/model.zip --task coop-comm --out magail.mp4",
+    "  sb3-magail render runs/magail-coop-comm-seed0/model.zip --task coop-comm --out magail.mp4\n"
+    "  sb3-magail render expert --task coop-nav --out coop-nav.png --episodes 1 --strip 6",
 )
 def render_cmd(args: argparse.Namespace) -> int:
-    """A GIF or MP4 of episodes played by a model, the expert or the random policy (one frame per step)."""
+    """A GIF or MP4 (one frame per step) or a PNG strip of episodes played by a model, the expert or random."""
     from sb3_magail.envs import get_task
-    from sb3_magail.render import render_episodes, write_video
+    from sb3_magail.render import render_episodes, write_strip, write_video
 
-    if os.path.splitext(args.out)[1].lower() not in (".gif", ".mp4"):
-        raise UsageError(f"--out must end in .gif or .mp4, got {args.out!r}")
+    if os.path.splitext(args.out)[1].lower() not in (".gif", ".mp4", ".png"):
+        raise UsageError(f"--out must end in .gif or .mp4 (a video) or .png (a strip of frames), got {args.out!r}")
     if os.path.exists(args.out) and not args.overwrite:
         raise FileExistsError(f"{args.out} exists; pass --overwrite to replace it")
     if not get_task(args.task).batched:
@@ -794,8 +796,14 @@ def render_cmd(args: argparse.Namespace) -> int:
     )
     if bar is not None:
         bar.close()
-    write_video(frames, args.out, fps=args.fps)
-    print(f"wrote {args.out}: {len(frames)} frames of {args.episodes} episode(s), {args.size}x{args.size} ({backend})")
+    if args.out.lower().endswith(".png"):
+        write_strip(frames, args.out, n_frames=args.strip)
+        print(f"wrote {args.out}: {min(args.strip, len(frames))} of {len(frames)} frames side by side ({backend})")
+    else:
+        write_video(frames, args.out, fps=args.fps)
+        print(
+            f"wrote {args.out}: {len(frames)} frames of {args.episodes} episode(s), {args.size}x{args.size} ({backend})"
+        )
     return 0
 
 

@@ -7,7 +7,7 @@ and ``sb3-magail demo`` write it. Plotted against ``time/total_timesteps`` (join
   environment's reward; MAGAIL's reward wrapper keeps the true reward in the episode statistics);
 - ``rollout/ep_rew_wrapped_mean``: MAGAIL's discriminator reward summed over an episode (mean over agents),
   the reward the generator is trained on (MACK runs have none);
-- ``eval/team_score``: the team score of the periodic evaluations (``TeamEvalCallback``), when there are any.
+- ``eval/mean_reward``: the team score of the periodic evaluations (``TeamEvalCallback``), when there are any.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ CURVES = (
     ("rollout/ep_rew_mean", "true team score (training episodes)"),
     ("rollout/ep_rew_wrapped_mean", "discriminator reward per episode"),
 )
-EVAL_COLUMN = "eval/team_score"
+EVAL_COLUMN = "eval/mean_reward"
 STEP_COLUMN = "time/total_timesteps"
 
 

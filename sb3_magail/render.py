@@ -1,4 +1,4 @@
-"""Videos of episodes: frames of either backend, written as GIF or MP4 (``sb3-magail render``).
+"""Videos of episodes: frames of either backend, written as GIF or MP4, or a PNG strip (``sb3-magail render``).
 
 The PettingZoo backend's frames are mpe2's own (``render_mode="rgb_array"``). The batched simulator has no
 pygame world, so :func:`draw_particle_frame` draws its frames from its own state the way mpe2's
@@ -176,4 +176,26 @@ def write_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = DE
         imageio.mimwrite(path, frames, format="GIF", duration=1000 / fps, loop=0)
     else:
         imageio.mimwrite(path, frames, fps=fps, macro_block_size=2)
+    return path
+
+
+def write_strip(frames: list[np.ndarray], path: str | os.PathLike, n_frames: int = 6, gap: int = 4) -> str:
+    """Write ``n_frames`` evenly spaced frames (first and last included) side by side as one PNG."""
+    try:
+        import imageio.v2 as imageio
+    except ImportError as exc:
+        raise ImportError("writing images needs imageio: pip install imageio") from exc
+    path = os.fspath(path)
+    if os.path.splitext(path)[1].lower() != ".png":
+        raise ValueError(f"a frame strip is written as PNG, got {path!r}")
+    if not frames or n_frames < 1:
+        raise ValueError("no frames to write")
+    picks = np.unique(np.linspace(0, len(frames) - 1, min(n_frames, len(frames))).round().astype(int))
+    height = frames[0].shape[0]
+    spacer = np.full((height, gap, 3), 180, dtype=np.uint8)  # grey: the frames are white
+    parts: list[np.ndarray] = []
+    for i in picks:
+        parts += [frames[i], spacer]
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    imageio.imwrite(path, np.concatenate(parts[:-1], axis=1))
     return path

@@ -114,7 +114,7 @@ def test_every_option_has_help_and_shown_default(name):
         (["train", "--algo", "ppo", "--task", "coop-comm"], "invalid choice: 'ppo'"),
         (["evaluate", "random", "--task", "coop-comm", "--episodes", "0"], "positive whole number"),
         (["evaluate", "missing.zip", "--task", "coop-comm"], "no model file 'missing.zip'"),
-        (["render", "random", "--task", "coop-comm", "--out", "x.png"], "must end in .gif or .mp4"),
+        (["render", "random", "--task", "coop-comm", "--out", "x.jpg"], "must end in .gif or .mp4"),
         (["render", "random", "--task", "multiwalker-easy", "--out", "x.gif"], "particle tasks"),
         (["plot", "no-such-run"], "no SB3 log"),
         (["evaluate", "adversary=expert", "--task", "keep-away"], "missing ['agent']"),
@@ -231,6 +231,13 @@ def test_render_mp4(capsys, in_tmp):
     code, _, _ = run(capsys, "render", "random", "--task", "coop-nav", "--out", "r.mp4", "--episodes", "1")
     assert code == 0
     assert len(imageio.mimread(in_tmp / "r.mp4", memtest=False)) == 50
+
+
+def test_render_png_strip(capsys, in_tmp):
+    argv = ["render", "expert", "--task", "coop-nav", "--out", "s.png", "--episodes", "1", "--size", "40"]
+    code, _, _ = run(capsys, *argv, "--strip", "3")
+    assert code == 0
+    assert imageio.imread(in_tmp / "s.png").shape == (40, 3 * 40 + 2 * 4, 3)  # three frames, two gaps
 
 
 def test_plot_writes_a_png(capsys, magail_run, tmp_path):
