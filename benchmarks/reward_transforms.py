@@ -1,10 +1,11 @@
 """Which reward transform of the discriminator's logits trains MAGAIL best (writes docs/reward-transforms.md).
 
 Centralized MAGAIL on one task from the bundled demonstrations, the same seeds and budget for each transform
-(``gail`` = -log(1 - D), ``logd`` = log D, ``2d-1`` = the authors' release, ``airl`` = the logit), evaluated
-over 100 episodes with the expert and random measured in the same run::
+(``gail`` = -log(1 - D), ``logd`` = log D, ``2d-1`` = the authors' release, ``logit`` = the raw logit), evaluated
+over 100 episodes with the expert and random measured in the same run; each transform is compared with the
+default (``logd``) by the paired per-seed difference and its 95% t-interval (:mod:`sb3_magail.common.stats`)::
 
-    python benchmarks/reward_transforms.py                       # coop-comm, 100 demos, 2 seeds, 2e5 steps
+    python benchmarks/reward_transforms.py                       # coop-comm, 100 demos, 3 seeds, 2e5 steps
     python benchmarks/reward_transforms.py --quick --no-write    # smoke run
 """
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -23,6 +25,7 @@ import numpy as np
 import torch as th
 
 from sb3_magail import MAGAIL
+from sb3_magail.common.stats import paired_difference, verdict
 from sb3_magail.data import load_demonstrations
 from sb3_magail.envs import make_vec_env
 from sb3_magail.evaluation import evaluate, normalized_score
@@ -36,7 +39,7 @@ def main(argv: list[str] | None = None) -> str:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--task", default="coop-comm")
     parser.add_argument("--demos", type=int, default=100)
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--budget", type=float, default=2e5, help="joint environment steps per run")
     parser.add_argument("--n-envs", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=100)
@@ -53,8 +56,8 @@ def main(argv: list[str] | None = None) -> str:
         return evaluate(policy, args.task, n_episodes=args.episodes, seed=10_000 + seed, backend="batched").team_mean
 
     refs = {s: (score("random", s), score(make_expert(args.task), s)) for s in args.seeds}
-    rows: list[str] = []
-    best: tuple[str, float] | None = None
+    per_seed: dict[str, list[float]] = {}
+    team: dict[str, list[float]] = {}
     for transform in REWARD_TRANSFORMS:
         scores, normalized = [], []
         for seed in args.seeds:
@@ -65,13 +68,25 @@ def main(argv: list[str] | None = None) -> str:
             scores.append(r)
             normalized.append(normalized_score(r, *refs[seed]))
             print(f"{transform} seed {seed}: {r:.2f} ({normalized[-1]:.3f}) at {time.time() - t0:.0f}s", flush=True)
-        mean = float(np.mean(normalized))
+        per_seed[transform], team[transform] = normalized, scores
+    rows: list[str] = []
+    for transform in REWARD_TRANSFORMS:
+        scores, normalized = team[transform], per_seed[transform]
+        if transform == "logd":
+            versus = "(the default)"
+        else:
+            diff = paired_difference(normalized, per_seed["logd"])
+            versus = f"{diff}: {verdict(diff)}"
         rows.append(
-            f"| `{transform}` | {np.mean(scores):.2f} +- {np.std(scores):.2f} | {mean:.3f} +- "
-            f"{np.std(normalized):.3f} | {', '.join(f'{n:.3f}' for n in normalized)} |"
+            f"| `{transform}` | {np.mean(scores):.2f} +- {np.std(scores):.2f} | {np.mean(normalized):.3f} +- "
+            f"{np.std(normalized):.3f} | {', '.join(f'{n:.3f}' for n in normalized)} | {versus} |"
         )
-        if best is None or mean > best[1]:
-            best = (transform, mean)
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=DOC.parent, capture_output=True, text=True, check=True
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        commit = "unknown"
     command = "python benchmarks/reward_transforms.py " + " ".join(argv if argv is not None else sys.argv[1:])
     doc = "\n".join(
         [
@@ -82,15 +97,17 @@ def main(argv: list[str] | None = None) -> str:
             "(mean +- std over seeds); normalized with random and expert measured on the same evaluation episodes.",
             "Every other hyperparameter is MAGAIL's default.",
             "",
-            "| transform | team score | normalized | per seed |",
-            "| --- | --- | --- | --- |",
+            "| transform | team score | normalized | per seed | minus `logd`, per seed (95% interval) |",
+            "| --- | --- | --- | --- | --- |",
             *rows,
             "",
-            f"Best mean normalized score: `{best[0]}` ({best[1]:.3f}); differences smaller than the per-seed spread "
-            "are noise.",
+            "A transform is 'above'/'below' the default only when the 95% interval of its paired per-seed",
+            "difference excludes 0 (`sb3_magail.common.stats`); otherwise the difference is not shown beyond noise.",
+            "The zero-sum discriminator defaults to `2d-1` instead (its side 2 gets the negated reward; see the",
+            "`reward` parameter of `MAGAIL`).",
             "",
-            f"Generated by `{command.strip()}` on {datetime.date.today().isoformat()} ({os.cpu_count()} CPUs, "
-            f"{time.time() - t0:.0f} s).",
+            f"Generated by `{command.strip()}` on {datetime.date.today().isoformat()} at commit {commit} "
+            f"({os.cpu_count()} CPUs, {time.time() - t0:.0f} s).",
             "",
         ]
     )

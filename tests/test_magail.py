@@ -27,7 +27,7 @@ from sb3_magail.magail import (
     make_discriminator,
     reward_from_logits,
 )
-from sb3_magail.magail.discriminators import task_sides
+from sb3_magail.magail.discriminators import SYMMETRIC_TRANSFORMS, task_sides
 
 
 def toy_factory():
@@ -61,12 +61,16 @@ def test_reward_transforms_exact():
     th.testing.assert_close(reward_from_logits(logits, "gail"), -th.log(1 - d))
     th.testing.assert_close(reward_from_logits(logits, "logd"), th.log(d))
     th.testing.assert_close(reward_from_logits(logits, "2d-1"), 2 * d - 1)
-    th.testing.assert_close(reward_from_logits(logits, "airl"), th.log(d) - th.log(1 - d))
-    for kind in ("gail", "logd", "2d-1", "airl"):
+    th.testing.assert_close(reward_from_logits(logits, "logit"), th.log(d) - th.log(1 - d))
+    for kind in ("gail", "logd", "2d-1", "logit"):
         r = reward_from_logits(logits, kind)
         assert (r[1:] > r[:-1]).all(), kind  # more expert-like -> more reward
     with pytest.raises(ValueError, match="unknown reward transform 'exp'"):
         reward_from_logits(logits, "exp")
+    with pytest.raises(ValueError, match="'airl' was the raw logit and is now called 'logit'"):
+        reward_from_logits(logits, "airl")
+    for kind in SYMMETRIC_TRANSFORMS:  # -f(l) = f(-l): what zero-sum side 2 receives is its own transform
+        th.testing.assert_close(-reward_from_logits(logits, kind), reward_from_logits(-logits, kind))
 
 
 @pytest.mark.parametrize("kind", ["centralized", "decentralized", "zero-sum"])
@@ -182,7 +186,7 @@ def test_zero_sum_labels_and_signs():
     assert pos.actions.view(5, 4)[:, :3].eq(2).all() and pos.actions.view(5, 4)[:, 3].eq(4).all()
     assert neg.actions.view(5, 4)[:, :3].eq(4).all() and neg.actions.view(5, 4)[:, 3].eq(2).all()
     th.testing.assert_close(pos.obs, expert.obs)  # paired on expert states
-    r = disc.reward(expert, "airl").view(5, 4)
+    r = disc.reward(expert, "logit").view(5, 4)
     th.testing.assert_close(r[:, 3], -r[:, 0])
     th.testing.assert_close(r[:, 1], r[:, 0])
     with pytest.raises(ValueError, match="needs the policy"):
@@ -607,3 +611,56 @@ def test_applied_actions_of_a_heterogeneous_box_layout():
     np.testing.assert_array_equal(discrete.applied_actions(padded.numpy()), [0, 4, 0, 3, 2, 1])
     with pytest.raises(ValueError, match="whole games of 2 slots"):
         discrete.applied_actions(np.zeros(3))
+
+
+@pytest.mark.parametrize("task", ["keep-away", "predator-prey"])
+def test_zero_sum_learn_pays_opposite_bounded_rewards(monkeypatch, task):
+    """learn() with the zero-sum discriminator: its default transform is 2D - 1, so side 1 gets 2D - 1 and side 2
+    gets 1 - 2D (the same transform of its own probability): opposite signs, one reward per side, both in (-1, 1),
+    in the wrapper's rewards and in the relabelled ones. With logd, side 2's -log D is positive and unbounded."""
+    from sb3_magail.mack.mack import MACK
+
+    venv = make_vec_env(task, n_envs=2, seed=0, backend="batched")
+    layout = venv.agent_layout
+    common = dict(
+        demonstrations=load_demonstrations(task, 5),
+        discriminator="zero-sum",
+        bc_pretrain_steps=20,
+        n_steps=10,
+        vf_warmup_updates=0,
+        disc_batch_size=64,
+        seed=0,
+    )
+    model = MAGAIL("MlpPolicy", venv, **common)
+    assert model.reward_transform == "2d-1"
+    side1, side2 = task_sides(layout)
+    paid, relabelled = [], []
+
+    class Paid(WrappedRewardLogger):
+        def _on_step(self):
+            paid.append(np.array(self.locals["rewards"]).copy())
+            return super()._on_step()
+
+    train = MACK.train
+
+    def spy(self):
+        relabelled.append(self.rollout_buffer.rewards - self._rollout_bootstrap)
+        return train(self)
+
+    monkeypatch.setattr(MACK, "train", spy)
+    model.learn(120, callback=Paid())
+    assert len(relabelled) == 6 and len(paid) == 60  # 120 joint steps of 2 games: 6 rollouts of 10 steps
+    for rewards in (np.concatenate(paid), np.concatenate(relabelled)):
+        joint = rewards.reshape(-1, layout.n_agents)
+        one = joint[:, side1]
+        np.testing.assert_allclose(one, one[:, :1].repeat(len(side1), 1), atol=1e-5)  # one reward per side
+        np.testing.assert_allclose(joint[:, side2], -one[:, :1].repeat(len(side2), 1), atol=1e-5)
+        assert np.abs(joint).max() < 1.0 and np.std(one) > 0
+    # the relabelled rewards are 2 sigmoid(l) - 1 of the updated discriminator on the rollout's applied actions
+    logits = model.discriminator.logits(model._generator_samples()).detach().numpy().reshape(-1)
+    last = relabelled[-1].reshape(-1, layout.n_agents)
+    np.testing.assert_allclose(last[:, side1[0]], 2 / (1 + np.exp(-logits)) - 1, rtol=1e-4, atol=1e-6)
+    with pytest.warns(UserWarning, match="side 2 is rewarded -logd"):
+        logd = MAGAIL("MlpPolicy", venv, reward="logd", **common)
+    rewards = logd.discriminator.reward(model._generator_samples(), "logd").numpy().reshape(-1, layout.n_agents)
+    assert (rewards[:, side1] <= 0).all() and (rewards[:, side2] >= 0).all()

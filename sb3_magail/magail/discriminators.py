@@ -34,7 +34,10 @@ from sb3_magail.common.joint import joint_rows
 from sb3_magail.envs.layout import AgentLayout
 from sb3_magail.mack.policies import mlp
 
-REWARD_TRANSFORMS = ("gail", "logd", "2d-1", "airl")
+REWARD_TRANSFORMS = ("gail", "logd", "2d-1", "logit")
+#: transforms symmetric under the zero-sum negation: ``-f(l) = f(-l)``, so side 2 (rewarded ``-f(l)``) gets the
+#: transform of its own logit ``-l`` and both sides are bounded alike (``2d-1`` in (-1, 1), ``logit`` in R)
+SYMMETRIC_TRANSFORMS = ("2d-1", "logit")
 
 
 def reward_from_logits(logits: th.Tensor, kind: str) -> th.Tensor:
@@ -45,9 +48,11 @@ def reward_from_logits(logits: th.Tensor, kind: str) -> th.Tensor:
         \text{gail}: & -\log(1 - D) = \operatorname{softplus}(l) \quad (\ge 0, \text{GAIL, Ho \& Ermon 2016})\\
         \text{logd}: & \log D = -\operatorname{softplus}(-l) \quad (\le 0)\\
         \text{2d-1}: & 2D - 1 \in (-1, 1) \quad (\text{the authors' released code})\\
-        \text{airl}: & \log D - \log(1 - D) = l \quad (\text{AIRL's logit reward})
+        \text{logit}: & \log D - \log(1 - D) = l \quad (\text{the raw logit})
 
-    All four increase with ``D``: the generator is paid for looking like the expert (the paper's
+    ``logit`` is the form of AIRL's reward ``log D - log(1 - D)`` but not AIRL itself: AIRL's discriminator is
+    ``D = exp f / (exp f + pi(a|s))`` and its reward is ``f(s, a) - log pi(a|s)``; these discriminators are plain
+    classifiers. All four increase with ``D``: the generator is paid for looking like the expert (the paper's
     ``min_pi max_D`` objective, section 4.1, with the labels swapped as documented in the module).
 
     :param logits: discriminator logits, any shape
@@ -59,8 +64,13 @@ def reward_from_logits(logits: th.Tensor, kind: str) -> th.Tensor:
         return -F.softplus(-logits)
     if kind == "2d-1":
         return 2.0 * th.sigmoid(logits) - 1.0
-    if kind == "airl":
+    if kind == "logit":
         return logits
+    if kind == "airl":
+        raise ValueError(
+            "the reward transform 'airl' was the raw logit and is now called 'logit' (AIRL's f(s, a) - log pi(a|s) "
+            "needs an AIRL discriminator, which sb3-magail does not implement)"
+        )
     raise ValueError(f"unknown reward transform {kind!r}; expected one of {REWARD_TRANSFORMS}")
 
 
@@ -384,6 +394,7 @@ def task_sides(layout: AgentLayout) -> list[list[int]] | None:
 __all__ = [
     "DISCRIMINATORS",
     "REWARD_TRANSFORMS",
+    "SYMMETRIC_TRANSFORMS",
     "CentralizedDiscriminator",
     "DecentralizedDiscriminator",
     "JointSamples",

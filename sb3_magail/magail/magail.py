@@ -13,6 +13,7 @@ import functools
 import inspect
 import logging
 import os
+import warnings
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -28,9 +29,11 @@ from sb3_magail.mack.mack import MACK
 from sb3_magail.mack.policies import MACKPolicy
 from sb3_magail.magail.discriminators import (
     REWARD_TRANSFORMS,
+    SYMMETRIC_TRANSFORMS,
     JointSamples,
     MultiAgentDiscriminator,
     make_discriminator,
+    reward_from_logits,
     task_sides,
 )
 from sb3_magail.magail.reward_wrapper import DiscriminatorRewardWrapper
@@ -120,8 +123,12 @@ class MAGAIL(MACK):
         task name; ``None`` uses the task's bundled set (first ``DEFAULT_DEMO_EPISODES`` episodes) for a
         registered task and raises at ``learn()`` otherwise
     :param discriminator: ``"centralized"``, ``"decentralized"`` or ``"zero-sum"``
-    :param reward: reward transform of the logits: ``"logd"`` (log D, default), ``"gail"`` (-log(1-D)),
-        ``"2d-1"``, ``"airl"``
+    :param reward: reward transform of the logits (:func:`~sb3_magail.magail.discriminators.reward_from_logits`):
+        ``"logd"`` (log D), ``"gail"`` (-log(1-D)), ``"2d-1"`` (2D - 1) or ``"logit"`` (the raw logit). ``None``
+        (default): ``"logd"``, bounded above by 0, for the centralized and decentralized discriminators; ``"2d-1"``
+        for zero-sum, whose side 2 is rewarded ``-f(l)``: with ``2d-1`` that is ``2(1 - D) - 1``, the same transform
+        of side 2's own probability, so both sides lie in (-1, 1), whereas ``-log D`` would be unbounded above
+        (a warning says so for ``logd`` and ``gail``)
     :param n_disc_updates: discriminator minibatch steps per iteration
     :param disc_batch_size: joint samples per side (expert / generator) in a discriminator minibatch
     :param disc_learning_rate: discriminator learning rate
@@ -187,7 +194,7 @@ class MAGAIL(MACK):
         env: GymEnv | str | None = None,
         demonstrations: Any = None,
         discriminator: str = "centralized",
-        reward: str = "logd",
+        reward: str | None = None,
         n_disc_updates: int = 5,
         disc_batch_size: int = 1000,
         disc_learning_rate: float = 1e-3,
@@ -229,8 +236,20 @@ class MAGAIL(MACK):
             raise ValueError(
                 f"unknown discriminator {discriminator!r}; expected 'centralized', 'decentralized' or 'zero-sum'"
             )
+        if reward is None:
+            reward = "2d-1" if discriminator == "zero-sum" else "logd"
+        if reward == "airl":
+            reward_from_logits(th.zeros(1), reward)  # raises: 'airl' was renamed 'logit'
         if reward not in REWARD_TRANSFORMS:
             raise ValueError(f"unknown reward transform {reward!r}; expected one of {REWARD_TRANSFORMS}")
+        if discriminator == "zero-sum" and reward not in SYMMETRIC_TRANSFORMS:
+            warnings.warn(
+                f"reward={reward!r} with the zero-sum discriminator: side 2 is rewarded -{reward}(l), which is not "
+                f"{reward}(-l), so the two sides' rewards are bounded differently (one side unbounded); "
+                f"use one of {SYMMETRIC_TRANSFORMS} (the zero-sum default is '2d-1')",
+                UserWarning,
+                stacklevel=3,
+            )
         if disc_optimizer not in ("adam", "kfac"):
             raise ValueError(f"disc_optimizer must be 'adam' or 'kfac', got {disc_optimizer!r}")
         if not 0.0 < gen_buffer_freshness <= 1.0:
