@@ -74,13 +74,13 @@ def build(task: str, args) -> dict:
             EPISODES,
             seed=SEEDS[task],
             n_envs=10,
-            backend="pettingzoo",
+            backend="batched",
             deterministic=False,
             expert_name=spec.name,
         )
         save_demonstrations(out, demos, overwrite=args.overwrite)
         print(f"{task}: {len(demos)} stochastic episodes -> {out}", flush=True)
-    kw = {"n_episodes": args.episodes, "seed": 0, "backend": "pettingzoo"}
+    kw = {"n_episodes": args.episodes, "seed": 0, "backend": "batched"}
     mack = evaluate(expert, task, deterministic=False, **kw)
     analytic = evaluate(make_expert(task), task, deterministic=True, **kw)
     rand = evaluate("random", task, **kw)
@@ -107,9 +107,9 @@ def section(results: list[dict], stamp: dict) -> str:
         "The paper's experts were MACK policies trained on the true reward, and its demonstrations were sampled from",
         "them. Next to the analytic experts above, `coop-nav` and `coop-comm` have such experts",
         '(`make_expert(task, expert="mack")`, checkpoints `sb3_magail/experts/checkpoints/<task>-mack.zip`) and',
-        "400 nested demonstration episodes from their *stochastic* policies",
+        "400 nested demonstration episodes from their *stochastic* policies, collected on the batched simulator",
         '(`load_demonstrations(task, expert="mack")`, `sb3_magail/data/bundled/<task>-mack.npz`). Team scores on',
-        f"{'/'.join(map(str, episodes))} episodes, seed 0, PettingZoo backend (MACK expert stochastic, analytic",
+        f"{'/'.join(map(str, episodes))} episodes, seed 0, batched backend (MACK expert stochastic, analytic",
         "expert deterministic, as each provides demonstrations); normalized gap = (expert - random) / |random|",
         "as in the table above.",
         "",
