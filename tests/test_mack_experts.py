@@ -1,8 +1,11 @@
 """The paper's expert protocol for the cooperative tasks: MACK experts and their stochastic demonstrations."""
 
+import numpy as np
 import pytest
 
-from sb3_magail.data import bundled_path, load_demonstrations
+from sb3_magail.data import DemonstrationError, bundled_path, check_compatible, load_demonstrations
+from sb3_magail.envs import make_vec_env
+from sb3_magail.evaluation import evaluate
 from sb3_magail.experts import expert_spec, make_expert
 
 
@@ -29,3 +32,50 @@ def test_missing_mack_expert_names_the_command(monkeypatch, tmp_path):
         make_expert("coop-nav", expert="mack")
     with pytest.raises(FileNotFoundError, match="python benchmarks/mack_experts.py --tasks coop-comm"):
         load_demonstrations("coop-comm", expert="mack")
+
+
+@pytest.mark.parametrize("task", ["coop-nav", "coop-comm"])
+def test_mack_expert_demonstrations_load_and_validate(task):
+    demos = load_demonstrations(task, expert="mack")
+    assert bundled_path(task, "mack").name == f"{task}-mack.npz"
+    assert len(demos) == 400 and demos.metadata.expert == f"mack-{task}" and demos.metadata.task_id == task
+    assert all(e.length == 50 for e in demos)
+    venv = make_vec_env(task, n_envs=1)
+    check_compatible(demos, venv)
+    venv.close()
+    # nested: the 100-episode set is the first 100 episodes of the full one
+    first = load_demonstrations(task, n_episodes=100, expert="mack")
+    assert all(a.equals(b) for a, b in zip(first, demos[:100]))
+    # not the analytic expert's set
+    analytic = load_demonstrations(task, n_episodes=5)
+    assert not demos[0].equals(analytic[0])
+
+
+@pytest.mark.parametrize("task", ["coop-nav", "coop-comm"])
+def test_mack_expert_plays_better_than_random(task):
+    expert = make_expert(task, expert="mack")
+    assert expert.name == f"mack-{task}" == expert_spec(task, "mack").name
+    kw = {"n_episodes": 20, "n_envs": 10, "backend": "batched", "seed": 3}
+    assert evaluate(expert, task, **kw).team_mean > evaluate("random", task, **kw).team_mean + 10
+
+
+def test_asking_for_more_episodes_than_bundled_is_refused():
+    with pytest.raises(DemonstrationError, match="holds 400 episodes; 401 were requested"):
+        load_demonstrations("coop-comm", n_episodes=401, expert="mack")
+
+
+def test_stochastic_demonstrations_differ_from_the_deterministic_policy():
+    demos = load_demonstrations("coop-comm", n_episodes=20, expert="mack")
+    expert = make_expert("coop-comm", expert="mack")
+    layout = demos.layout()
+    obs = np.stack(
+        [
+            np.concatenate([layout.pad_observation(i, e.observations[a][:-1]) for e in demos])
+            for i, a in enumerate(demos.agent_ids)
+        ],
+        axis=1,
+    ).reshape(-1, layout.observation_space.shape[0])
+    greedy, _ = expert.predict(obs, deterministic=True)
+    taken = np.stack([np.concatenate([e.actions[a] for e in demos]) for a in demos.agent_ids], axis=1).reshape(-1)
+    agreement = float((greedy == taken).mean())
+    assert 0.3 < agreement < 1.0  # mostly the expert's choice, but sampled
