@@ -64,6 +64,22 @@ METHODS = ("BC", "centralized MAGAIL", "decentralized MAGAIL")
 #: the paper's figures with 10 demonstrations (failure rate, reward)
 PAPER = {"BC": (0.398, 1.26), "centralized MAGAIL": (0.262, 26.57)}
 EVAL_SEED = 10_000
+#: what the rendered document says about the conditions of the recorded run (kept with the generator)
+NOTES = [
+    "- **CPU.** The recorded run shared the machine's 2 cores with other jobs (load average far above 2) at nice "
+    "10, with two worker processes. A first attempt with the issue's 5 seeds, a 30,000-step MAGAIL budget, "
+    "5,000 BC steps and 30 evaluation episodes did not finish a single imitation run in 15 minutes and was "
+    "stopped; the grid above is the reduced one its header states (3 seeds, not 5).",
+    "- **The expert stands more than it walks.** The PPO expert had about 40 minutes of a small CPU share "
+    "(`docs/experts.md`): it keeps the package up on flat ground, but its easy-ground return (table above) "
+    "shows that it barely moves forward; the paper's expert walks the package along. On bumpy ground with the "
+    "lighter package the same policy falls often (the expert row), which is what makes the imitation task hard "
+    "here too: the front walker starts on rough terrain.",
+    "- **MAGAIL settings.** The class defaults were tuned on the particle tasks (10-step rollouts, 100 critic-only "
+    "updates after BC); with 8 games they would leave few or no actor updates within this budget, so the run "
+    "uses 25-step rollouts and 10 warm-up updates (`--magail-kwargs`, also the `zoo_configs/magail.yml` entry). "
+    "Nothing else was tuned.",
+]
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -99,6 +115,9 @@ class Results:
                 self.data = old
             else:
                 print(f"{path}: recorded with another configuration; starting afresh")
+                if old.get("config", {}).get("expert_episodes") == config.get("expert_episodes"):
+                    # the expert's evaluation does not depend on the imitation settings: keep it
+                    self.data["runs"] = {k: v for k, v in old["runs"].items() if k.startswith("expert on")}
 
     def has(self, key: str) -> bool:
         return key in self.data["runs"]
@@ -265,8 +284,8 @@ def cmd_run(args: argparse.Namespace) -> None:
     results = Results(args.out, config)
     results.data["command"] = f"python benchmarks/multiwalker.py {args.argv}"
     jobs = [(expert_job, (task, args)) for task in (EASY, HARD) if not results.has(f"expert on {task}")]
-    for seed in args.seeds:
-        for discriminator in ("centralized", "decentralized"):
+    for discriminator in ("centralized", "decentralized"):  # BC and centralized MAGAIL of every seed first
+        for seed in args.seeds:
             if not results.has(f"{discriminator} MAGAIL/{seed}"):
                 need_bc = discriminator == "centralized" and not results.has(f"BC/{seed}")
                 jobs.append((cell_job, (seed, discriminator, need_bc, args)))
@@ -480,6 +499,7 @@ def cmd_render(args: argparse.Namespace) -> None:
             f"| {method} - BC ({len(common)} seeds) | {fm:+.3f} [{flo:+.3f}, {fhi:+.3f}] | "
             f"{rm:+.2f} [{rlo:+.2f}, {rhi:+.2f}] | {verdict} |"
         )
+    lines += ["", "## What limits this comparison", "", *NOTES]
     curve = plot_curves(results)
     if curve:
         lines += [
