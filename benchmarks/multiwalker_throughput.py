@@ -30,7 +30,6 @@ import datetime
 import os
 import platform
 import pstats
-import shlex
 import signal
 import subprocess
 import sys
