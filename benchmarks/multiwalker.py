@@ -69,7 +69,7 @@ NOTES = [
     "- **CPU.** The recorded run shared the machine's 2 cores with other jobs (load average far above 2) at nice "
     "10, with two worker processes. A first attempt with the issue's 5 seeds, a 30,000-step MAGAIL budget, "
     "5,000 BC steps and 30 evaluation episodes did not finish a single imitation run in 15 minutes and was "
-    "stopped; the grid above is the reduced one its header states (3 seeds, not 5).",
+    "stopped; the grid above is the reduced one its header states ({seeds}).",
     "- **The expert stands more than it walks.** The PPO expert had about 40 minutes of a small CPU share "
     "(`docs/experts.md`): it keeps the package up on flat ground, but its easy-ground return (table above) "
     "shows that it barely moves forward; the paper's expert walks the package along. On bumpy ground with the "
@@ -499,7 +499,9 @@ def cmd_render(args: argparse.Namespace) -> None:
             f"| {method} - BC ({len(common)} seeds) | {fm:+.3f} [{flo:+.3f}, {fhi:+.3f}] | "
             f"{rm:+.2f} [{rlo:+.2f}, {rhi:+.2f}] | {verdict} |"
         )
-    lines += ["", "## What limits this comparison", "", *NOTES]
+    n_seeds = len(summaries.get("BC", {"seeds": []})["seeds"])
+    seeds_text = f"{n_seeds} seeds" + ("" if n_seeds >= 5 else ", not the issue's 5")
+    lines += ["", "## What limits this comparison", "", *(n.format(seeds=seeds_text) for n in NOTES)]
     curve = plot_curves(results)
     if curve:
         lines += [
