@@ -71,11 +71,11 @@ NOTES = [
     "10, with two worker processes. A first attempt with the issue's 5 seeds, a 30,000-step MAGAIL budget, "
     "5,000 BC steps and 30 evaluation episodes did not finish a single imitation run in 15 minutes and was "
     "stopped; the grid above is the reduced one its header states ({seeds}).",
-    "- **The expert stands more than it walks.** The PPO expert had about 40 minutes of a small CPU share "
-    "(`docs/experts.md`): it keeps the package up on flat ground, but its easy-ground return (table above) "
-    "shows that it barely moves forward; the paper's expert walks the package along. On bumpy ground with the "
-    "lighter package the same policy falls often (the expert row), which is what makes the imitation task hard "
-    "here too: the front walker starts on rough terrain.",
+    "- **The expert stands more than it walks.** The PPO expert had about 45 minutes of a small CPU share "
+    "(253,952 joint steps, `docs/experts.md`): it keeps the package up on flat ground, but its easy-ground "
+    "return (table above) shows that it barely moves forward; the paper's expert walks the package along. On "
+    "bumpy ground with the lighter package the same policy falls often (the expert row), which is what makes "
+    "the imitation task hard here too: the front walker starts beyond the flat start pad, on the obstacles.",
     "- **MAGAIL settings.** The class defaults were tuned on the particle tasks (10-step rollouts, 100 critic-only "
     "updates after BC); with 8 games they would leave few or no actor updates within this budget, so the run "
     "uses 25-step rollouts and 10 warm-up updates (`--magail-kwargs`, also the `zoo_configs/magail.yml` entry). "
