@@ -48,6 +48,7 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from _common import exit_with_parent  # noqa: E402  (sibling module of the benchmark scripts)
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 from sb3_magail.data import collect_demonstrations, load_demonstrations, save_demonstrations  # noqa: E402
@@ -291,7 +292,11 @@ def cmd_run(args: argparse.Namespace) -> None:
                 need_bc = discriminator == "centralized" and not results.has(f"BC/{seed}")
                 jobs.append((cell_job, (seed, discriminator, need_bc, args)))
     print(f"{len(jobs)} jobs on {args.jobs} processes", flush=True)
-    with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("fork")) as pool:
+    context = multiprocessing.get_context("fork")
+    # workers exit when this process is killed (they would otherwise run on as orphans)
+    with ProcessPoolExecutor(
+        args.jobs, mp_context=context, initializer=exit_with_parent, initargs=(os.getpid(),)
+    ) as pool:
         futures = [pool.submit(fn, *fn_args) for fn, fn_args in jobs]
         for future in as_completed(futures):
             for key, rec, curve in future.result():
