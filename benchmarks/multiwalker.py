@@ -71,7 +71,9 @@ NOTES = [
     "- **CPU.** The recorded run shared the machine's 2 cores with other jobs (load average far above 2) at nice "
     "10, with two worker processes. A first attempt with the issue's 5 seeds, a 30,000-step MAGAIL budget, "
     "5,000 BC steps and 30 evaluation episodes did not finish a single imitation run in 15 minutes and was "
-    "stopped; the grid above is the reduced one its header states ({seeds}).",
+    "stopped; the grid above is the reduced one its header states ({seeds}). A longer-budget variant "
+    "(centralized MAGAIL at 30,000 steps, the same BC, 5 seeds) was started afterwards and stopped at the "
+    "session's deadline before any of its runs finished.",
     "- **The expert stands more than it walks.** The PPO expert had about 45 minutes of a small CPU share "
     "(253,952 joint steps, `docs/experts.md`): it keeps the package up on flat ground, but its easy-ground "
     "return (table above) shows that it barely moves forward; the paper's expert walks the package along. On "
@@ -397,6 +399,19 @@ def expert_command(stem: Path | None = None) -> str:
         return str(stats["command"]) if "command" in stats else "(not recorded)"
 
 
+def bundled_note() -> list[str]:
+    """Which checkpoint of the training run was bundled (the last row of its bundled curve)."""
+    path = ASSETS / "expert-curve.csv"
+    if not path.exists():
+        return []
+    steps = int(path.read_text().splitlines()[-1].split(",")[0])
+    return [
+        f"The run was stopped early and its checkpoint after {steps:,} joint steps bundled "
+        f"(`python benchmarks/multiwalker_expert.py --bundle runs/mw-expert/ckpt_{steps:09d}`).",
+        "",
+    ]
+
+
 def cmd_render(args: argparse.Namespace) -> None:
     results = json.loads(args.out.read_text())
     cfg = results["config"]
@@ -425,6 +440,7 @@ def cmd_render(args: argparse.Namespace) -> None:
         "",
         f"    {expert_command(args.expert)}",
         "",
+        *bundled_note(),
         f"Evaluated with deterministic (mean) actions on {cfg['expert_episodes']} episodes per variant (environment "
         f"seed {EVAL_SEED}; mean +- std over episodes):",
         "",
@@ -505,6 +521,14 @@ def cmd_render(args: argparse.Namespace) -> None:
             f"| {method} - BC ({len(common)} seeds) | {fm:+.3f} [{flo:+.3f}, {fhi:+.3f}] | "
             f"{rm:+.2f} [{rlo:+.2f}, {rhi:+.2f}] | {verdict} |"
         )
+        if method == "centralized MAGAIL":
+            acceptance = "met" if fhi < 0 else "not met"
+    if bc is not None and "centralized MAGAIL" in summaries:
+        lines += [
+            "",
+            "Issue 16's acceptance (centralized MAGAIL's failure rate on `multiwalker-hard` lower than BC's beyond "
+            f"noise; the paper: 26.2% vs 39.8%): **{acceptance}** in this run.",
+        ]
     n_seeds = len(summaries.get("BC", {"seeds": []})["seeds"])
     seeds_text = f"{n_seeds} seeds" + ("" if n_seeds >= 5 else ", not the issue's 5")
     lines += ["", "## What limits this comparison", "", *(n.format(seeds=seeds_text) for n in NOTES)]
