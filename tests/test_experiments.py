@@ -335,3 +335,36 @@ def test_command_line(tmp_path, capsys):
     assert "holds no results" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # argparse's choices reject an unknown method
         main(["reproduce", "--methods", "dagger"])
+
+
+def test_expected_time_scales_the_measured_rates_by_the_budgets(tmp_path):
+    from sb3_magail.experiments import estimator
+    from sb3_magail.experiments.backends import expected_seconds
+
+    store = ResultsDir(tmp_path)
+    hp = {"n_timesteps": 1000, "bc_pretrain_steps": 100, "discriminator": "centralized"}
+    done = Cell("train", "coop-comm", "analytic", 0, 100, "centralized", {"hyperparams": hp})
+    store.write(
+        {
+            "key": done.key,
+            "config": done.full_config(),
+            "config_hash": done.config_hash(),
+            "status": "done",
+            "result": {"learn_seconds": 10.0, "bc_seconds": 5.0},
+            "wall_seconds": 20.0,
+        }
+    )
+    bigger = Cell(
+        "train",
+        "coop-comm",
+        "analytic",
+        1,
+        100,
+        "centralized",
+        {"hyperparams": {**hp, "n_timesteps": 2000, "bc_pretrain_steps": 200}},
+    )
+    estimate = estimator(store)
+    assert estimate(bigger) == pytest.approx(5.0 + 2 * 10.0 + 2 * 5.0)  # overhead + steps + BC
+    # two such cells on two workers run side by side; three take two rounds
+    assert expected_seconds([bigger] * 2, estimate, jobs=2) == pytest.approx(35.0)
+    assert expected_seconds([bigger] * 3, estimate, jobs=2) == pytest.approx(70.0)

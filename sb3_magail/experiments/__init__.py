@@ -42,42 +42,68 @@ from sb3_magail.experiments.grid import (
 from sb3_magail.experiments.report import update_doc, write_report
 from sb3_magail.experiments.store import ResultsDir
 
-#: measured speeds used to predict a cell's wall time before any cell of its kind has run (one core)
-DEFAULT_SPEEDS = {
-    "magail_steps_per_s": 2000.0,
-    "bc_steps_per_s": 400.0,
-    "startup_s": 8.0,
-    "eval_s": 5.0,
-    "baseline_s": {"bc": 60.0, "gail": 600.0},
+#: seconds per unit of budget when no finished cell of the same (task, method) says better: per environment step of
+#: MAGAIL's ``learn()`` and GAIL's generators (all agents), per BC step (MAGAIL's pretraining, BC's batches), plus a
+#: fixed overhead per cell (process start, demonstrations, evaluation, reward recovery). Measured with the quick grid
+#: in docs/reproduction/quick on this 2-core machine under load (docs/reproduction.md, "Time").
+DEFAULT_RATES = {
+    "magail": {"step": 1 / 400, "bc": 1 / 60, "overhead": 15.0},
+    "bc": {"step": 0.0, "bc": 1 / 25, "overhead": 10.0},
+    "gail": {"step": 1 / 60, "bc": 1 / 25, "overhead": 10.0},
+    "reference": {"step": 0.0, "bc": 0.0, "overhead": 10.0},
+    "crossplay": {"step": 0.0, "bc": 0.0, "overhead": 10.0},
 }
 
 
+def budgets(cell: Cell) -> tuple[float, float]:
+    """(environment steps, BC steps) a cell trains for: MAGAIL's ``n_timesteps`` and ``bc_pretrain_steps``, GAIL's
+    steps over all agents and its BC's batches, BC's batches; (0, 0) for the other kinds."""
+    hp = cell.config.get("hyperparams", {}) if cell.kind == "train" else {}
+    if "n_timesteps" in hp:
+        return float(hp["n_timesteps"]), float(hp.get("bc_pretrain_steps", 10_000))
+    if "total_timesteps" in hp:
+        from sb3_magail.envs import get_task
+
+        n_agents = len(get_task(cell.task).roles)
+        return float(hp["total_timesteps"]) * n_agents, float(hp.get("bc_kwargs", {}).get("n_batches", 10_000))
+    return 0.0, float(hp.get("n_batches", 0))
+
+
+def _kind(cell: Cell) -> str:
+    if cell.kind != "train":
+        return cell.kind
+    method = METHODS.get(cell.method)
+    return method.kind if method is not None else "bc"
+
+
 def estimator(store: ResultsDir):
-    """``estimate(cell) -> seconds``: from the finished cells of the same kind, task and method in ``store`` when
-    there are some (scaled by their budgets), else from :data:`DEFAULT_SPEEDS`."""
-    seen: dict[tuple, list[tuple[float, float]]] = {}
+    """``estimate(cell) -> seconds``: the cell's budgets times the rates measured on the finished cells of the same
+    kind, task and method in ``store`` when there are some, else :data:`DEFAULT_RATES`."""
+    measured: dict[tuple, list[dict[str, float]]] = {}
     for record in store.records():
         if record.get("status") != "done":
             continue
         c = record["config"]
-        budget = float(c.get("hyperparams", {}).get("n_timesteps", 0) or 0)
-        seen.setdefault((c["kind"], c["task"], c.get("method")), []).append((record["wall_seconds"], budget))
+        cell = Cell(c["kind"], c["task"], c["expert"], c["seed"], c.get("demos"), c.get("method"), config=c)
+        steps, bc = budgets(cell)
+        result = record.get("result", {})
+        learn, bc_seconds = float(result.get("learn_seconds", 0.0)), float(result.get("bc_seconds", 0.0))
+        if _kind(cell) == "bc":  # BC's learn() is all BC steps
+            learn, bc_seconds = 0.0, learn
+        overhead = max(0.0, float(record.get("wall_seconds", 0.0)) - learn - bc_seconds)
+        measured.setdefault((c["kind"], c["task"], c.get("method")), []).append(
+            {"step": learn / steps if steps else 0.0, "bc": bc_seconds / bc if bc else 0.0, "overhead": overhead}
+        )
 
     def estimate(cell: Cell) -> float:
-        budget = float(cell.config.get("hyperparams", {}).get("n_timesteps", 0) or 0)
-        past = seen.get((cell.kind, cell.task, cell.method))
-        if past:
-            scaled = [s * (budget / b if b and budget else 1.0) for s, b in past]
-            return float(sum(scaled) / len(scaled))
-        d = DEFAULT_SPEEDS
-        if cell.kind != "train":
-            return d["startup_s"] + 2 * d["eval_s"]
-        hp = cell.config.get("hyperparams", {})
-        method = METHODS.get(cell.method)
-        if method is not None and method.is_magail:
-            bc = float(hp.get("bc_pretrain_steps", 10_000))
-            return d["startup_s"] + d["eval_s"] + budget / d["magail_steps_per_s"] + bc / d["bc_steps_per_s"]
-        return d["startup_s"] + d["eval_s"] + d["baseline_s"].get(method.kind if method else "", 60.0)
+        past = measured.get((cell.kind, cell.task, cell.method))
+        rates = (
+            {k: sum(p[k] for p in past) / len(past) for k in ("step", "bc", "overhead")}
+            if past
+            else DEFAULT_RATES[_kind(cell)]
+        )
+        steps, bc = budgets(cell)
+        return rates["overhead"] + rates["step"] * steps + rates["bc"] * bc
 
     return estimate
 
