@@ -185,6 +185,7 @@ def reproduce(
     }
     for key, value in {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}.items():
         os.environ.setdefault(key, value)
+    store.log_session({**session, "status": "running"})  # so that a report drawn mid-run names its command
     start = time.perf_counter()
     try:
         runner = make_backend(backend, store, jobs, address, registry)
@@ -192,7 +193,7 @@ def reproduce(
         summary.update(counts)
     finally:
         session["seconds"] = round(time.perf_counter() - start, 1)
-        session.update({k: summary.get(k) for k in ("done", "failed")})
+        session.update({k: summary.get(k) for k in ("done", "failed")}, status="finished")
         store.log_session(session)
         summary["report"] = str(write_report(store.root))
     return summary

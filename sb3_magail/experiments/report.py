@@ -345,7 +345,7 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
     """The markdown report of a results directory (the figure is written next to the records)."""
     results = Results(store)
     drawn = figure(results, store.root / FIGURE)
-    sessions = store.sessions()
+    sessions = list({s.get("started"): s for s in store.sessions()}.values())  # a run's last line wins
     done = sum(1 for r in results.records if r.get("status") == "done")
     planned = max((s.get("cells", 0) for s in sessions), default=len(results.records))
     commits = sorted({r.get("commit", "?") for r in results.records})
@@ -389,8 +389,9 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
 
 def _coop_note() -> list[str]:
     return [
-        'Paper: the normalized score from its tables. "vs paper": met when the 95% interval of our mean lies at or',
-        "above the paper's value, not met when it lies below, otherwise not distinguishable.",
+        'Paper: the normalized score from its tables. "vs paper": met when the 95% interval of our mean lies above the',
+        "paper's value, not met when it lies below it, otherwise not shown (the interval holds the paper's value, or",
+        "one seed gives no interval). The interval is printed after the verdict.",
         "",
     ]
 
