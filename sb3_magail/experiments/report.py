@@ -37,7 +37,7 @@ def _rank(method: str) -> tuple[int, str]:
 def paired(a: Sequence[float], b: Sequence[float]) -> dict[str, float]:
     """Paired difference ``a - b`` over seeds with its 95% interval and the verdict "above", "below" or "not
     shown" (:func:`sb3_magail.common.stats.verdict`)."""
-    from sb3_magail.experiments._stats import paired_difference, verdict
+    from sb3_magail.common.stats import paired_difference, verdict
 
     interval = paired_difference(a, b)
     return {
@@ -52,7 +52,7 @@ def paired(a: Sequence[float], b: Sequence[float]) -> dict[str, float]:
 def met_verdict(values: Sequence[float], target: float) -> tuple[str, float, float]:
     """("met" | "not met" | "not shown", low, high): "met" only when the 95% interval of the mean of ``values``
     lies above ``target`` (it excludes the shortfall)."""
-    from sb3_magail.experiments._stats import mean_interval, paired_difference, verdict
+    from sb3_magail.common.stats import mean_interval, paired_difference, verdict
 
     interval = mean_interval(values)
     word = verdict(paired_difference(values, target), passed="met", failed="not met")
