@@ -44,14 +44,15 @@ from sb3_magail.experiments.store import ResultsDir
 
 #: seconds per unit of budget when no finished cell of the same (task, method) says better: per environment step of
 #: MAGAIL's ``learn()`` and GAIL's generators (all agents), per BC step (MAGAIL's pretraining, BC's batches), plus a
-#: fixed overhead per cell (process start, demonstrations, evaluation, reward recovery). Measured with the quick grid
-#: in docs/reproduction/quick on this 2-core machine under load (docs/reproduction.md, "Time").
+#: fixed overhead per cell (demonstrations, evaluation, reward recovery). Measured by the quick grid in
+#: docs/reproduction/quick on this 2-core machine at load average ~17 (docs/reproduction.md, "Time"); an idle machine
+#: is several times faster, and the finished cells of a results directory replace these as soon as there are some.
 DEFAULT_RATES = {
-    "magail": {"step": 1 / 400, "bc": 1 / 60, "overhead": 15.0},
-    "bc": {"step": 0.0, "bc": 1 / 25, "overhead": 10.0},
-    "gail": {"step": 1 / 60, "bc": 1 / 25, "overhead": 10.0},
+    "magail": {"step": 1 / 200, "bc": 1 / 30, "overhead": 5.0},
+    "bc": {"step": 0.0, "bc": 1 / 12, "overhead": 3.0},
+    "gail": {"step": 1 / 100, "bc": 1 / 12, "overhead": 3.0},
     "reference": {"step": 0.0, "bc": 0.0, "overhead": 10.0},
-    "crossplay": {"step": 0.0, "bc": 0.0, "overhead": 10.0},
+    "crossplay": {"step": 0.0, "bc": 0.0, "overhead": 15.0},
 }
 
 

@@ -171,7 +171,7 @@ def figure(results: Results, path: Path) -> bool:
             ax.set_ylabel("normalized score")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, loc="lower right")
-    fig.suptitle("Figure 2 reproduced: solid = ours (mean +- std over seeds), dashed = the paper", fontsize=10)
+    fig.suptitle("Figure 2: ours solid (mean +- std over seeds),\nthe paper dashed", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
