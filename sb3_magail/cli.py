@@ -751,12 +751,12 @@ def _render_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "models", nargs="+", metavar="MODEL", help="as for `evaluate`: a .zip, 'expert', 'random', ROLE=MODEL"
     )
-    p.add_argument("--task", type=_task_id, required=True, help="a particle task id")
+    p.add_argument("--task", type=_task_id, required=True, help="task id")
     p.add_argument("--out", required=True, help="FILE.gif or FILE.mp4 (a video), or FILE.png (a strip of frames)")
     p.add_argument("--episodes", type=_steps, default=3, help="episodes in the video")
     p.add_argument("--seed", type=int, default=0, help="environment seed")
     _backend_arg(p, None, "whose frames: 'batched' draws its own state in mpe2's colours, 'pettingzoo' is mpe2's")
-    p.add_argument("--size", type=_steps, default=350, help="frame width and height in pixels")
+    p.add_argument("--size", type=_steps, default=350, help="the longer side of a frame in pixels")
     p.add_argument("--fps", type=_steps, default=10, help="frames per second")
     p.add_argument("--strip", type=_steps, default=6, help="frames side by side in a .png strip (evenly spaced)")
     p.add_argument("--deterministic", action="store_true", help="greedy actions instead of sampled ones")
@@ -779,11 +779,13 @@ def render_cmd(args: argparse.Namespace) -> int:
         raise UsageError(f"--out must end in .gif or .mp4 (a video) or .png (a strip of frames), got {args.out!r}")
     if os.path.exists(args.out) and not args.overwrite:
         raise FileExistsError(f"{args.out} exists; pass --overwrite to replace it")
-    if not get_task(args.task).batched:
-        raise UsageError(f"render draws the particle tasks; {args.task!r} is not one")
     backend = _default_backend(args.task, args.backend)
+    if backend == "batched" and not get_task(args.task).batched:
+        raise UsageError(
+            f"the batched backend draws the particle tasks; render {args.task!r} with --backend pettingzoo"
+        )
     policy = _policies(args.models, args.task, backend)
-    bar = _progress_bar(args.episodes * get_task(args.task).env_kwargs().get("max_cycles", 25), "frames")
+    bar = _progress_bar(args.episodes * get_task(args.task).env_kwargs().get("max_cycles", 500), "frames")
     frames = render_episodes(
         policy,
         args.task,
@@ -801,9 +803,8 @@ def render_cmd(args: argparse.Namespace) -> int:
         print(f"wrote {args.out}: {min(args.strip, len(frames))} of {len(frames)} frames side by side ({backend})")
     else:
         write_video(frames, args.out, fps=args.fps)
-        print(
-            f"wrote {args.out}: {len(frames)} frames of {args.episodes} episode(s), {args.size}x{args.size} ({backend})"
-        )
+        height, width = frames[0].shape[:2]
+        print(f"wrote {args.out}: {len(frames)} frames of {args.episodes} episode(s), {width}x{height} ({backend})")
     return 0
 
 

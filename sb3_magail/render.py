@@ -80,12 +80,14 @@ def draw_particle_frame(scenario: Any, state: Any, game: int = 0, size: int = MP
 
 
 def _resize(frame: np.ndarray, size: int) -> np.ndarray:
-    """Nearest-neighbour resize of a square-ish frame to ``size x size``."""
+    """Nearest-neighbour resize so that the longer side is ``size`` pixels (the aspect ratio is kept)."""
     h, w = frame.shape[:2]
-    if (h, w) == (size, size):
+    scale = size / max(h, w)
+    out_h, out_w = max(1, round(h * scale)), max(1, round(w * scale))
+    if (out_h, out_w) == (h, w):
         return frame
-    rows = (np.arange(size) * h / size).astype(int)
-    cols = (np.arange(size) * w / size).astype(int)
+    rows = (np.arange(out_h) * h / out_h).astype(int)
+    cols = (np.arange(out_w) * w / out_w).astype(int)
     return frame[rows][:, cols]
 
 
@@ -114,14 +116,15 @@ def render_episodes(
 
     :param policy: anything :func:`sb3_magail.evaluation.evaluate` accepts (a model, ``"random"``, an expert, a
         ``{role: policy}`` mapping)
-    :param task: a registered particle task
+    :param task: a registered task (the batched backend draws the particle tasks; the PettingZoo backend
+        renders any task whose game has an ``rgb_array`` render mode, e.g. multiwalker)
     :param n_episodes: episodes to draw
     :param seed: environment seed (and the random policy's)
     :param backend: ``"batched"`` (frames drawn from the simulator's state) or ``"pettingzoo"`` (mpe2's own)
     :param deterministic: greedy actions of a model
-    :param size: frame width and height in pixels
+    :param size: the longer side of a frame in pixels (particle frames are square)
     :param progress: a callable taking the number of frames drawn so far (a progress bar's ``update``)
-    :return: RGB frames, (size, size, 3) uint8 each
+    :return: RGB frames, uint8 (size, size, 3) for the particle tasks
     """
     from sb3_magail.envs import get_task, make_vec_env
     from sb3_magail.evaluation import as_policy_fn
@@ -131,8 +134,10 @@ def render_episodes(
     if size < 16:
         raise ValueError(f"size must be at least 16 pixels, got {size}")
     spec = get_task(task)
-    if not spec.batched:
-        raise ValueError(f"render draws the particle tasks; {spec.task_id!r} is not one")
+    if backend == "batched" and not spec.batched:
+        raise ValueError(
+            f"the batched backend draws the particle tasks; render {spec.task_id!r} with backend='pettingzoo'"
+        )
     kwargs = {"render_mode": "rgb_array"} if backend == "pettingzoo" else {}
     venv = make_vec_env(spec.task_id, n_envs=1, seed=seed, backend=backend, **kwargs)
     try:
@@ -143,7 +148,7 @@ def render_episodes(
                 return draw_particle_frame(venv.scenario, venv.state, 0, size=size)
             return _resize(np.asarray(venv.get_images()[0]), size)
 
-        horizon = int(venv.env_kwargs.get("max_cycles", 25))
+        horizon = int(venv.env_kwargs.get("max_cycles", 500))
         obs = venv.reset()
         frames: list[np.ndarray] = []
         for _ in range(n_episodes):

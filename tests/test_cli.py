@@ -115,7 +115,10 @@ def test_every_option_has_help_and_shown_default(name):
         (["evaluate", "random", "--task", "coop-comm", "--episodes", "0"], "positive whole number"),
         (["evaluate", "missing.zip", "--task", "coop-comm"], "no model file 'missing.zip'"),
         (["render", "random", "--task", "coop-comm", "--out", "x.jpg"], "must end in .gif or .mp4"),
-        (["render", "random", "--task", "multiwalker-easy", "--out", "x.gif"], "particle tasks"),
+        (
+            ["render", "random", "--task", "multiwalker-easy", "--out", "x.gif", "--backend", "batched"],
+            "particle tasks",
+        ),
         (["plot", "no-such-run"], "no SB3 log"),
         (["evaluate", "adversary=expert", "--task", "keep-away"], "missing ['agent']"),
         (["evaluate", "hunter=expert", "agent=random", "--task", "keep-away"], "has roles"),
