@@ -10,8 +10,10 @@ episodes of the trained actors (``episodes.gif``, :mod:`sb3_magail.render`).
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import time
+import warnings
 from dataclasses import dataclass
 
 import torch as th
@@ -72,7 +74,11 @@ def run_demo(
         model.set_logger(configure(out_dir, ["csv"]))
         n_games = model.agent_layout.n_games
         log_interval = max(timesteps // (model.n_steps * n_games) // 100, 1)  # about 100 points on the curve
-    model.learn(timesteps, log_interval=log_interval)
+    # SB3's progress bar (in joint environment steps) when tqdm and rich are installed
+    bars = all(importlib.util.find_spec(m) is not None for m in ("tqdm", "rich")) and verbose > 0
+    if bars:
+        warnings.filterwarnings("ignore", message="rich is experimental")
+    model.learn(timesteps, log_interval=log_interval, progress_bar=bars)
     magail = score(model)
     say(f"done: team score {magail.team_mean:.2f}")
     if out_dir is not None:
