@@ -848,6 +848,9 @@ def _demo_args(p: argparse.ArgumentParser) -> None:
         help="folder for the log, learning curve (PNG) and episodes (GIF); a numbered sibling if it exists",
     )
     p.add_argument("--no-outputs", action="store_true", help="print the table only (no log, PNG or GIF)")
+    p.add_argument(
+        "--bc-steps", type=_steps, default=None, help="BC pretraining steps (default: MAGAIL's for the task, 10000)"
+    )
 
 
 @command("demo", _demo_args, "sb3-magail demo --timesteps 3e4 --episodes 20")
@@ -865,6 +868,7 @@ def demo_cmd(args: argparse.Namespace) -> int:
         backend=args.backend,
         discriminator=args.discriminator,
         out_dir=out_dir,
+        bc_steps=args.bc_steps,
     )
     print()
     print(format_table(rows, args.episodes))

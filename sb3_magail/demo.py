@@ -38,10 +38,12 @@ def run_demo(
     discriminator: str = "centralized",
     verbose: int = 1,
     out_dir: str | None = None,
+    bc_steps: int | None = None,
 ) -> list[DemoRow]:
     """Run the demo and return its rows (expert, MAGAIL, BC, random).
 
     :param out_dir: a folder for the training log, ``curves.png`` and ``episodes.gif`` (``None``: none written)
+    :param bc_steps: BC pretraining steps (``None``: MAGAIL's for the task)
     """
     from sb3_magail import MAGAIL
     from sb3_magail.data import load_demonstrations
@@ -61,7 +63,8 @@ def run_demo(
     say(f"{len(demos)} bundled expert episodes of {task!r} ({demos.n_transitions} joint steps)")
     expert = score(make_expert(task, backend=backend))
     random = score("random")
-    model = MAGAIL("MlpPolicy", task, demonstrations=demos, discriminator=discriminator, seed=seed)
+    extra = {} if bc_steps is None else {"bc_pretrain_steps": bc_steps}
+    model = MAGAIL("MlpPolicy", task, demonstrations=demos, discriminator=discriminator, seed=seed, **extra)
     model.pretrain_bc()
     bc = score(model)
     say(f"BC pretraining done: team score {bc.team_mean:.2f}")
@@ -85,7 +88,10 @@ def run_demo(
         from sb3_magail.plotting import plot_run
         from sb3_magail.render import render_episodes, write_video
 
-        curve = plot_run(out_dir, os.path.join(out_dir, "curves.png"), title=f"MAGAIL ({discriminator}) on {task}")
+        try:
+            curve = plot_run(out_dir, os.path.join(out_dir, "curves.png"), title=f"MAGAIL ({discriminator}) on {task}")
+        except ValueError as exc:  # e.g. no training episode ended within a tiny budget
+            curve = f"none ({exc})"
         frames = render_episodes(model, task, n_episodes=3, seed=seed, backend=backend)
         video = write_video(frames, os.path.join(out_dir, "episodes.gif"))
         say(f"learning curves: {curve}; three episodes of the trained actors: {video}; SB3 log: {out_dir}/progress.csv")

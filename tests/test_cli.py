@@ -159,6 +159,25 @@ def test_tables_write_in_the_current_folder_not_docs(capsys, in_tmp):
     assert_one_line_error(code, err, "random-scores.md exists; pass --overwrite")
 
 
+def test_tasks_lists_the_registry(capsys):
+    code, out, _ = run(capsys, "tasks")
+    from sb3_magail.envs import TASKS
+
+    assert code == 0
+    assert [line.split()[0] for line in out.splitlines()] == list(TASKS)
+
+
+def test_demo_writes_curves_and_gif_and_says_where(capsys, in_tmp):
+    argv = ["demo", "--timesteps", "2000", "--demos", "10", "--episodes", "2", "--bc-steps", "50"]
+    code, out, _ = run(capsys, *argv)
+    assert code == 0
+    assert "| MAGAIL (centralized) |" in out and "sb3-magail-demo/curves.png" in out
+    assert imageio.imread(in_tmp / "sb3-magail-demo" / "curves.png").ndim == 3
+    assert len(imageio.mimread(in_tmp / "sb3-magail-demo" / "episodes.gif")) == 3 * 50
+    code, out, _ = run(capsys, *argv)
+    assert code == 0 and "sb3-magail-demo-2/curves.png" in out  # the first run's files are kept
+
+
 def test_train_expert_writes_here_and_says_how_to_bundle(capsys, in_tmp):
     before = sorted(p.name for p in CHECKPOINT_DIR.iterdir())
     (in_tmp / "tiny.yml").write_text(TINY_MACK)
