@@ -24,7 +24,12 @@ def zoo_train(folder, algo: str, *extra: str) -> None:
 @pytest.fixture(scope="module")
 def mack_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("zoo")
-    zoo_train(folder, "mack", "--eval-freq", "100", "--eval-episodes", "2", "--save-freq", "100", "-params", *TINY)
+    zoo_train(
+        folder,
+        "mack",
+        *("--eval-freq", "100", "--eval-episodes", "2", "--save-freq", "100", "--tensorboard-log", str(folder / "tb")),
+        *("-params", *TINY),
+    )
     return folder, folder / "mack" / "coop-comm_1"
 
 
@@ -43,6 +48,7 @@ def test_train_saves_a_mack_model_with_checkpoints_and_team_score_evaluations(ma
     assert evaluations["results"].shape == (2, 2)
     np.testing.assert_allclose(evaluations["results"], evaluations["agent_results"].mean(axis=2))
     assert (run / "progress.csv").exists() and (run / "coop-comm" / "config.yml").exists()
+    assert glob.glob(str(run.parent.parent / "tb" / "coop-comm" / "MACK_1" / "events.out.tfevents.*"))
 
 
 def test_enjoy_loads_the_run_and_prints_team_scores(mack_run, capsys):
@@ -88,3 +94,14 @@ def test_the_tasks_are_not_gymnasium_environments():
     zoo.register()
     with pytest.raises(TypeError, match="make_vec_env"):
         gym.make("coop-comm")
+
+
+def test_rl_zoo3_and_imitation_coexist():
+    """The zoo extra leaves SB3 and Gymnasium at the versions imitation (installed --no-deps) runs on."""
+    import gymnasium
+    import imitation.algorithms.bc  # noqa: F401
+    import rl_zoo3  # noqa: F401
+    import stable_baselines3
+
+    assert tuple(int(x) for x in stable_baselines3.__version__.split(".")[:2]) >= (2, 4)
+    assert int(gymnasium.__version__.split(".")[0]) >= 1
