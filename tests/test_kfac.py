@@ -372,6 +372,45 @@ def test_param_groups_lr_and_kl_includes_raw_grads() -> None:
     assert torch.allclose(log_std_delta, -0.07 * grads[policy.log_std], rtol=0, atol=1e-14)
 
 
+def _one_step_deltas(params_of, kl_clip) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor], KFAC]:
+    policy = GaussianPolicy()
+    opt = KFAC(policy, params=params_of(policy), **exact_kfac(lr=0.2, kl_clip=kl_clip))
+    x_BI, y_BO, noise_BO = make_data()
+    loss, mean_BO = policy.loss(x_BI, y_BO)
+    with opt.accumulate_stats():
+        fisher_loss_of(mean_BO, noise_BO).backward(retain_graph=True)
+    opt.zero_grad()
+    loss.backward()
+    grads = {name: p.grad.clone() for name, p in policy.named_parameters()}
+    before = {name: p.detach().clone() for name, p in policy.named_parameters()}
+    opt.step()
+    return {name: p.detach() - before[name] for name, p in policy.named_parameters()}, grads, opt
+
+
+def test_a_param_group_with_its_own_kl_clip_is_a_separate_kl_block() -> None:
+    """The mlp shares the optimizer's joint clip, log_std has a block of its own: each block's step is scaled by
+    min(1, sqrt(clip / vFv of its own parameters)), so one block's huge KL does not shrink the other's step."""
+    free, grads, _ = _one_step_deltas(lambda p: [{"params": p.mlp.parameters()}, {"params": [p.log_std]}], None)
+    lr = 0.2
+    kl_mlp = sum(-lr * float((free[n] * grads[n]).sum()) for n in free if n.startswith("mlp"))
+    kl_std = -lr * float((free["log_std"] * grads["log_std"]).sum())
+    clip_mlp, clip_std = kl_mlp / 4, kl_std * 100  # the mlp's block binds (scale 1/2), log_std's does not
+    blocked, _, opt = _one_step_deltas(
+        lambda p: [{"params": p.mlp.parameters()}, {"params": [p.log_std], "kl_clip": clip_std}], clip_mlp
+    )
+    for name in free:
+        scale = 1.0 if name == "log_std" else 0.5
+        torch.testing.assert_close(blocked[name], scale * free[name], rtol=1e-9, atol=1e-14)
+    assert opt.last_group_kl == pytest.approx([kl_mlp, kl_std], rel=1e-9)
+    assert opt.last_group_scale == pytest.approx([0.5, 1.0], rel=1e-9)
+    assert opt.last_kl == pytest.approx(kl_mlp + kl_std, rel=1e-9) and opt.last_scale == pytest.approx(0.5)
+    # without its own key, the same groups share Baselines' one joint clip
+    joint, _, opt = _one_step_deltas(lambda p: [{"params": p.mlp.parameters()}, {"params": [p.log_std]}], clip_mlp)
+    scale = math.sqrt(clip_mlp / (kl_mlp + kl_std))
+    for name in free:
+        torch.testing.assert_close(joint[name], scale * free[name], rtol=1e-9, atol=1e-14)
+
+
 def test_weight_decay_is_added_to_the_gradient() -> None:
     policy = GaussianPolicy()
     opt = KFAC(policy, **exact_kfac(lr=0.1, weight_decay=0.5))
@@ -481,25 +520,54 @@ def train_steps(opt: KFAC, model: nn.Module, seeds: range) -> None:
         opt.step()
 
 
-def test_state_dict_round_trip_is_bit_identical() -> None:
-    config = {"cold_iters": 1, "Tf": 2, "lr": 0.25, "momentum": 0.9, "kl_clip": 0.01}
+def _earlier_format(opt: KFAC) -> dict:
+    """The state dict format before the checkpoint-size change: full factors and every eigendecomposition."""
+    state = copy.deepcopy(opt.state_dict())
+    for layer in opt._layers:
+        state["kfac"]["layers"][layer.name] = {
+            "initialized": layer.initialized,
+            "has_bias": layer.bias is not None,
+            "shape": (layer.module.out_features, layer.module.in_features),
+            **{key: None if getattr(layer, key) is None else getattr(layer, key).clone() for key in KEYS},
+        }
+    return state
+
+
+KEYS = ("A", "G", "Q_A", "e_A", "Q_G", "e_G")
+
+
+@pytest.mark.parametrize("earlier_format", [False, True])
+@pytest.mark.parametrize("Tf", [1, 2])
+def test_state_dict_round_trip_is_bit_identical(Tf: int, earlier_format: bool) -> None:
+    """Saved without the eigenbases when they are the current factors' (Tf=1; recomputed on load), with them when
+    they are stale (Tf=2, step 2 keeps step 1's), or in the earlier full format: the resumed run is identical."""
+    config = {"cold_iters": 1, "Tf": Tf, "lr": 0.25, "momentum": 0.9, "kl_clip": 0.01}
     model = make_mlp(seed=0, dtype=torch.float32)
     opt = KFAC(model, **config)
     train_steps(opt, model, range(3))
     buffer = io.BytesIO()
-    torch.save({"model": model.state_dict(), "opt": opt.state_dict()}, buffer)
+    torch.save(
+        {"model": model.state_dict(), "opt": _earlier_format(opt) if earlier_format else opt.state_dict()}, buffer
+    )
     buffer.seek(0)
     saved = torch.load(buffer)
     assert saved["opt"]["kfac"]["steps"] == 3
     assert set(saved["opt"]["kfac"]["layers"]) == {"0", "2"}
+    if not earlier_format:
+        entry = saved["opt"]["kfac"]["layers"]["2"]
+        assert entry["eigen"] == ("current" if Tf == 1 else "stored") and ("Q_A" in entry) == (Tf == 2)
+        assert entry["A_triu"].shape == ((N_HIDDEN + 1) * (N_HIDDEN + 2) // 2,)
 
     fresh_model = make_mlp(seed=123, dtype=torch.float32)
     fresh_opt = KFAC(fresh_model, **config)
     fresh_model.load_state_dict(saved["model"])
     fresh_opt.load_state_dict(saved["opt"])
     assert fresh_opt.steps == 3
+    for layer, fresh in zip(opt._layers, fresh_opt._layers):
+        for key in KEYS:
+            assert torch.equal(getattr(layer, key), getattr(fresh, key)), key
 
-    # Step 4 does not recompute eigenbases (Tf=2), so it also checks the restored eigendecompositions.
+    # With Tf=2, step 4 does not recompute eigenbases, so it also checks the restored eigendecompositions.
     train_steps(opt, model, range(3, 5))
     train_steps(fresh_opt, fresh_model, range(3, 5))
     for p, q in zip(model.parameters(), fresh_model.parameters()):
@@ -531,7 +599,14 @@ def test_mismatched_state_dict_raises() -> None:
 def test_mismatched_factor_shape_raises() -> None:
     opt = KFAC(make_mlp())
     state = KFAC(make_mlp()).state_dict()
-    state["kfac"]["layers"]["0"]["G"] = torch.eye(6, dtype=torch.float64)
+    state["kfac"]["layers"]["0"]["G_triu"] = torch.ones(21, dtype=torch.float64)
+    with pytest.raises(ValueError, match=r"layer '0': 'G_triu' has shape \(21,\), expected \(36,\)"):
+        opt.load_state_dict(state)
+    # the earlier format (full factors and eigendecompositions) is read and checked too
+    entry = state["kfac"]["layers"]["0"]
+    for key in ("A_triu", "G_triu", "eigen"):
+        del entry[key]
+    entry.update(A=None, Q_A=None, e_A=None, Q_G=None, e_G=None, G=torch.eye(6, dtype=torch.float64))
     with pytest.raises(ValueError, match=r"layer '0': 'G' has shape \(6, 6\), expected \(8, 8\)"):
         opt.load_state_dict(state)
 

@@ -238,7 +238,7 @@ def test_resume_is_exact(tmp_path):
         return [p.detach().clone() for p in model.policy.parameters()]
 
     for a, b in zip(run(False), run(True)):
-        th.testing.assert_close(a, b)
+        assert th.equal(a, b)  # bit-identical (the K-FAC eigenbases are recomputed on load)
 
 
 def test_predict_works_with_sb3_evaluate_policy():
@@ -473,3 +473,19 @@ def test_critics_and_bootstraps_see_the_applied_box_actions():
         th.manual_seed(5)
         sampled, _ = model.policy.sample_actions(obs_now)
         th.testing.assert_close(values, model.policy.values(obs_now, sampled.clamp(-1, 1)))
+
+
+def test_checkpoint_keeps_only_what_resuming_needs(tmp_path):
+    """A predator-prey checkpoint past the cold start: K-FAC's state is the factors' upper triangles (2.70 MB) and
+    the momentum buffers (0.85 MB), not the full factors and their eigenbases (11.6 MB before issue 18 item 9)."""
+    import zipfile
+
+    venv = make_vec_env("predator-prey", n_envs=2, seed=0, backend="batched")
+    model = MACK("MlpPolicy", venv, n_steps=10, seed=0)
+    model.learn(300)
+    opt = model.policy.optimizer.optimizers[0]
+    assert opt.steps > opt.cold_iters and all(layer.Q_A is not None for layer in opt._layers)
+    model.save(tmp_path / "m.zip")
+    sizes = {info.filename: info.file_size for info in zipfile.ZipFile(tmp_path / "m.zip").infolist()}
+    assert sizes["policy.optimizer.pth"] < 3.7e6, sizes  # measured 3,553,363 bytes
+    assert sizes["policy.optimizer.pth"] < 4.5 * sizes["policy.pth"]

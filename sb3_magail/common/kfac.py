@@ -59,6 +59,29 @@ __all__ = ["KFAC"]
 # dtype with float32 copies of the eigenbases (made once per eigendecomposition), which halves their cost and
 # stays within 1e-5 of the exact float64 natural gradient (tests/test_kfac.py).
 _FACTOR_DTYPE = torch.float64
+# a layer's curvature state, as restored by load_state_dict
+_FACTOR_KEYS = ("A", "G", "Q_A", "e_A", "Q_G", "e_G")
+
+
+def _symmetrized(M: torch.Tensor) -> torch.Tensor:
+    """``(M + M^T) / 2``: exactly symmetric (float addition commutes), whatever order the matrix product summed
+    in, so a state dict can store the upper triangle only and rebuild the factor bit for bit."""
+    return (M + M.T) / 2
+
+
+def _triangle(M: torch.Tensor) -> torch.Tensor:
+    """Upper triangle (diagonal included) of a symmetric matrix, row by row: ``n (n + 1) / 2`` values."""
+    rows, cols = torch.triu_indices(M.shape[0], M.shape[0], device=M.device)
+    return M[rows, cols].clone()
+
+
+def _from_triangle(values: torch.Tensor, n: int) -> torch.Tensor:
+    """The symmetric ``n x n`` matrix whose upper triangle :func:`_triangle` returned."""
+    rows, cols = torch.triu_indices(n, n, device=values.device)
+    M = values.new_zeros(n, n)
+    M[rows, cols] = values
+    M[cols, rows] = values
+    return M
 
 
 def _all_finite(*tensors: torch.Tensor) -> bool:
@@ -96,6 +119,9 @@ class _KFACLayer:
     # Working copies for the preconditioner, in the weight's dtype: (Q_G, Q_A, 1 / (e_G e_A^T + damping),
     # damping). Derived from the eigendecompositions (never saved); rebuilt after each one.
     precond: tuple[torch.Tensor, torch.Tensor, torch.Tensor, float] | None = None
+    # Whether the eigendecompositions are those of the current A and G (then a state dict leaves them out and
+    # load_state_dict recomputes them); False once a stats step has changed the factors after the decomposition.
+    eigen_current: bool = False
 
     @property
     def a_dim(self) -> int:
@@ -112,6 +138,7 @@ class _KFACLayer:
     def clear_eigen(self) -> None:
         self.Q_A = self.e_A = self.Q_G = self.e_G = None
         self.precond = None
+        self.eigen_current = False
 
 
 class _ForwardHook:
@@ -189,7 +216,10 @@ class KFAC(torch.optim.Optimizer):
        gradients: clipping there would shrink every step that the KL clip does not bind by the clip factor);
     4. KL clipping: ``vFv = sum_p lr_p^2 * <nat_p, grad_p>`` over all parameters, where ``grad_p`` is the raw
        gradient and ``nat_p = grad_p`` for parameters that are not preconditioned (Baselines' estimate). The step
-       is scaled by ``min(1, sqrt(kl_clip / vFv))``;
+       is scaled by ``min(1, sqrt(kl_clip / vFv))``. By default (Baselines) this is one joint clip over every
+       parameter. A param group with its own ``"kl_clip"`` key (a float or ``None``) is a separate KL block: its
+       ``vFv`` sums its own parameters only and its step is scaled by its own factor (e.g. an actor and a critic
+       each with their own trust region, as Baselines' continuous-control ACKTR did with two optimizers);
     5. momentum update as in OpenAI Baselines' K-FAC (a momentum optimizer run at ``lr * (1 - momentum)``):
        ``buf = momentum * buf + scale * nat`` (``buf`` starts at zero) and ``p -= lr * (1 - momentum) * buf``,
        i.e. ``torch.optim.SGD(lr=lr * (1 - momentum), momentum=momentum)``; the steady-state step is
@@ -202,8 +232,9 @@ class KFAC(torch.optim.Optimizer):
     ever written into parameters.
 
     Diagnostics, refreshed by every :meth:`step`: ``last_kl`` (the ``vFv`` estimate before clipping, NaN
-    during cold steps), ``last_scale`` (the KL-clip scale, 1.0 during cold steps) and ``last_grad_norm``
-    (the global norm of the raw gradient).
+    during cold steps; summed over KL blocks), ``last_scale`` (the KL-clip scale, 1.0 during cold steps; the
+    smallest over blocks), ``last_group_kl`` / ``last_group_scale`` (per param group, the values of its block)
+    and ``last_grad_norm`` (the global norm of the raw gradient).
 
     :param model: module whose ``nn.Linear`` submodules are preconditioned. Hooks are registered on it. Its
         modules and ``state_dict()`` keys are left unchanged.
@@ -302,6 +333,8 @@ class KFAC(torch.optim.Optimizer):
         self._collected: dict[str, list[tuple[torch.Tensor, torch.Tensor]]] = {}
         self.last_kl = math.nan
         self.last_scale = 1.0
+        self.last_group_kl: list[float] = [math.nan] * len(self.param_groups)
+        self.last_group_scale: list[float] = [1.0] * len(self.param_groups)
         self.last_grad_norm = math.nan
 
     # ------------------------------------------------------------------------------------------------ info
@@ -397,8 +430,8 @@ class KFAC(torch.optim.Optimizer):
                 a_NI = torch.cat([a_NI, a_NI.new_ones(n_rows, 1)], dim=1)
             # For a loss averaged over N rows, N * dL/ds is the per-sample gradient of the pre-activation.
             g_NO = g_NO * n_rows
-            A_new = (a_NI.T @ a_NI).to(_FACTOR_DTYPE) / n_rows
-            G_new = (g_NO.T @ g_NO).to(_FACTOR_DTYPE) / n_rows
+            A_new = _symmetrized((a_NI.T @ a_NI).to(_FACTOR_DTYPE) / n_rows)
+            G_new = _symmetrized((g_NO.T @ g_NO).to(_FACTOR_DTYPE) / n_rows)
             if not _all_finite(A_new, G_new):
                 self._warn(f"non-finite curvature statistics for layer '{layer.name}'; skipping this stats update")
                 continue
@@ -413,6 +446,7 @@ class KFAC(torch.optim.Optimizer):
             else:
                 layer.A.mul_(self.stats_decay).add_(A_new, alpha=1.0 - self.stats_decay)
                 layer.G.mul_(self.stats_decay).add_(G_new, alpha=1.0 - self.stats_decay)
+                layer.eigen_current = False
 
     # ---------------------------------------------------------------------------------------- the update
 
@@ -437,6 +471,7 @@ class KFAC(torch.optim.Optimizer):
             return False
         layer.e_A, layer.Q_A = e_A.clamp_min(0.0), Q_A
         layer.e_G, layer.Q_G = e_G.clamp_min(0.0), Q_G
+        layer.eigen_current = True
         return True
 
     def _precondition(self, layer: _KFACLayer, V_OI: torch.Tensor, refresh: bool) -> torch.Tensor | None:
@@ -567,6 +602,8 @@ class KFAC(torch.optim.Optimizer):
                 self._apply(param, grad, lr, group["momentum"], dampened=False)
             self.last_kl = math.nan
             self.last_scale = 1.0
+            self.last_group_kl = [math.nan] * len(self.param_groups)
+            self.last_group_scale = [1.0] * len(self.param_groups)
             self._steps += 1
             return loss
         if self._steps == self.cold_iters and self.cold_iters > 0:
@@ -576,20 +613,32 @@ class KFAC(torch.optim.Optimizer):
 
         directions = self._natural_grads(grads)
 
-        # (4) KL clipping, vFv = sum_p lr_p^2 <nat_p, grad_p>.
-        vFv = 0.0
+        # (4) KL clipping, vFv = sum_p lr_p^2 <nat_p, grad_p>, per KL block: the param groups without their own
+        # "kl_clip" form one block (Baselines' joint clip), each group with one is a block of its own.
+        block_of = [
+            ("joint", self.kl_clip) if "kl_clip" not in group else (i, group["kl_clip"])
+            for i, group in enumerate(self.param_groups)
+        ]
+        index_of = {id(group): i for i, group in enumerate(self.param_groups)}
+        vFv: dict[Any, float] = {key: 0.0 for key, _ in block_of}
         for param, direction in directions.items():
-            lr = group_of[param]["lr"]
-            vFv += lr**2 * float(torch.dot(direction.flatten().to(_FACTOR_DTYPE), grads[param].flatten().double()))
-        scale = 1.0
-        if self.kl_clip is not None and vFv > 0.0:
-            scale = min(1.0, math.sqrt(self.kl_clip / vFv)) if math.isfinite(vFv) else 0.0
-        self.last_kl = vFv
-        self.last_scale = scale
+            group = group_of[param]
+            inner = float(torch.dot(direction.flatten().to(_FACTOR_DTYPE), grads[param].flatten().double()))
+            vFv[block_of[index_of[id(group)]][0]] += group["lr"] ** 2 * inner
+        scales: dict[Any, float] = {}
+        for key, kl_clip in block_of:
+            scales[key] = 1.0
+            if kl_clip is not None and vFv[key] > 0.0:
+                scales[key] = min(1.0, math.sqrt(kl_clip / vFv[key])) if math.isfinite(vFv[key]) else 0.0
+        self.last_kl = sum(vFv.values())
+        self.last_scale = min(scales.values())
+        self.last_group_kl = [vFv[key] for key, _ in block_of]
+        self.last_group_scale = [scales[key] for key, _ in block_of]
 
         # (5) Momentum update with the scaled natural gradient.
         for param, direction in directions.items():
             group = group_of[param]
+            scale = scales[block_of[index_of[id(group)]][0]]
             self._apply(param, direction * scale if scale != 1.0 else direction, group["lr"], group["momentum"])
         self._steps += 1
         return loss
@@ -599,9 +648,13 @@ class KFAC(torch.optim.Optimizer):
     def state_dict(self) -> dict[str, Any]:
         """Torch's optimizer state (momentum buffers, param groups) plus the K-FAC state under ``"kfac"``.
 
-        The K-FAC state holds the step counter and, per layer (keyed by module path), copies of ``A``, ``G``,
-        their eigenbases and eigenvalues (``None`` where not computed yet), whether the stats are initialized, and
-        the layer shape and bias flag (checked by :meth:`load_state_dict`).
+        The K-FAC state holds what resuming needs and nothing more: the step counter and, per layer (keyed by
+        module path), the upper triangles of ``A`` and ``G`` (``"A_triu"``, ``"G_triu"``: the factors are exactly
+        symmetric), whether the stats are initialized, and the layer shape and bias flag (checked by
+        :meth:`load_state_dict`). The eigenbases and eigenvalues are left out when they are those of the current
+        factors (always so between MACK updates, since ``Tf=1`` refreshes them at every step), and
+        :meth:`load_state_dict` recomputes them with the same ``eigh``; only stale ones (``Tf > 1``, factors
+        updated since) are stored, as ``Q_A``, ``e_A``, ``Q_G``, ``e_G``. Either way a resumed run is bit-identical.
         """
         state = super().state_dict()
         layers = {}
@@ -610,13 +663,63 @@ class KFAC(torch.optim.Optimizer):
                 "initialized": layer.initialized,
                 "has_bias": layer.bias is not None,
                 "shape": (layer.module.out_features, layer.module.in_features),
+                "A_triu": None if layer.A is None else _triangle(layer.A.detach()),
+                "G_triu": None if layer.G is None else _triangle(layer.G.detach()),
+                "eigen": "none" if layer.Q_A is None else "current" if layer.eigen_current else "stored",
             }
-            for key in ("A", "G", "Q_A", "e_A", "Q_G", "e_G"):
-                value = getattr(layer, key)
-                entry[key] = None if value is None else value.detach().clone()
+            if entry["eigen"] == "stored":
+                for key in ("Q_A", "e_A", "Q_G", "e_G"):
+                    entry[key] = getattr(layer, key).detach().clone()
             layers[layer.name] = entry
         state["kfac"] = {"steps": self._steps, "layers": layers}
         return state
+
+    def _full_entry(self, layer: _KFACLayer, entry: dict[str, Any]) -> dict[str, Any]:
+        """A saved layer entry, checked against the layer, as full factors and eigendecompositions (``None`` where
+        absent) plus ``"eigen"`` (``"current"``: recompute them). Reads both :meth:`state_dict`'s format and the
+        earlier one that stored full factors and every eigendecomposition."""
+        if bool(entry["has_bias"]) != (layer.bias is not None):
+            raise ValueError(
+                f"KFAC state dict layer '{layer.name}': has_bias={entry['has_bias']} but the optimizer's layer "
+                f"has has_bias={layer.bias is not None}"
+            )
+        shape = (layer.module.out_features, layer.module.in_features)
+        if tuple(entry["shape"]) != shape:
+            raise ValueError(
+                f"KFAC state dict layer '{layer.name}': shape (out, in) = {tuple(entry['shape'])}, expected {shape}"
+            )
+        a_dim, g_dim = layer.a_dim, layer.g_dim
+        full: dict[str, Any] = {"initialized": entry["initialized"]}
+        if "A_triu" in entry:
+            for key, n in (("A", a_dim), ("G", g_dim)):
+                values = entry[f"{key}_triu"]
+                if values is not None and tuple(values.shape) != (n * (n + 1) // 2,):
+                    raise ValueError(
+                        f"KFAC state dict layer '{layer.name}': '{key}_triu' has shape {tuple(values.shape)}, "
+                        f"expected ({n * (n + 1) // 2},)"
+                    )
+                full[key] = None if values is None else _from_triangle(values.to(_FACTOR_DTYPE), n)
+            full["eigen"] = entry["eigen"]
+            for key in ("Q_A", "e_A", "Q_G", "e_G"):
+                full[key] = entry.get(key) if entry["eigen"] == "stored" else None
+        else:
+            full.update({key: entry[key] for key in _FACTOR_KEYS})
+            full["eigen"] = "stored" if entry["Q_A"] is not None else "none"
+        expected_shapes = {
+            "A": (a_dim, a_dim),
+            "G": (g_dim, g_dim),
+            "Q_A": (a_dim, a_dim),
+            "e_A": (a_dim,),
+            "Q_G": (g_dim, g_dim),
+            "e_G": (g_dim,),
+        }
+        for key, expected in expected_shapes.items():
+            value = full[key]
+            if value is not None and tuple(value.shape) != expected:
+                raise ValueError(
+                    f"KFAC state dict layer '{layer.name}': '{key}' has shape {tuple(value.shape)}, expected {expected}"
+                )
+        return full
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         """Load a state dict made by :meth:`state_dict` of a KFAC on a model with the same Linear layers.
@@ -636,45 +739,20 @@ class KFAC(torch.optim.Optimizer):
                 "KFAC state dict does not match this optimizer's Linear layers: "
                 f"missing {missing}, unexpected {unexpected} (optimizer layers: {names})"
             )
-        expected_shapes: dict[str, tuple[int, ...]] = {}
-        for layer in self._layers:
-            entry = saved_layers[layer.name]
-            if bool(entry["has_bias"]) != (layer.bias is not None):
-                raise ValueError(
-                    f"KFAC state dict layer '{layer.name}': has_bias={entry['has_bias']} but the optimizer's layer "
-                    f"has has_bias={layer.bias is not None}"
-                )
-            shape = (layer.module.out_features, layer.module.in_features)
-            if tuple(entry["shape"]) != shape:
-                raise ValueError(
-                    f"KFAC state dict layer '{layer.name}': shape (out, in) = {tuple(entry['shape'])}, expected {shape}"
-                )
-            a_dim, g_dim = layer.a_dim, layer.g_dim
-            expected_shapes = {
-                "A": (a_dim, a_dim),
-                "G": (g_dim, g_dim),
-                "Q_A": (a_dim, a_dim),
-                "e_A": (a_dim,),
-                "Q_G": (g_dim, g_dim),
-                "e_G": (g_dim,),
-            }
-            for key, shape in expected_shapes.items():
-                value = entry[key]
-                if value is not None and tuple(value.shape) != shape:
-                    raise ValueError(
-                        f"KFAC state dict layer '{layer.name}': '{key}' has shape {tuple(value.shape)}, "
-                        f"expected {shape}"
-                    )
+        entries = {layer.name: self._full_entry(layer, saved_layers[layer.name]) for layer in self._layers}
         torch_state = {key: value for key, value in state_dict.items() if key != "kfac"}
         super().load_state_dict(torch_state)
         for layer in self._layers:
-            entry = saved_layers[layer.name]
+            entry = entries[layer.name]
             device = layer.weight.device
-            for key in expected_shapes:
+            for key in _FACTOR_KEYS:
                 value = entry[key]
                 setattr(layer, key, None if value is None else value.detach().to(device, _FACTOR_DTYPE).clone())
             layer.precond = None
+            layer.eigen_current = False
             if not entry["initialized"]:
                 layer.A = layer.G = None
                 layer.clear_eigen()
+            elif entry["eigen"] == "current":
+                self._eigendecompose(layer)  # the same eigh of the same factors as before the save
         self._steps = int(kfac_state["steps"])

@@ -82,6 +82,9 @@ class MACK(OnPolicyAlgorithm):
         the natural-gradient steps are bounded by the KL clip instead)
     :param kfac_kwargs: further :class:`~sb3_magail.common.kfac.KFAC` keywords (``momentum=0.9``,
         ``damping=0.01``, ``kl_clip=0.001``, ``stats_decay=0.99``, ``Ts``, ``Tf``, ``cold_iters=10``, ...)
+    :param critic_kl_clip: ``"joint"``: one KL clip over each group's actor and critic (the authors'); a float or
+        ``None``: the critics get a KL block of their own with this bound (``None``: unclipped) and the actors keep
+        ``kl_clip`` (see :class:`~sb3_magail.mack.policies.MACKPolicy`)
     :param policy_sharing: ``"task"`` (the task's declaration: role sharing), ``"role"``, ``"all"``,
         ``"none"`` or explicit groups of agent indices
     :param lr_decay: ``"linear"`` or ``"constant"``, applied when ``learning_rate`` is a float. The authors'
@@ -121,6 +124,7 @@ class MACK(OnPolicyAlgorithm):
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
         kfac_kwargs: dict[str, Any] | None = None,
+        critic_kl_clip: float | str | None = "joint",
         policy_sharing: str | list[list[int]] = "task",
         lr_decay: str = "linear",
         vf_fisher_coef: float = 1.0,
@@ -154,6 +158,7 @@ class MACK(OnPolicyAlgorithm):
         self.lr_decay = lr_decay
         self.policy_sharing = policy_sharing
         self.kfac_kwargs = dict(kfac_kwargs or {})
+        self.critic_kl_clip = critic_kl_clip
         if "lr" in self.kfac_kwargs:
             raise ValueError("set the K-FAC learning rate with learning_rate=..., not kfac_kwargs['lr']")
         self.kfac_kwargs.setdefault("max_grad_norm", max_grad_norm)
@@ -201,6 +206,7 @@ class MACK(OnPolicyAlgorithm):
         self.rollout_buffer = self._make_rollout_buffer()
         kwargs = dict(self.policy_kwargs)
         kwargs.setdefault("kfac_kwargs", self.kfac_kwargs)
+        kwargs.setdefault("critic_kl_clip", getattr(self, "critic_kl_clip", "joint"))
         self.policy = self.policy_class(  # type: ignore[assignment]
             self.observation_space,
             self.action_space,
@@ -449,7 +455,9 @@ class MACK(OnPolicyAlgorithm):
         advantages = th.as_tensor(buf.advantages.reshape(n_rows, n_agents), device=self.device)
         returns = th.as_tensor(buf.returns.reshape(n_rows, n_agents), device=self.device)
 
-        stats: dict[str, list[float]] = {k: [] for k in ("policy", "value", "entropy", "kl", "scale", "grad_norm")}
+        stats: dict[str, list[float]] = {
+            k: [] for k in ("policy", "value", "entropy", "kl", "scale", "grad_norm", "actor_kl", "actor_scale")
+        }
         for g, (members, nets, opt) in enumerate(
             zip(self.policy.groups, self.policy.group_nets, self.policy.optimizer.optimizers)
         ):
@@ -488,6 +496,8 @@ class MACK(OnPolicyAlgorithm):
             stats["kl"].append(opt.last_kl)
             stats["scale"].append(opt.last_scale)
             stats["grad_norm"].append(opt.last_grad_norm)
+            stats["actor_kl"].append(opt.last_group_kl[0])  # the actor's block (the joint one unless separate)
+            stats["actor_scale"].append(opt.last_group_scale[0])
 
         self._n_updates += 1
         ev = explained_variance(buf.values.flatten(), buf.returns.flatten())
@@ -500,6 +510,11 @@ class MACK(OnPolicyAlgorithm):
         if kls:  # NaN during K-FAC's cold-start SGD steps
             self.logger.record("train/kl", float(np.mean(kls)))
         self.logger.record("train/kfac_step_scale", float(np.mean(stats["scale"])))
+        if self.policy.critic_kl_clip != "joint":
+            actor_kls = [k for k in stats["actor_kl"] if np.isfinite(k)]
+            if actor_kls:
+                self.logger.record("train/actor_kl", float(np.mean(actor_kls)))
+            self.logger.record("train/actor_step_scale", float(np.mean(stats["actor_scale"])))
         self.logger.record("train/grad_norm", float(np.nanmean(stats["grad_norm"])))
 
     def learn(

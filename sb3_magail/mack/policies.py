@@ -120,6 +120,15 @@ class GroupNetworks(nn.Module):
     def value(self, critic_in: th.Tensor) -> th.Tensor:
         return self.value_head(self.critic(critic_in)).squeeze(-1)
 
+    def actor_parameters(self) -> list[nn.Parameter]:
+        """The actor's parameters (trunk, action head and, for Box actions, ``log_std``)."""
+        params = [*self.actor.parameters(), *self.action_head.parameters()]
+        return params if self.log_std is None else [*params, self.log_std]
+
+    def critic_parameters(self) -> list[nn.Parameter]:
+        """The centralized critic's parameters (trunk and value head)."""
+        return [*self.critic.parameters(), *self.value_head.parameters()]
+
 
 class GroupOptimizers:
     """One K-FAC optimizer per policy group, saved and loaded as one object (``policy.optimizer``).
@@ -164,6 +173,9 @@ class MACKPolicy(BasePolicy):
     :param ortho_init: orthogonal initialization (gains sqrt(2) hidden, 0.01 actor head, 1 value head)
     :param log_std_init: initial log std of Gaussian actors
     :param kfac_kwargs: keywords for :class:`~sb3_magail.common.kfac.KFAC` (``momentum``, ``kl_clip``, ...)
+    :param critic_kl_clip: ``"joint"``: one KL clip (``kfac_kwargs["kl_clip"]``) over actor and critic together, as
+        the authors and Baselines' discrete ACKTR; a float or ``None``: the critic is a separate KL block with this
+        bound (``None``: unclipped), and the actor keeps ``kl_clip`` for itself
     :param normalize_images: unused (flat observations only); kept for SB3's signature
     """
 
@@ -179,6 +191,7 @@ class MACKPolicy(BasePolicy):
         ortho_init: bool = True,
         log_std_init: float = 0.0,
         kfac_kwargs: dict[str, Any] | None = None,
+        critic_kl_clip: float | str | None = "joint",
         normalize_images: bool = False,
     ):
         if agent_layout is None:
@@ -196,6 +209,11 @@ class MACKPolicy(BasePolicy):
         self.ortho_init = ortho_init
         self.log_std_init = log_std_init
         self.kfac_kwargs = dict(kfac_kwargs or {})
+        if isinstance(critic_kl_clip, str) and critic_kl_clip != "joint":
+            raise ValueError(f"critic_kl_clip must be 'joint', a positive float or None, got {critic_kl_clip!r}")
+        if isinstance(critic_kl_clip, (int, float)) and not critic_kl_clip > 0:
+            raise ValueError(f"critic_kl_clip must be 'joint', a positive float or None, got {critic_kl_clip!r}")
+        self.critic_kl_clip = critic_kl_clip
 
         layout = agent_layout
         self._n_agents = layout.n_agents
@@ -220,7 +238,7 @@ class MACKPolicy(BasePolicy):
         if ortho_init:
             self._orthogonal_init()
         lr = lr_schedule(1.0)
-        self.optimizer = GroupOptimizers([KFAC(nets, lr=lr, **self.kfac_kwargs) for nets in self.group_nets])
+        self.optimizer = GroupOptimizers([self._make_optimizer(nets, lr) for nets in self.group_nets])
 
     # ---------------------------------------------------------------------------------------------------
     # construction helpers
@@ -244,6 +262,15 @@ class MACKPolicy(BasePolicy):
                 f"_critic_index_{g}", th.stack([self._critic_index[i] for i in members]), persistent=False
             )
 
+    def _make_optimizer(self, nets: GroupNetworks, lr: float) -> KFAC:
+        if self.critic_kl_clip == "joint":
+            return KFAC(nets, lr=lr, **self.kfac_kwargs)
+        params = [
+            {"params": nets.actor_parameters()},
+            {"params": nets.critic_parameters(), "kl_clip": self.critic_kl_clip},
+        ]
+        return KFAC(nets, lr=lr, params=params, **self.kfac_kwargs)
+
     def _orthogonal_init(self) -> None:
         for nets in self.group_nets:
             for module in [*nets.actor, *nets.critic]:
@@ -265,6 +292,7 @@ class MACKPolicy(BasePolicy):
             ortho_init=self.ortho_init,
             log_std_init=self.log_std_init,
             kfac_kwargs=self.kfac_kwargs,
+            critic_kl_clip=self.critic_kl_clip,
             lr_schedule=self._dummy_schedule,
         )
         return data
