@@ -131,12 +131,21 @@ class Run:
         return self.joint_steps / self.learn_seconds
 
 
+#: MACK keywords replacing the zoo's (``--mack-kwargs``; ``kfac_kwargs`` and ``policy_kwargs`` merged key by key)
+MACK_OVERRIDES: dict = {}
+
+
 def mack_kwargs() -> tuple[int, dict]:
-    """The zoo's coop-nav games per VecEnv and MACK keywords (environment keys removed)."""
+    """The zoo's coop-nav games per VecEnv and MACK keywords (environment keys removed), with ``MACK_OVERRIDES``."""
     hp = load_hyperparams("mack", TASK)
     n_envs = int(hp.pop("n_envs", 64))
     for key in ("backend", "n_timesteps", "policy", "env_kwargs"):
         hp.pop(key, None)
+    for key, value in MACK_OVERRIDES.items():
+        if key in ("kfac_kwargs", "policy_kwargs") and isinstance(value, dict):
+            hp[key] = {**hp.get(key, {}), **value}
+        else:
+            hp[key] = value
     return n_envs, hp
 
 
@@ -328,7 +337,15 @@ def main(argv: list[str] | None = None, log: Callable[[str], None] = print) -> s
     parser.add_argument("--n-episodes", type=int, default=100, help="evaluation episodes per trained model")
     parser.add_argument("--out", default=None, help=f"markdown output ('-': print only; default {DOC.name})")
     parser.add_argument("--quick", action="store_true", help="smoke check: 4 updates, 10 episodes, print only")
+    parser.add_argument(
+        "--mack-kwargs",
+        default="{}",
+        help="JSON MACK keywords replacing the zoo entry's, e.g. the authors' "
+        '\'{"learning_rate": 0.1, "kfac_kwargs": {"kl_clip": 0.001}}\'',
+    )
     args = parser.parse_args(argv)
+    MACK_OVERRIDES.clear()
+    MACK_OVERRIDES.update(json.loads(args.mack_kwargs))
     if args.quick:
         args.budget = 4 * N_STEPS * args.n_envs
         args.n_episodes = 10

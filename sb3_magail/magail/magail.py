@@ -169,6 +169,7 @@ class MAGAIL(MACK):
     :param vf_coef: value-loss coefficient
     :param max_grad_norm: gradient-norm clipping inside K-FAC
     :param kfac_kwargs: further K-FAC keywords; ``kl_clip`` defaults to ``DEFAULT_KL_CLIP`` (0.01) unless set
+    :param critic_kl_clip: the critics' own KL bound, or ``"joint"`` (see MACK)
     :param policy_sharing: policy-sharing mode (see MACK)
     :param lr_decay: ``"linear"`` or ``"constant"``
     :param vf_warmup_updates: first updates that train only the critics (see MACK)
@@ -218,6 +219,7 @@ class MAGAIL(MACK):
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
         kfac_kwargs: dict[str, Any] | None = None,
+        critic_kl_clip: float | str | None = "joint",
         policy_sharing: str | list[list[int]] = "task",
         lr_decay: str = "constant",
         vf_warmup_updates: int = 100,
@@ -301,6 +303,7 @@ class MAGAIL(MACK):
             vf_coef=vf_coef,
             max_grad_norm=max_grad_norm,
             kfac_kwargs={"kl_clip": DEFAULT_KL_CLIP, **(kfac_kwargs or {})},
+            critic_kl_clip=critic_kl_clip,
             policy_sharing=policy_sharing,
             lr_decay=lr_decay,
             vf_warmup_updates=vf_warmup_updates,
