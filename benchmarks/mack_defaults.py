@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import shlex
 import subprocess
 import sys
@@ -71,12 +70,13 @@ def commit() -> str:
 class CurveCallback(BaseCallback):
     """Evaluates every ``every`` joint steps and keeps the last logged K-FAC diagnostics."""
 
-    def __init__(self, every: int, score, row_base: dict, rows: list) -> None:
+    def __init__(self, every: int, score, row_base: dict, rows: list, out: Path) -> None:
         super().__init__()
         self.every = every
         self.score = score
         self.row_base = row_base
         self.rows = rows
+        self.out = out
         self.next_eval = every
         self.start = time.time()
 
@@ -106,6 +106,12 @@ class CurveCallback(BaseCallback):
             seconds=round(time.time() - self.start, 1),
         )
         self.rows.append(row)
+        new_file = not self.out.exists()
+        with self.out.open("a", newline="") as f:  # row by row: an interrupted run keeps what it measured
+            writer = csv.DictWriter(f, fieldnames=FIELDS)
+            if new_file:
+                writer.writeheader()
+            writer.writerow(row)
         print(
             f"{row['name']} seed {row['seed']} {row['steps']:>8d} steps: {team:8.2f} ({normalized:+.3f}) "
             f"kl {row['kl']:.2e} scale {row['kfac_step_scale']:.3f} |g| {row['grad_norm']:.1f} "
@@ -157,18 +163,12 @@ def main(argv: list[str] | None = None) -> None:
         )
         venv = make_vec_env(args.task, n_envs=args.n_envs, seed=seed, backend="batched")
         model = MACK("MlpPolicy", venv, seed=seed, **config)
-        callback = CurveCallback(args.eval_every, score, base, rows)
+        callback = CurveCallback(args.eval_every, score, base, rows, out)
         model.learn(args.budget, callback=callback)
         if not rows or rows[-1]["steps"] < model.num_timesteps:
             callback.record()
         venv.close()
-        new_file = not out.exists()
-        with out.open("a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=FIELDS)
-            if new_file:
-                writer.writeheader()
-            writer.writerows(rows)
-    print(f"appended to {out}" if os.path.exists(out) else "")
+    print(f"appended to {out}")
 
 
 def summary(path: str, task: str = "coop-nav") -> dict[str, dict[int, list[float]]]:
