@@ -35,6 +35,8 @@ SelfMACK = TypeVar("SelfMACK", bound="MACK")
 
 #: games built when a task id is passed as ``env``
 DEFAULT_N_GAMES = 8
+#: the critics' own KL bound (the actors keep ``kl_clip``); why not the authors' joint clip: see ``MACK``
+DEFAULT_CRITIC_KL_CLIP = 0.1
 
 
 class JointStepProgressBar(ProgressBarCallback):
@@ -66,6 +68,22 @@ class MACK(OnPolicyAlgorithm):
 
     Value loss: ``(V - R)^2 / 2`` averaged (the authors' and Baselines ACKTR's ``mse``), times ``vf_coef``.
 
+    Defaults that differ from the authors' release, and why (measurements and commands: ``docs/mack.md``):
+
+    - ``critic_kl_clip=0.1``: each critic has a KL block of its own with bound 0.1, and each actor keeps
+      ``kl_clip`` (0.001, the authors' value) for itself. The authors clip actor and critic jointly. With the
+      joint clip the critic holds almost all of the KL estimate (``vFv`` 33 against the bound 0.001 after 20k
+      coop-nav steps), the whole step is scaled by ~0.006 and the actor does not move (its entropy is still
+      ``log 5`` after 40k steps; with the gradient clip that used to precede it, the class defaults scored -55.9
+      after 5e5 steps, random -58.2). With the critic's own block the actor's entropy falls from the first
+      updates, and the same call scores 0.40 normalized at 1e5 steps. An unclipped critic (``None``) diverges
+      (gradient norm 95 to 9,265 in 16k steps): the damped K-FAC inverse amplifies low-curvature directions.
+    - ``lr_decay="linear"`` to 0 over ``learn()``; the authors' schedule was constant in effect.
+    - ``gamma=0.99`` with ``gae_lambda=1.0`` (n-step returns, as the authors' MAGAIL generator); the authors'
+      MACK ``learn`` used 0.995 and GAE 0.95.
+    - ``n_steps=50`` and ``fisher_batch_size=1024``; the authors used 1000-sample batches (4 envs x 250 steps)
+      and the whole batch for the sampled Fisher.
+
     :param policy: ``"MlpPolicy"`` or a :class:`~sb3_magail.mack.policies.MACKPolicy` subclass
     :param env: a multi-agent VecEnv (``make_vec_env``) or a registered task id
         (``DEFAULT_N_GAMES`` games are built, seeded with ``seed``)
@@ -82,9 +100,9 @@ class MACK(OnPolicyAlgorithm):
         the natural-gradient steps are bounded by the KL clip instead)
     :param kfac_kwargs: further :class:`~sb3_magail.common.kfac.KFAC` keywords (``momentum=0.9``,
         ``damping=0.01``, ``kl_clip=0.001``, ``stats_decay=0.99``, ``Ts``, ``Tf``, ``cold_iters=10``, ...)
-    :param critic_kl_clip: ``"joint"``: one KL clip over each group's actor and critic (the authors'); a float or
-        ``None``: the critics get a KL block of their own with this bound (``None``: unclipped) and the actors keep
-        ``kl_clip`` (see :class:`~sb3_magail.mack.policies.MACKPolicy`)
+    :param critic_kl_clip: the critics' own KL bound (default 0.1; ``None``: unclipped), the actors keeping
+        ``kl_clip``; ``"joint"``: one KL clip over each group's actor and critic, as the authors (see above and
+        :class:`~sb3_magail.mack.policies.MACKPolicy`)
     :param policy_sharing: ``"task"`` (the task's declaration: role sharing), ``"role"``, ``"all"``,
         ``"none"`` or explicit groups of agent indices
     :param lr_decay: ``"linear"`` or ``"constant"``, applied when ``learning_rate`` is a float. The authors'
@@ -124,7 +142,7 @@ class MACK(OnPolicyAlgorithm):
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
         kfac_kwargs: dict[str, Any] | None = None,
-        critic_kl_clip: float | str | None = "joint",
+        critic_kl_clip: float | str | None = DEFAULT_CRITIC_KL_CLIP,
         policy_sharing: str | list[list[int]] = "task",
         lr_decay: str = "linear",
         vf_fisher_coef: float = 1.0,
@@ -206,7 +224,7 @@ class MACK(OnPolicyAlgorithm):
         self.rollout_buffer = self._make_rollout_buffer()
         kwargs = dict(self.policy_kwargs)
         kwargs.setdefault("kfac_kwargs", self.kfac_kwargs)
-        kwargs.setdefault("critic_kl_clip", getattr(self, "critic_kl_clip", "joint"))
+        kwargs.setdefault("critic_kl_clip", getattr(self, "critic_kl_clip", "joint"))  # "joint": saved before
         self.policy = self.policy_class(  # type: ignore[assignment]
             self.observation_space,
             self.action_space,

@@ -5,6 +5,9 @@
 #
 # Competitive experts (the paper's protocol): MACK on the true reward, all sides trained together,
 # gamma 0.95 as the authors' experts, K-FAC lr 0.1 with linear decay, ent_coef 0.
+# critic_kl_clip: joint in every entry: the authors' joint actor + critic KL clip, the setting every curve in
+# docs/curves/mack-*.csv and the bundled experts were trained with (MACK's class default is now a separate critic
+# block, docs/mack.md; these entries keep the measured configuration).
 keep-away:
   backend: batched
   n_envs: 64
@@ -13,6 +16,7 @@ keep-away:
   n_steps: 25
   gamma: 0.95
   learning_rate: 0.1
+  critic_kl_clip: joint
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[256, 256]))"
 
@@ -24,6 +28,7 @@ predator-prey:
   n_steps: 25
   gamma: 0.95
   learning_rate: 0.1
+  critic_kl_clip: joint
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[256, 256]))"
 
@@ -40,6 +45,7 @@ coop-nav:
   learning_rate: 1.0
   kfac_kwargs:
     kl_clip: 0.1
+  critic_kl_clip: joint
   ent_coef: 0.0
 
 coop-comm:
@@ -50,4 +56,5 @@ coop-comm:
   n_steps: 25
   gamma: 0.95
   learning_rate: 0.1
+  critic_kl_clip: joint
   ent_coef: 0.0
