@@ -489,3 +489,28 @@ def test_checkpoint_keeps_only_what_resuming_needs(tmp_path):
     sizes = {info.filename: info.file_size for info in zipfile.ZipFile(tmp_path / "m.zip").infolist()}
     assert sizes["policy.optimizer.pth"] < 3.7e6, sizes  # measured 3,553,363 bytes
     assert sizes["policy.optimizer.pth"] < 4.5 * sizes["policy.pth"]
+
+
+def test_checkpoint_saved_before_critic_kl_clip_loads_with_the_joint_clip(tmp_path):
+    """A zip written before ``critic_kl_clip`` existed has one K-FAC param group per policy group: it loads (with
+    its optimizer state) as the joint clip it was trained with, while new models default to the critic's own block."""
+    import json
+    import zipfile
+
+    venv = coordination(n_envs=2)
+    model = MACK("MlpPolicy", venv, n_steps=5, seed=0, critic_kl_clip="joint")
+    model.learn(20)
+    model.save(tmp_path / "new.zip")
+    with zipfile.ZipFile(tmp_path / "new.zip") as src, zipfile.ZipFile(tmp_path / "old.zip", "w") as dst:
+        for item in src.infolist():
+            payload = src.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(payload)
+                del data["critic_kl_clip"]
+                data["policy_kwargs"] = {k: v for k, v in data["policy_kwargs"].items() if k != "critic_kl_clip"}
+                payload = json.dumps(data).encode()
+            dst.writestr(item, payload)
+    loaded = MACK.load(tmp_path / "old.zip", env=venv)
+    assert loaded.policy.critic_kl_clip == "joint" and len(loaded.policy.optimizer.param_groups) == 1
+    assert MACK("MlpPolicy", venv).policy.critic_kl_clip == 0.1
+    loaded.learn(10)

@@ -27,7 +27,7 @@ from stable_baselines3.common.utils import LinearSchedule, explained_variance, o
 from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
-from sb3_magail.common.checkpoints import check_checkpoint
+from sb3_magail.common.checkpoints import _read_data, check_checkpoint
 from sb3_magail.envs import AgentLayout, get_agent_layout, make_vec_env
 from sb3_magail.mack.policies import MACKPolicy
 
@@ -285,6 +285,9 @@ class MACK(OnPolicyAlgorithm):
         """SB3's ``load``, after checking that ``path`` was saved by this class and that ``env`` (if given) is
         the saved model's game (:func:`~sb3_magail.common.checkpoints.check_checkpoint`)."""
         check_checkpoint(cls, path, env)
+        read = _read_data(path)
+        if read is not None and "agent_layout" in read[0] and "critic_kl_clip" not in read[0]:
+            kwargs.setdefault("critic_kl_clip", "joint")  # saved before critic_kl_clip existed: one joint KL block
         model = super().load(path, env=env, device=device, **kwargs)
         model._optimizer_saved = True
         if env is not None:
