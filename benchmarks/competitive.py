@@ -30,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._common import cpu_name  # noqa: E402
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.baselines import BC, GAIL  # noqa: E402
+from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.evaluation import cross_play  # noqa: E402
 
 TASKS = ("keep-away", "predator-prey")
@@ -53,17 +54,6 @@ PAPER = {
         "ZS": (23.19, 27.80),
     },
 }
-
-
-def _paired_interval(diffs: np.ndarray) -> tuple[float, float, float]:
-    """Mean of paired per-seed differences and its two-sided 95% t-interval (NaN width for one seed)."""
-    from scipy import stats
-
-    mean = float(diffs.mean())
-    if len(diffs) < 2:
-        return mean, float("nan"), float("nan")
-    half = float(stats.t.ppf(0.975, len(diffs) - 1) * diffs.std(ddof=1) / np.sqrt(len(diffs)))
-    return mean, mean - half, mean + half
 
 
 def train(task: str, seed: int, args, runs: Path) -> None:
@@ -121,7 +111,15 @@ def seed_cells(task: str, seed: int, args, runs: Path) -> tuple[dict[str, float]
     for m in METHODS:
         row[f"BC|{m}"] = cross_play(models["BC"], models[m], task, **kw).agent_return
         row[f"{m}|BC"] = cross_play(models[m], models["BC"], task, **kw).agent_return
-    return row, {"expert": base.expert_return, "random": base.random_return}
+    row_refs = {"expert": base.expert_return, "random": base.random_return}
+    row_refs["reward_transforms"] = {m: models[m].reward_transform for m in DISCRIMINATORS}
+    return row, row_refs
+
+
+def _negated(diff):
+    from dataclasses import replace
+
+    return replace(diff, mean=-diff.mean, low=-diff.high, high=-diff.low)
 
 
 def _fmt(values: list[float]) -> str:
@@ -152,6 +150,10 @@ def markdown(results: dict, args, stamp: dict) -> str:
         "rewards near -90, keep-away near +24, where mpe2 gives the numbers below), so compare directions and",
         "orderings, not raw values.",
         "",
+        f"Seeds asked for: {', '.join(map(str, args.seeds))}; a task lists the seeds whose five models all exist in",
+        "`--runs` (models found there are reused, so the tables can come from an earlier training run: the reward",
+        "transforms below are read from the models themselves).",
+        "",
     ]
     for task in TASKS:
         res = results.get(task)
@@ -165,7 +167,8 @@ def markdown(results: dict, args, stamp: dict) -> str:
             f"## {task}",
             "",
             f"Seeds {', '.join(seeds)}. References (agent side's return, same episodes): expert vs expert "
-            f"{ref['expert']:.2f}, random vs random {ref['random']:.2f}.",
+            f"{ref['expert']:.2f}, random vs random {ref['random']:.2f}. MAGAIL reward transforms (read from the "
+            f"models): {', '.join(f'{m} {t}' for m, t in ref.get('reward_transforms', {}).items()) or 'not recorded'}.",
             "",
             "| method X | BC agent vs X adversary | X agent vs BC adversary | paper: BC agent vs X adv. | "
             "paper: X agent vs BC adv. |",
@@ -189,17 +192,13 @@ def markdown(results: dict, args, stamp: dict) -> str:
         for m in METHODS:
             row = [f"| {NAMES[m]} "]
             for key, sign in ((f"BC|{m}", -1), (f"{m}|BC", 1)):
-                diffs = np.array([cells[s][key] - cells[s]["BC|BC"] for s in seeds])
-                mean, low, high = _paired_interval(diffs)
-                if not np.isfinite(low):
-                    verdict = "one seed: no interval"
-                elif (sign < 0 and high < 0) or (sign > 0 and low > 0):
-                    verdict = "yes"
-                elif (sign < 0 and low > 0) or (sign > 0 and high < 0):
-                    verdict = "no, reversed"
-                else:
-                    verdict = "not resolved (interval spans 0)"
-                row.append(f"| {mean:+.2f} [{low:+.2f}, {high:+.2f}] | {verdict} ")
+                diff = paired_difference([cells[s][key] for s in seeds], [cells[s]["BC|BC"] for s in seeds])
+                # the paper's direction: left column below BC vs BC, right column above
+                shown = verdict(diff if sign > 0 else _negated(diff), passed="yes", failed="no, reversed")
+                mean, low, high = diff.mean, diff.low, diff.high
+                if diff.n < 2:
+                    shown = "one seed: no interval"
+                row.append(f"| {mean:+.2f} [{low:+.2f}, {high:+.2f}] | {shown} ")
             lines.append("".join(row) + "|")
         paper_order = sorted(METHODS, key=lambda m: -p[m][1])
         our_order = sorted(METHODS, key=lambda m: -np.mean([cells[s][f"{m}|BC"] for s in seeds]))

@@ -35,6 +35,7 @@ sys.path.insert(0, str(ROOT))
 from benchmarks._common import cpu_name, json_object  # noqa: E402
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.baselines import BC  # noqa: E402
+from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
@@ -43,17 +44,6 @@ TASKS = ("coop-nav", "coop-comm")
 #: the paper's normalized scores at 100 / 200 demonstrations (BC, centralized MAGAIL)
 PAPER = {"coop-nav": {100: (0.62, 0.71), 200: (0.74, 0.92)}, "coop-comm": {100: (0.73, 0.83), 200: (0.88, 0.98)}}
 BEGIN, END = "<!-- mack-protocol: begin -->", "<!-- mack-protocol: end -->"
-
-
-def paired_interval(diffs: np.ndarray) -> tuple[float, float, float]:
-    """Mean of paired per-seed differences and its two-sided 95% t-interval."""
-    from scipy import stats
-
-    mean = float(diffs.mean())
-    if len(diffs) < 2:
-        return mean, float("nan"), float("nan")
-    half = float(stats.t.ppf(0.975, len(diffs) - 1) * diffs.std(ddof=1) / np.sqrt(len(diffs)))
-    return mean, mean - half, mean + half
 
 
 def run(task: str, n_demos: int, seed: int, method: str, args) -> float:
@@ -102,12 +92,12 @@ def section(data: dict, args, stamp: dict) -> str:
                 m: np.array([data["runs"][f"{task}|{n}|{s}|{m}"]["normalized"] for s in seeds])
                 for m in ("BC", "MAGAIL")
             }
-            mean, low, high = paired_interval(scores["MAGAIL"] - scores["BC"])
-            verdict = ("yes" if low > 0 else "below" if high < 0 else "not resolved") if np.isfinite(low) else "1 seed"
+            diff = paired_difference(scores["MAGAIL"], scores["BC"])
+            mean, low, high, shown = diff.mean, diff.low, diff.high, verdict(diff)
             lines.append(
                 f"| {task} | {n} | {len(seeds)} | {scores['BC'].mean():.3f} +- {scores['BC'].std():.3f} | "
                 f"{scores['MAGAIL'].mean():.3f} +- {scores['MAGAIL'].std():.3f} | {mean:+.3f} [{low:+.3f}, "
-                f"{high:+.3f}] | {verdict} | {PAPER[task][n][0]:.2f} | {PAPER[task][n][1]:.2f} |"
+                f"{high:+.3f}] | {shown} | {PAPER[task][n][0]:.2f} | {PAPER[task][n][1]:.2f} |"
             )
     lines += [
         "",
