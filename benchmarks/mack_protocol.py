@@ -50,7 +50,7 @@ def run(task: str, n_demos: int, seed: int, method: str, args) -> float:
     """Team score of one trained model."""
     demos = load_demonstrations(task, n_episodes=n_demos, expert="mack")
     if method == "BC":
-        model = BC(task, demos, seed=seed).learn()
+        model = BC(task, demos, seed=seed, n_batches=args.bc_batches).learn()
     else:
         model = MAGAIL("MlpPolicy", task, demonstrations=demos, discriminator="centralized", seed=seed, **args.kw)
         model.learn(int(args.budget))
@@ -71,7 +71,7 @@ def section(data: dict, args, stamp: dict) -> str:
         "",
         "Demonstrations sampled from the MACK experts trained on the true reward (`load_demonstrations(task,",
         'expert="mack")`, `docs/experts.md`), as the paper collected them. BC is `sb3_magail.baselines.BC`',
-        "(imitation's BC, 10000 minibatches per policy group); MAGAIL is centralized, with the task's",
+        f"(imitation's BC, {args.bc_batches} minibatches per policy group); MAGAIL is centralized, with the task's",
         f"`zoo_configs/magail.yml` keywords, {args.budget:.0e} joint steps, extra keywords {args.kw}. Normalized",
         "score against the MACK expert (stochastic) and random play on the same 100 evaluation episodes per seed.",
         "Difference = MAGAIL - BC, paired by seed, mean [95% t-interval].",
@@ -113,12 +113,13 @@ def main(argv=None) -> None:
     parser.add_argument("--demos", nargs="+", type=int, default=[100, 200], choices=[100, 200])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--budget", type=float, default=1e5, help="MAGAIL joint environment steps")
+    parser.add_argument("--bc-batches", type=int, default=10000, help="BC minibatches per policy group")
     parser.add_argument("--magail-kwargs", dest="kw", type=json_object, default={})
     parser.add_argument("--resume", action="store_true", help="keep the runs recorded in docs/mack-protocol.json")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     json_path = ROOT / "docs" / "mack-protocol.json"
-    config = {"budget": args.budget, "magail_kwargs": args.kw}
+    config = {"budget": args.budget, "magail_kwargs": args.kw, "bc_batches": args.bc_batches}
     data = {"config": config, "runs": {}, "references": {}}
     if args.resume and json_path.exists():
         previous = json.loads(json_path.read_text())
