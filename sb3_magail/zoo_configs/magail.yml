@@ -24,26 +24,26 @@ coop-nav:
 keep-away:
   # measured in docs/competitive.md (python benchmarks/competitive.py; cross-play against BC, with centralized and
   # zero-sum run at the same budget by passing discriminator=): decentralized MAGAIL, the paper's best on this
-  # task, at 5e4 joint steps after 5000 BC steps, a budget cut for the shared 2-core machine (the paper: 5.5e7).
+  # task, at 5e4 joint steps, a budget cut for the shared 2-core machine (the paper: 5.5e7); the benchmark passes
+  # bc_pretrain_steps=5000 (half the class default) to every MAGAIL run and to BC.
   # The cross-play numbers, and which differences from BC the 95% intervals show, are in that page.
   backend: batched
   n_envs: 20
   n_timesteps: !!float 5e4
   policy: MlpPolicy
   discriminator: decentralized
-  bc_pretrain_steps: 5000
 
 predator-prey:
   # measured in docs/competitive.md (python benchmarks/competitive.py; cross-play against BC, with centralized and
   # zero-sum run at the same budget by passing discriminator=): decentralized MAGAIL, the paper's best on this
-  # task, at 5e4 joint steps after 5000 BC steps, a budget cut for the shared 2-core machine (the paper: 5.5e7).
+  # task, at 5e4 joint steps, a budget cut for the shared 2-core machine (the paper: 5.5e7); the benchmark passes
+  # bc_pretrain_steps=5000 (half the class default) to every MAGAIL run and to BC.
   # The cross-play numbers, and which differences from BC the 95% intervals show, are in that page.
   backend: batched
   n_envs: 20
   n_timesteps: !!float 5e4
   policy: MlpPolicy
   discriminator: decentralized
-  bc_pretrain_steps: 5000
 
 multiwalker-hard:
   # the configuration of docs/multiwalker.md (python benchmarks/multiwalker.py run): imitation on bumpy ground
