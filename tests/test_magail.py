@@ -664,3 +664,59 @@ def test_zero_sum_learn_pays_opposite_bounded_rewards(monkeypatch, task):
         logd = MAGAIL("MlpPolicy", venv, reward="logd", **common)
     rewards = logd.discriminator.reward(model._generator_samples(), "logd").numpy().reshape(-1, layout.n_agents)
     assert (rewards[:, side1] <= 0).all() and (rewards[:, side2] >= 0).all()
+
+
+def test_max_policy_kl_shrinks_a_step_along_its_segment(toy_demos):
+    """K-FAC bounds a quadratic KL estimate; ``max_policy_kl`` bounds the KL measured on the rollout between the actors
+    before and after an update: a step that moves a near-deterministic BC actor too far is shrunk along its own
+    segment (parameters and momentum buffers scaled alike, by a power of 1/2), one within the bound is kept."""
+    model = MAGAIL(
+        "MlpPolicy",
+        make_vec_env(toy_factory, n_envs=8, seed=0),
+        demonstrations=toy_demos,
+        bc_pretrain_steps=300,
+        n_steps=5,
+        n_disc_updates=0,
+        max_policy_kl=0.01,
+        seed=0,
+    )
+    model.set_logger(configure(None, [""]))
+    model.learn(40)  # BC, then one rollout
+    obs = model.rollout_samples()[0]
+    nets, opt = model.policy.group_nets[0], model.policy.optimizer.optimizers[0]
+    params = model._actor_parameters(nets)
+    group_obs = model.policy.group_observations(obs, 0)
+
+    def kl_to(old):
+        with th.no_grad():
+            return model._policy_kl(old, nets, group_obs)
+
+    with th.no_grad():
+        start = [p.detach().clone() for p in params]
+        old = nets.distribution(group_obs).distribution
+        assert float(old.entropy().mean()) < 0.1  # BC made the actor nearly deterministic
+        gen = th.Generator().manual_seed(0)
+        steps = [th.randn(p.shape, generator=gen) for p in params]
+        for p, p0, step in zip(params, start, steps):  # a step that flips the BC actor
+            p.copy_(p0 + step)
+            opt.state[p]["momentum_buffer"] = 10.0 * step
+    assert kl_to(old) > 1.0
+    model._limit_policy_kl([(start, old)])
+    fraction = model.logger.name_to_value["train/policy_step_fraction"]
+    assert fraction in [0.5**k for k in range(1, 11)] and kl_to(old) <= 0.01
+    for p, p0, step in zip(params, start, steps):
+        th.testing.assert_close(p.detach(), p0 + fraction * step)
+        th.testing.assert_close(opt.state[p]["momentum_buffer"], 10.0 * fraction * step)
+    with th.no_grad():  # the largest power of 1/2 within the bound: twice the kept fraction exceeds it
+        for p, p0, step in zip(params, start, steps):
+            p.copy_(p0 + 2 * fraction * step)
+    assert kl_to(old) > 0.01
+    with th.no_grad():  # a small step is kept as it is
+        kept = [p.detach().clone() for p in params]
+        old = nets.distribution(group_obs).distribution
+    model._limit_policy_kl([(kept, old)])
+    assert model.logger.name_to_value["train/policy_step_fraction"] == 1.0
+    for p, p0 in zip(params, kept):
+        th.testing.assert_close(p.detach(), p0)
+    with pytest.raises(ValueError, match="max_policy_kl must be > 0 or None"):
+        MAGAIL("MlpPolicy", make_vec_env(toy_factory, n_envs=2), max_policy_kl=0.0)

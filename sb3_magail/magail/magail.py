@@ -176,6 +176,13 @@ class MAGAIL(MACK):
     :param vf_fisher_coef: weight of the value head's sampled Fisher (see MACK)
     :param fisher_batch_size: agent samples of K-FAC's sampled-Fisher pass (see MACK)
     :param normalize_advantage: normalize advantages per group (see MACK)
+    :param max_policy_kl: bound on each policy group's *measured* mean KL(pi_old || pi_new) over the rollout's
+        observations in one update; a step that exceeds it is shrunk by halving (a backtracking line search, as in
+        TRPO), momentum buffers included (``None`` disables). K-FAC bounds a quadratic KL estimate, which fails on
+        the near-deterministic actors BC produces: a saturated softmax has almost no curvature along a rare
+        action's logit, so the estimate's budget buys a logit change that flips the argmax. Measured on the
+        README's coop-comm one-liner, seed 7: the speaker's update 117 had estimate 0.018 and true KL 16.2 nats,
+        the start of the collapse from 0.997 to 0.63 (``docs/magail.md``, "A BC start that collapsed")
     :param stats_window_size: episodes averaged in ``rollout/`` logs
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: extra policy arguments
@@ -226,6 +233,7 @@ class MAGAIL(MACK):
         vf_fisher_coef: float = 1.0,
         fisher_batch_size: int | None = 1024,
         normalize_advantage: bool = False,
+        max_policy_kl: float | None = DEFAULT_KL_CLIP,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -264,6 +272,8 @@ class MAGAIL(MACK):
             raise ValueError("n_disc_updates and bc_pretrain_steps must be >= 0 and disc_batch_size >= 1")
         if augment not in (None, "symmetries"):
             raise ValueError(f"augment must be None or 'symmetries', got {augment!r}")
+        if max_policy_kl is not None and not max_policy_kl > 0:
+            raise ValueError(f"max_policy_kl must be > 0 or None, got {max_policy_kl}")
         self._task_budget: int | None = None
         if isinstance(env, str):
             task = get_task(env)
@@ -291,6 +301,7 @@ class MAGAIL(MACK):
         self.bc_batch_size = bc_batch_size
         self.bc_learning_rate = bc_learning_rate
         self.bc_lr_decay = bc_lr_decay
+        self.max_policy_kl = max_policy_kl
         self.bc_done = False
         super().__init__(
             policy,
@@ -625,14 +636,74 @@ class MAGAIL(MACK):
         last_values, dones = self._rollout_last
         buf.compute_returns_and_advantage(last_values=last_values, dones=dones)
 
+    def _actor_parameters(self, nets) -> list[th.nn.Parameter]:
+        params = [*nets.actor.parameters(), *nets.action_head.parameters()]
+        return params if nets.log_std is None else [*params, nets.log_std]
+
+    def _policy_kl(self, old: th.distributions.Distribution, nets, group_obs: th.Tensor) -> float:
+        """Mean KL(old || current) of a group's action distributions over ``group_obs``."""
+        new = nets.distribution(group_obs).distribution
+        kl = th.distributions.kl_divergence(old, new)
+        if kl.ndim > 1:  # diagonal Gaussian: sum over action dimensions
+            kl = kl.sum(-1)
+        return float(kl.mean())
+
+    @th.no_grad()
+    def _limit_policy_kl(self, snapshot: list[tuple[list[th.Tensor], th.distributions.Distribution]]) -> None:
+        """Shrink each group's actor step (parameters and K-FAC momentum buffers alike) by halving until its measured
+        KL is at most ``max_policy_kl`` (10 halvings, then the step is undone)."""
+        obs = self.rollout_samples()[0]
+        measured, fractions = [], []
+        for g, (nets, opt) in enumerate(zip(self.policy.group_nets, self.policy.optimizer.optimizers)):
+            old_params, old_dist = snapshot[g]
+            group_obs = self.policy.group_observations(obs, g)
+            params = self._actor_parameters(nets)
+            kl = self._policy_kl(old_dist, nets, group_obs)
+            measured.append(kl)
+            fraction = 1.0
+            if kl > self.max_policy_kl:
+                steps = [p.detach() - p0 for p, p0 in zip(params, old_params)]
+                fraction = 0.0
+                for k in range(1, 11):
+                    alpha = 0.5**k
+                    for p, p0, step in zip(params, old_params, steps):
+                        p.copy_(p0 + alpha * step)
+                    if self._policy_kl(old_dist, nets, group_obs) <= self.max_policy_kl:
+                        fraction = alpha
+                        break
+                if fraction == 0.0:
+                    for p, p0 in zip(params, old_params):
+                        p.copy_(p0)
+                for p in params:
+                    buf = opt.state.get(p, {}).get("momentum_buffer")
+                    if buf is not None:
+                        buf.mul_(fraction)
+            fractions.append(fraction)
+        self.logger.record("train/policy_kl", float(np.max(measured)))
+        self.logger.record("train/policy_step_fraction", float(np.min(fractions)))
+
     def train(self) -> None:
-        """Discriminator update(s), reward relabelling, then MACK's K-FAC step."""
+        """Discriminator update(s), reward relabelling, then MACK's K-FAC step (its actor steps bounded in measured
+        KL by ``max_policy_kl``)."""
         metrics = self.train_discriminator()
         for key, value in metrics.items():
             self.logger.record(f"train/{key}", value)
         self._relabel_rewards()
         self.logger.record("train/disc_reward_mean", float(self.rollout_buffer.rewards.mean()))
+        snapshot = None
+        if self.max_policy_kl is not None and self._n_updates >= self.vf_warmup_updates:
+            obs = self.rollout_samples()[0]
+            with th.no_grad():
+                snapshot = [
+                    (
+                        [p.detach().clone() for p in self._actor_parameters(nets)],
+                        nets.distribution(self.policy.group_observations(obs, g)).distribution,
+                    )
+                    for g, nets in enumerate(self.policy.group_nets)
+                ]
         super().train()
+        if snapshot is not None:
+            self._limit_policy_kl(snapshot)
 
 
 __all__ = ["DEFAULT_DEMO_EPISODES", "MAGAIL"]
