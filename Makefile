@@ -1,9 +1,12 @@
 # sb3-magail: every target sets up .venv itself (idempotently) before it runs.
-#   make demo   set up and run the main job
-#   make test   set up and run the test suite
-#   make bench  set up and run the benchmarks (long; writes docs/)
-#   make lint   ruff check + format check
-#   make zoo-configs  copy the top-level zoo_configs/*.yml (the source of truth) into the package
+#   make demo           set up and run the main job
+#   make test           set up and run the test suite (it includes the release check and the docs build)
+#   make bench          set up and run the benchmarks (long; writes docs/)
+#   make lint           ruff check + format check
+#   make dist           build the sdist and the wheel into dist/ (python -m build)
+#   make release-check  build, install the wheel into a fresh virtualenv outside the checkout, smoke-test it
+#   make docs           the API reference (Sphinx, warnings are errors) into docs/api/_build/html
+#   make zoo-configs    copy the top-level zoo_configs/*.yml (the source of truth) into the package
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -13,9 +16,13 @@ TORCH_SPEC ?= torch==2.13.0
 # imitation 1.0.1 pins stable-baselines3~=2.2.1 and gymnasium~=0.29; its real runtime needs come from the
 # `baselines` extra and imitation itself goes in without its (stale) dependency pins
 IMITATION_SPEC ?= imitation==1.0.1
+# every extra the test suite exercises (tests/test_packaging.py checks each one exists in setup.cfg)
+TEST_EXTRAS ?= dev,sisl,baselines,zoo,ray,notebooks,docs
+PYTEST_ARGS ?= -n 2
 DEMO_ARGS ?=
+export TORCH_SPEC
 
-.PHONY: demo test bench lint setup clean-venv zoo-configs
+.PHONY: demo test bench lint setup dist release-check docs clean-venv zoo-configs
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -30,7 +37,7 @@ $(VENV)/.core: setup.cfg pyproject.toml $(VENV)/.torch
 	touch $@
 
 $(VENV)/.full: setup.cfg pyproject.toml $(VENV)/.torch
-	$(PIP) install -e ".[dev,sisl,baselines,zoo,notebooks,ray]"
+	$(PIP) install -e ".[$(TEST_EXTRAS)]"
 	$(PIP) install --no-deps "$(IMITATION_SPEC)"
 	touch $@
 
@@ -40,7 +47,7 @@ demo: $(VENV)/.core
 	$(VENV)/bin/sb3-magail demo $(DEMO_ARGS)
 
 test: $(VENV)/.full
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 bench: $(VENV)/.full
 	$(PY) benchmarks/run_all.py
@@ -48,6 +55,17 @@ bench: $(VENV)/.full
 lint: $(VENV)/.full
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+
+dist: $(VENV)/.full
+	rm -rf dist
+	$(PY) -m build --outdir dist .
+
+release-check: $(VENV)/.full
+	$(PY) -m pytest -q tests/test_release.py
+
+docs: $(VENV)/.full
+	$(PY) -m sphinx -W --keep-going -q -b html docs/api docs/api/_build/html
+	@echo "API reference: docs/api/_build/html/index.html"
 
 clean-venv:
 	rm -rf $(VENV)

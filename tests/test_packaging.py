@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -78,3 +79,55 @@ def test_magail_task_id_takes_the_users_file(tmp_path, monkeypatch):
     model = MAGAIL("MlpPolicy", "coop-comm", seed=0)
     assert model.env.num_envs == 3 * 2  # 3 games x 2 agents
     assert model.bc_pretrain_steps == 7 and model.task_keywords == {"bc_pretrain_steps": 7}
+
+
+def test_the_version_lives_in_one_place():
+    """version.txt feeds setup.cfg, __version__ and the docs; CITATION.cff and CHANGELOG.md must agree with it."""
+    import configparser
+
+    import sb3_magail
+
+    version = (ROOT / "sb3_magail" / "version.txt").read_text().strip()
+    assert re.fullmatch(r"\d+\.\d+\.\d+", version), version
+    assert sb3_magail.__version__ == version
+    setup = configparser.ConfigParser()
+    setup.read(ROOT / "setup.cfg")
+    assert setup["metadata"]["version"] == "file: sb3_magail/version.txt"
+    citation = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert str(citation["version"]) == version, "CITATION.cff's version differs from sb3_magail/version.txt"
+    assert re.search(rf"^## {re.escape(version)}\b", (ROOT / "CHANGELOG.md").read_text(), re.M), (
+        f"CHANGELOG.md has no '## {version}' section"
+    )
+
+
+def test_license_and_citation():
+    import configparser
+
+    setup = configparser.ConfigParser()
+    setup.read(ROOT / "setup.cfg")
+    assert setup["metadata"]["license"] == "MIT"
+    assert setup["metadata"]["license_files"].strip() == "LICENSE"
+    license_text = (ROOT / "LICENSE").read_text()
+    assert license_text.startswith("MIT License") and "WITHOUT WARRANTY OF ANY KIND" in license_text
+    citation = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert citation["cff-version"] == "1.2.0" and citation["type"] == "software" and citation["license"] == "MIT"
+    paper = citation["preferred-citation"]
+    assert paper["title"] == "Multi-Agent Generative Adversarial Imitation Learning" and paper["year"] == 2018
+    assert [a["family-names"] for a in paper["authors"]] == ["Song", "Ren", "Sadigh", "Ermon"]
+    assert "NeurIPS 2018" in paper["collection-title"]
+    for key in ("title", "message", "authors"):
+        assert citation[key], f"CITATION.cff lacks {key}"
+
+
+def test_extras_cover_what_the_makefile_installs():
+    """Every extra the Makefile's test set-up names exists in setup.cfg (a typo would install nothing)."""
+    import configparser
+
+    setup = configparser.ConfigParser()
+    setup.read(ROOT / "setup.cfg")
+    extras = set(setup["options.extras_require"])
+    makefile = (ROOT / "Makefile").read_text()
+    test_extras = re.search(r"^TEST_EXTRAS \?= (.+)$", makefile, re.M).group(1).split(",")
+    assert set(test_extras) <= extras, f"the Makefile names extras setup.cfg lacks: {set(test_extras) - extras}"
+    assert {"zoo", "ray", "baselines", "sisl", "docs", "dev"} <= extras
+    assert re.search(r"--no-deps \"\$\(IMITATION_SPEC\)\"", makefile), "the Makefile installs imitation --no-deps"

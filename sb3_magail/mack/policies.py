@@ -1,4 +1,4 @@
-"""MACK's policy: decentralized actors and centralized critics V_i(s, a_-i), one pair per policy group.
+"""MACK's policy: decentralized actors and centralized critics ``V_i(s, a_-i)``, one pair per policy group.
 
 Paper, section 4.3 ("MACK"): each agent's actor sees only its own observation; each agent's baseline is
 centralized and sees all agents' observations and the *other* agents' actions (centralized training,
@@ -313,14 +313,14 @@ class MACKPolicy(BasePolicy):
         return obs.shape[0] // self._n_agents
 
     def group_observations(self, obs: th.Tensor, group: int) -> th.Tensor:
-        """Flat padded obs (n_games * n_agents, D) -> the group's own observations (n_games * |g|, d_g)."""
+        """Flat padded obs (n_games * n_agents, D) -> the group's own observations ``(n_games * |g|, d_g)``."""
         n_games = self._n_games(obs)
         members = list(self.groups[group])
         d = self.agent_layout.obs_dims[members[0]]
         return obs.view(n_games, self._n_agents, -1)[:, members, :d].reshape(-1, d)
 
     def critic_inputs(self, obs: th.Tensor, actions: th.Tensor, group: int) -> th.Tensor:
-        """Agent-centric critic inputs of a group's members: (n_games * |g|, F), rows game-major."""
+        """Agent-centric critic inputs of a group's members: ``(n_games * |g|, F)``, rows game-major."""
         n_games = self._n_games(obs)
         index = getattr(self, f"_critic_index_{group}")  # (|g|, F)
         return joint_rows(obs, actions, self.agent_layout)[:, index].reshape(n_games * len(self.groups[group]), -1)
@@ -340,7 +340,7 @@ class MACKPolicy(BasePolicy):
         return padded
 
     def _group_actions(self, actions: th.Tensor, n_games: int, group: int) -> th.Tensor:
-        """Padded slot actions -> the group's own actions (n_games * |g|,) or (n_games * |g|, k_g)."""
+        """Padded slot actions -> the group's own actions ``(n_games * |g|,)`` or ``(n_games * |g|, k_g)``."""
         members = list(self.groups[group])
         if self._discrete:
             return actions.long().view(n_games, self._n_agents)[:, members].reshape(-1)
@@ -375,8 +375,8 @@ class MACKPolicy(BasePolicy):
         return applied_actions(actions, self.agent_layout)
 
     def values(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        """V_i(o_all, a_others(i)) for every slot given all slots' same-step *applied* actions
-        (:meth:`applied_actions`): (n_slots,)."""
+        """``V_i(o_all, a_others(i))`` for every slot given all slots' same-step *applied* actions
+        (:meth:`applied_actions`): ``(n_slots,)``."""
         n_games = self._n_games(obs)
         per_group = [nets.value(self.critic_inputs(obs, actions, g)) for g, nets in enumerate(self.group_nets)]
         return self._scatter(per_group, n_games, (), th.float32)
@@ -388,8 +388,8 @@ class MACKPolicy(BasePolicy):
         return actions, self.values(obs, self.applied_actions(actions)).unsqueeze(-1), log_prob
 
     def predict_values(self, obs: th.Tensor) -> th.Tensor:
-        """V_i(s, a_-i) with the other agents' actions sampled from their current policies, as the env would apply
-        them: (n_slots, 1)."""
+        """``V_i(s, a_-i)`` with the other agents' actions sampled from their current policies, as the env would
+        apply them: ``(n_slots, 1)``."""
         actions, _ = self.sample_actions(obs)
         return self.values(obs, self.applied_actions(actions)).unsqueeze(-1)
 

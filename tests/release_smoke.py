@@ -1,0 +1,72 @@
+"""Smoke test of an installed sb3-magail (run by tests/test_release.py inside a fresh virtualenv, outside the
+checkout; not collected by pytest). Exits non-zero, with the failing check, when something is wrong.
+
+Usage: ``python release_smoke.py`` from any folder that is not a checkout.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+torch.set_num_threads(1)
+
+
+def run_cli(*args: str) -> str:
+    exe = Path(sys.executable).with_name("sb3-magail")
+    proc = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, f"sb3-magail {' '.join(args)} exited {proc.returncode}: {proc.stderr[-2000:]}"
+    return proc.stdout
+
+
+def main() -> None:
+    import sb3_magail
+    from sb3_magail import MAGAIL
+    from sb3_magail.data import BUNDLED_DIR, load_demonstrations
+    from sb3_magail.envs import make_vec_env
+    from sb3_magail.experts import make_expert
+    from sb3_magail.training import find_config
+
+    installed = Path(sb3_magail.__file__).resolve().parent
+    assert "site-packages" in installed.parts, f"sb3_magail imported from {installed}, not an installed wheel"
+    assert not (installed.parent / "setup.cfg").exists(), f"{installed} sits in a checkout"
+    print(f"sb3_magail {sb3_magail.__version__} from {installed}")
+    for algo in ("mack", "magail"):
+        config = Path(str(find_config(algo)))
+        assert config.is_relative_to(installed), f"{algo} configs read from {config}, outside the package"
+
+    tasks = run_cli("tasks")
+    for task in ("coop-comm", "coop-nav", "keep-away", "predator-prey"):
+        assert task in tasks, f"`sb3-magail tasks` does not list {task}:\n{tasks}"
+    usage = run_cli("demo", "--help")
+    assert "usage: sb3-magail demo" in usage, usage
+    print("cli: tasks, demo --help")
+
+    model = MAGAIL("MlpPolicy", "coop-comm", seed=0).learn(2000)
+    assert model.num_timesteps >= 2000, model.num_timesteps
+    assert model.bc_done, "the task's BC pretraining did not run"
+    print(f"MAGAIL('MlpPolicy', 'coop-comm').learn(2000): {model.num_timesteps} joint steps")
+
+    bundled = sorted(p.stem for p in BUNDLED_DIR.glob("*.npz"))
+    assert bundled, f"no bundled demonstrations in {BUNDLED_DIR}"
+    for task in bundled:
+        demos = load_demonstrations(task, n_episodes=5, env=task)
+        assert len(demos) == 5, (task, len(demos))
+        expert = make_expert(task)
+        venv = make_vec_env(task, n_envs=2, seed=0)
+        obs = venv.reset()
+        actions = expert.predict(obs, deterministic=True)[0] if hasattr(expert, "predict") else expert(obs)
+        actions = np.asarray(actions)
+        assert actions.shape[0] == venv.num_envs, (task, actions.shape, venv.num_envs)
+        venv.step(actions)
+        venv.close()
+        print(f"{task}: load_demonstrations (5 of the bundled episodes), make_expert ({type(expert).__name__}) acts")
+    print("release smoke test: ok")
+
+
+if __name__ == "__main__":
+    main()
