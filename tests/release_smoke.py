@@ -28,7 +28,7 @@ def main() -> None:
     from sb3_magail import MAGAIL
     from sb3_magail.data import BUNDLED_DIR, load_demonstrations
     from sb3_magail.envs import make_vec_env
-    from sb3_magail.experts import make_expert
+    from sb3_magail.experts import EXPERTS, make_expert
     from sb3_magail.training import find_config
 
     installed = Path(sb3_magail.__file__).resolve().parent
@@ -53,10 +53,14 @@ def main() -> None:
 
     bundled = sorted(p.stem for p in BUNDLED_DIR.glob("*.npz"))
     assert bundled, f"no bundled demonstrations in {BUNDLED_DIR}"
-    for task in bundled:
-        demos = load_demonstrations(task, n_episodes=5, env=task)
-        assert len(demos) == 5, (task, len(demos))
-        expert = make_expert(task)
+    with_expert = sorted(task for task, spec in EXPERTS.items() if spec.available)
+    for task in sorted(set(bundled) | set(with_expert)):
+        done = []
+        if task in bundled:
+            demos = load_demonstrations(task, n_episodes=5, env=task)
+            assert len(demos) == 5, (task, len(demos))
+            done.append("load_demonstrations (5 of the bundled episodes)")
+        expert = make_expert(task)  # every bundled set's expert ships too
         venv = make_vec_env(task, n_envs=2, seed=0)
         obs = venv.reset()
         actions = expert.predict(obs, deterministic=True)[0] if hasattr(expert, "predict") else expert(obs)
@@ -64,7 +68,8 @@ def main() -> None:
         assert actions.shape[0] == venv.num_envs, (task, actions.shape, venv.num_envs)
         venv.step(actions)
         venv.close()
-        print(f"{task}: load_demonstrations (5 of the bundled episodes), make_expert ({type(expert).__name__}) acts")
+        done.append(f"make_expert ({type(expert).__name__}) acts")
+        print(f"{task}: " + ", ".join(done))
     print("release smoke test: ok")
 
 

@@ -49,18 +49,20 @@ def test_build_is_clean(dist):
 
 
 def test_wheel_carries_the_package_data(dist):
+    """Every file of the package folder that is not Python source (configs, demonstrations, checkpoints) is in
+    the wheel, and nothing from outside the package is."""
     out, _ = dist
     names = set(zipfile.ZipFile(next(out.glob("*.whl"))).namelist())
-    expected = {f"sb3_magail/zoo_configs/{p.name}" for p in (ROOT / "sb3_magail/zoo_configs").glob("*.yml")}
-    expected |= {f"sb3_magail/data/bundled/{p.name}" for p in (ROOT / "sb3_magail/data/bundled").glob("*.npz")}
-    expected |= {
-        f"sb3_magail/experts/checkpoints/{p.name}" for p in (ROOT / "sb3_magail/experts/checkpoints").iterdir()
+    package = ROOT / "sb3_magail"
+    expected = {
+        p.relative_to(ROOT).as_posix()
+        for p in package.rglob("*")
+        if p.is_file() and p.suffix not in (".py", ".pyc") and "__pycache__" not in p.parts
     }
-    expected |= {"sb3_magail/version.txt", "sb3_magail/py.typed"}
-    assert expected <= names, f"the wheel lacks {sorted(expected - names)}"
-    assert not [n for n in names if n.startswith(("tests/", "zoo_configs/", "docs/"))], (
-        "the wheel ships non-package files"
-    )
+    assert {"sb3_magail/zoo_configs/magail.yml", "sb3_magail/version.txt"} <= expected
+    assert expected <= names, f"the wheel lacks {sorted(expected - names)} (declare them in setup.cfg's package_data)"
+    outside = [n for n in names if not n.startswith(("sb3_magail/", "sb3_magail-"))]
+    assert not outside, f"the wheel ships files from outside the package: {outside[:10]}"
 
 
 def test_sdist_carries_what_the_tests_need(dist):
@@ -87,7 +89,7 @@ def test_installed_wheel_outside_the_checkout(dist, tmp_path):
     python = venv / "bin" / "python"
     pip = [python, "-m", "pip", "--disable-pip-version-check", "-q", "install"]
     run([*pip, TORCH_SPEC], cwd=tmp_path)
-    run([*pip, next(out.glob("*.whl"))], cwd=tmp_path)
+    run([*pip, f"sb3-magail[sisl] @ {next(out.glob('*.whl')).as_uri()}"], cwd=tmp_path)  # sisl: multiwalker
     work = tmp_path / "outside"
     work.mkdir()
     shutil.copy(ROOT / "tests" / "release_smoke.py", work)
