@@ -37,6 +37,8 @@ autodoc_default_options = {"members": True, "show-inheritance": True, "member-or
 autodoc_typehints = "signature"
 autodoc_preserve_defaults = True
 autoclass_content = "class"
+# an override without a docstring shows none, rather than its base's (gymnasium's and SB3's are not reST-checked)
+autodoc_inherit_docstrings = False
 # imported only if installed: an optional backend's module documents itself without forcing the install
 autodoc_mock_imports = [m for m in ("ray", "rl_zoo3", "imitation", "optuna") if importlib.util.find_spec(m) is None]
 
