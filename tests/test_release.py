@@ -97,8 +97,8 @@ def test_installed_wheel_outside_the_checkout(dist, tmp_path):
     env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     log = run([python, "release_smoke.py"], cwd=work, env=env)
     assert "release smoke test: ok" in log, log
-    # `make test` installs the other extras for real; ray it leaves out, so check here that [ray] resolves against
-    # the installed wheel (a dry run: nothing changes)
+    # `make test` installs the extras in editable mode; check that [ray] also resolves for a user of the wheel
+    # (a dry run: nothing changes)
     wheel = next(out.glob("*.whl"))
     dry_run = [python, "-m", "pip", "--disable-pip-version-check", "install", "--dry-run"]
     report = run([*dry_run, f"sb3-magail[ray] @ {wheel.as_uri()}"], cwd=tmp_path)
