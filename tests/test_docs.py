@@ -33,9 +33,10 @@ def test_api_reference_builds_without_warnings(tmp_path):
         ("guide/configs.html", "SB3_MAGAIL_ZOO_CONFIGS"),
     ]:
         assert text in (out / page).read_text(), f"{page} lacks {text!r}"
-    modules = sorted(
+    modules = sorted(  # the public ones: autosummary, like Python, leaves _private modules out
         ".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
         for p in (ROOT / "sb3_magail").rglob("*.py")
+        if not any(part.startswith("_") and part != "__init__.py" for part in p.relative_to(ROOT).parts)
     )
     pages = {p.stem for p in (out / "reference" / "_autosummary").glob("*.html")}
     assert set(modules) <= pages, f"modules without a reference page: {sorted(set(modules) - pages)}"
