@@ -26,9 +26,9 @@ def run_cli(*args: str) -> str:
 def main() -> None:
     import sb3_magail
     from sb3_magail import MAGAIL
-    from sb3_magail.data import BUNDLED_DIR, load_demonstrations
+    from sb3_magail.data import BUNDLED_DIR, bundled_path, load_demonstrations
     from sb3_magail.envs import make_vec_env
-    from sb3_magail.experts import EXPERTS, make_expert
+    from sb3_magail.experts import ALTERNATIVE_EXPERTS, EXPERTS, make_expert
     from sb3_magail.training import find_config
 
     installed = Path(sb3_magail.__file__).resolve().parent
@@ -51,25 +51,30 @@ def main() -> None:
     assert model.bc_done, "the task's BC pretraining did not run"
     print(f"MAGAIL('MlpPolicy', 'coop-comm').learn(2000): {model.num_timesteps} joint steps")
 
-    bundled = sorted(p.stem for p in BUNDLED_DIR.glob("*.npz"))
-    assert bundled, f"no bundled demonstrations in {BUNDLED_DIR}"
-    with_expert = sorted(task for task, spec in EXPERTS.items() if spec.available)
-    for task in sorted(set(bundled) | set(with_expert)):
+    # every expert that ships (the default one of each task and the alternative kinds), with its bundled set
+    experts = [(task, None) for task, spec in EXPERTS.items() if spec.available]
+    experts += [(task, kind) for (task, kind), spec in ALTERNATIVE_EXPERTS.items() if spec.available]
+    covered = set()
+    for task, kind in experts:
         done = []
-        if task in bundled:
-            demos = load_demonstrations(task, n_episodes=5, env=task)
-            assert len(demos) == 5, (task, len(demos))
+        bundled = bundled_path(task, expert=kind)
+        if bundled.exists():
+            demos = load_demonstrations(task, n_episodes=5, env=task, expert=kind)
+            assert len(demos) == 5, (task, kind, len(demos))
+            covered.add(bundled.name)
             done.append("load_demonstrations (5 of the bundled episodes)")
-        expert = make_expert(task)  # every bundled set's expert ships too
+        expert = make_expert(task, expert=kind)
         venv = make_vec_env(task, n_envs=2, seed=0)
         obs = venv.reset()
         actions = expert.predict(obs, deterministic=True)[0] if hasattr(expert, "predict") else expert(obs)
         actions = np.asarray(actions)
-        assert actions.shape[0] == venv.num_envs, (task, actions.shape, venv.num_envs)
+        assert actions.shape[0] == venv.num_envs, (task, kind, actions.shape, venv.num_envs)
         venv.step(actions)
         venv.close()
         done.append(f"make_expert ({type(expert).__name__}) acts")
-        print(f"{task}: " + ", ".join(done))
+        print(f"{task} ({kind or 'default'} expert): " + ", ".join(done))
+    shipped = {p.name for p in BUNDLED_DIR.glob("*.npz")}
+    assert shipped and shipped <= covered, f"bundled sets without a shipped expert: {sorted(shipped - covered)}"
     print("release smoke test: ok")
 
 
