@@ -33,11 +33,31 @@ def run(cmd: list[str], cwd: Path, timeout: float = 900, env: dict[str, str] | N
     return output
 
 
+def tracked_files() -> list[str] | None:
+    """The checkout's tracked files that exist (``None`` outside a git checkout, e.g. in an unpacked sdist)."""
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        return None
+    listed = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    return sorted(f for f in listed.splitlines() if f and (ROOT / f).is_file())
+
+
 @pytest.fixture(scope="module")
 def dist(tmp_path_factory) -> tuple[Path, str]:
-    """``python -m build`` (the sdist, then the wheel built from it) of this checkout, and its log."""
+    """``python -m build`` (the sdist, then the wheel built from it) of a copy of this checkout, and its log.
+
+    A copy: setuptools writes its egg-info and release tree into the source folder, so two builds of one folder
+    (pytest-xdist workers) would collide; it also proves the build needs nothing that is not tracked."""
+    src = tmp_path_factory.mktemp("src")
+    files = tracked_files()
+    if files is None:
+        ignore = shutil.ignore_patterns(".venv", ".git", "build", "dist", "*.egg-info", "__pycache__", "_build")
+        shutil.copytree(ROOT, src, ignore=ignore, dirs_exist_ok=True)
+    else:
+        for f in files:
+            (src / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / f, src / f)
     out = tmp_path_factory.mktemp("dist")
-    log = run([sys.executable, "-m", "build", "--outdir", out, ROOT], cwd=ROOT)
+    log = run([sys.executable, "-m", "build", "--outdir", out, src], cwd=src)
     return out, log
 
 
@@ -53,11 +73,9 @@ def test_wheel_carries_the_package_data(dist):
     the wheel, and nothing from outside the package is."""
     out, _ = dist
     names = set(zipfile.ZipFile(next(out.glob("*.whl"))).namelist())
-    package = ROOT / "sb3_magail"
+    files = tracked_files() or [p.relative_to(ROOT).as_posix() for p in (ROOT / "sb3_magail").rglob("*") if p.is_file()]
     expected = {
-        p.relative_to(ROOT).as_posix()
-        for p in package.rglob("*")
-        if p.is_file() and p.suffix not in (".py", ".pyc") and "__pycache__" not in p.parts
+        f for f in files if f.startswith("sb3_magail/") and not f.endswith((".py", ".pyc")) and "__pycache__" not in f
     }
     assert {"sb3_magail/zoo_configs/magail.yml", "sb3_magail/version.txt"} <= expected
     assert expected <= names, f"the wheel lacks {sorted(expected - names)} (declare them in setup.cfg's package_data)"
@@ -67,13 +85,11 @@ def test_wheel_carries_the_package_data(dist):
 
 def test_sdist_carries_what_the_tests_need(dist):
     """Every tracked file (tests, configs, docs the tests read, notebooks, benchmarks) is in the sdist."""
-    if shutil.which("git") is None or not (ROOT / ".git").exists():
+    files = tracked_files()
+    if files is None:
         pytest.skip("not a git checkout: no list of tracked files to compare with")
     out, _ = dist
-    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
-    deleted = subprocess.run(["git", "ls-files", "--deleted"], cwd=ROOT, capture_output=True, text=True).stdout
-    wanted = set(tracked.split("\n")) - set(deleted.split("\n")) - {""}
-    wanted = {f for f in wanted if not f.startswith(NOT_IN_SDIST)}
+    wanted = {f for f in files if not f.startswith(NOT_IN_SDIST)}
     with tarfile.open(next(out.glob("*.tar.gz"))) as tar:
         names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
     missing = sorted(wanted - names)
