@@ -10,6 +10,7 @@ import zipfile
 import numpy as np
 import pytest
 import torch as th
+from conftest import record_discriminator_actions
 from stable_baselines3 import PPO
 from stable_baselines3.common.logger import configure
 
@@ -320,14 +321,7 @@ def test_discriminator_sees_applied_continuous_actions(monkeypatch):
         policy_kwargs={"log_std_init": 0.5},
         seed=0,
     )
-    seen = []
-    loss = model.discriminator.loss
-
-    def spy(expert, generator, **kwargs):
-        seen.append((expert.actions.clone(), generator.actions.clone()))
-        return loss(expert, generator, **kwargs)
-
-    monkeypatch.setattr(model.discriminator, "loss", spy)
+    seen = record_discriminator_actions(model, monkeypatch)
     model.learn(40)
     assert len(seen) == 4
     raw = model.rollout_policy_actions()

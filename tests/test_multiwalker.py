@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import record_discriminator_actions
 
 pytest.importorskip("Box2D")
 
@@ -114,14 +115,7 @@ def test_continuous_magail_end_to_end_sees_applied_actions(monkeypatch):
         policy_kwargs={"log_std_init": 0.5},  # wide Gaussian: samples leave [-1, 1]
         seed=0,
     )
-    seen = []
-    loss = model.discriminator.loss
-
-    def spy(expert, generator, **kwargs):
-        seen.append((expert.actions.clone(), generator.actions.clone()))
-        return loss(expert, generator, **kwargs)
-
-    monkeypatch.setattr(model.discriminator, "loss", spy)
+    seen = record_discriminator_actions(model, monkeypatch)
     model.learn(30)
     assert len(seen) == 3
     assert model.rollout_policy_actions().abs().max() > 1.0
