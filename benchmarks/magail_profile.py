@@ -5,6 +5,7 @@ entry), on 200 bundled demonstrations, seed 0, BC skipped; prints steps/s and th
 
     python benchmarks/magail_profile.py --task coop-nav --steps 2e4
     python benchmarks/magail_profile.py --task coop-nav --steps 2e4 --kfac-tf 10   # eigendecompositions every 10 steps
+    python benchmarks/magail_profile.py --task coop-nav --after 2e4 --steps 2e4    # the adversarial stage only
 
 Torch, BLAS and OpenMP use one thread. The numbers are in docs/reproduction.md ("Time").
 """
@@ -36,6 +37,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--task", default="coop-nav")
     parser.add_argument("--steps", type=float, default=2e4, help="joint environment steps of learn()")
     parser.add_argument("--kfac-tf", type=int, default=1, help="K-FAC eigendecomposition period (zoo: every step)")
+    parser.add_argument(
+        "--after", type=float, default=0, help="joint steps run before profiling (e.g. 2e4: past the critic warm-up)"
+    )
     parser.add_argument("--lines", type=int, default=25, help="profile lines printed")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
@@ -47,10 +51,12 @@ def main(argv: list[str] | None = None) -> None:
     venv = make_vec_env(args.task, n_envs=int(env["n_envs"]), seed=0, backend=env["backend"])
     demos = demonstrations(args.task, expert_spec(args.task).kind, 200)
     model = MAGAIL("MlpPolicy", venv, demonstrations=demos, seed=0, **hp)
+    if args.after > 0:
+        model.learn(int(args.after))
     profile = cProfile.Profile()
     start = time.perf_counter()
     profile.enable()
-    model.learn(int(args.steps))
+    model.learn(int(args.steps), reset_num_timesteps=args.after <= 0)
     profile.disable()
     seconds = time.perf_counter() - start
     print(

@@ -306,6 +306,60 @@ def test_eigendecomposition_period_tf() -> None:
         assert relative_error(delta_OI, -opt.param_groups[0]["lr"] * nat_OI) < 1e-10
 
 
+class TwoHeads(nn.Module):
+    """Two independent linear heads on one input: ``a`` can be given an exactly zero gradient (the weight-0 loss
+    of an actor during MACK's critic warm-up) while ``b`` learns."""
+
+    def __init__(self, seed: int = 0) -> None:
+        super().__init__()
+        torch.manual_seed(seed)
+        self.a = nn.Linear(N_IN, N_OUT).double()
+        self.b = nn.Linear(N_IN, N_OUT).double()
+
+    def step_grads(self, opt: KFAC, seed: int, a_weight: float) -> None:
+        x_BI, y_BO, noise_BO = make_data(seed=seed)
+        out_a, out_b = self.a(x_BI), self.b(x_BI)
+        if opt.stats_due:
+            with opt.accumulate_stats():
+                (fisher_loss_of(out_a, noise_BO) + fisher_loss_of(out_b, noise_BO)).backward(retain_graph=True)
+        opt.zero_grad()
+        (a_weight * real_loss_of(out_a, y_BO) + real_loss_of(out_b, y_BO)).backward()
+
+
+def test_zero_gradient_layer_costs_no_eigendecomposition_and_changes_nothing_else() -> None:
+    """A layer whose gradient is exactly zero is not eigendecomposed and does not move. The other layer's update,
+    KL clip included, is bit for bit that of an optimizer without the zero layer. When its gradient turns nonzero on
+    a step that is not a refresh step (Tf=3), it gets the natural gradient of its current factors."""
+    config = {"lr": 0.25, "momentum": 0.9, "damping": 0.01, "kl_clip": 1e-4, "cold_iters": 0, "Tf": 3}
+    model, reference = TwoHeads(), TwoHeads()
+    opt = KFAC(model, **config)
+    ref_opt = KFAC(reference, params=reference.b.parameters(), **config)  # the zero head is not optimized at all
+    a_before = weight_and_bias(model.a)
+    for seed in (1, 2):
+        model.step_grads(opt, seed, a_weight=0.0)
+        reference.step_grads(ref_opt, seed, a_weight=0.0)
+        assert torch.count_nonzero(model.a.weight.grad) == 0
+        opt.step()
+        ref_opt.step()
+    layer_a = opt._layer("a")
+    assert layer_a.initialized and layer_a.Q_A is None  # statistics collected, no eigendecomposition
+    assert torch.equal(weight_and_bias(model.a), a_before)
+    assert torch.equal(weight_and_bias(model.b), weight_and_bias(reference.b))
+    assert opt.last_kl == ref_opt.last_kl and opt.last_scale == ref_opt.last_scale < 1.0  # the clip binds
+
+    # step 3 is not a refresh step (steps 1 and 4 are); head a's first nonzero gradient still gets fresh eigenbases
+    model.step_grads(opt, 3, a_weight=1.0)
+    grad_OI = weight_and_bias(model.a, grad=True)
+    A, G = (f.clone() for f in opt.factors("a"))
+    opt.step()
+    assert layer_a.Q_A is not None
+    nat_OI = dense_natural_gradient(A, G, grad_OI, config["damping"])
+    delta_OI = weight_and_bias(model.a) - a_before
+    # momentum starts from zero on head a: its step is lr * (1 - momentum) * scale * nat
+    expected_OI = -config["lr"] * (1 - config["momentum"]) * opt.last_scale * nat_OI
+    assert relative_error(delta_OI, expected_OI) < 1e-10
+
+
 class GaussianPolicy(nn.Module):
     def __init__(self) -> None:
         super().__init__()

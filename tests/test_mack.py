@@ -514,3 +514,27 @@ def test_checkpoint_saved_before_critic_kl_clip_loads_with_the_joint_clip(tmp_pa
     assert loaded.policy.critic_kl_clip == "joint" and len(loaded.policy.optimizer.param_groups) == 1
     assert MACK("MlpPolicy", venv).policy.critic_kl_clip == 0.1
     loaded.learn(10)
+
+
+def test_one_forward_pass_serves_the_sampled_fisher_and_the_loss(monkeypatch):
+    """When K-FAC's Fisher batch is the whole rollout (fisher_batch_size at least the group's rows), an update runs
+    each group's networks once, for the sampled-Fisher loss and the loss alike; it trains bit for bit the networks
+    that a separate Fisher forward pass over the same rows trains."""
+    from sb3_magail.mack.policies import GroupNetworks
+
+    def trained(separate: bool):
+        model = MACK("MlpPolicy", coordination(), n_steps=10, seed=0)
+        if separate:  # the Fisher pass on a "subset" that is every row, in order: its own forward pass
+            monkeypatch.setattr(model, "_fisher_rows", lambda n, device: th.arange(n, device=device))
+        model.learn(8 * 10 * 15)  # 15 updates: past K-FAC's 10 cold SGD steps
+        calls = []
+        original = GroupNetworks.value
+        monkeypatch.setattr(GroupNetworks, "value", lambda nets, x: calls.append(len(x)) or original(nets, x))
+        model.train()
+        monkeypatch.setattr(GroupNetworks, "value", original)
+        return [p.detach().clone() for p in model.policy.parameters()], calls
+
+    shared, shared_calls = trained(separate=False)
+    separate, separate_calls = trained(separate=True)
+    assert shared_calls == [8 * 2 * 10] and separate_calls == [8 * 2 * 10] * 2  # one group of 2 agents x 80 rows
+    assert all(th.equal(a, b) for a, b in zip(shared, separate))

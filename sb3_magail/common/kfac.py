@@ -213,7 +213,9 @@ class KFAC(torch.optim.Optimizer):
     3. otherwise, every ``Tf``-th preconditioned step recomputes the eigendecompositions of ``A`` and ``G``
        (``torch.linalg.eigh`` in float64, eigenvalues clipped at 0) and preconditions each layer's *raw*
        gradient with ``(A ⊗ G + damping I)^{-1}`` (Baselines' ``getKfacPrecondUpdates`` gets the unclipped
-       gradients: clipping there would shrink every step that the KL clip does not bind by the clip factor);
+       gradients: clipping there would shrink every step that the KL clip does not bind by the clip factor).
+       A layer whose gradient is exactly zero keeps it as its direction (its natural gradient is zero too) and
+       costs no eigendecomposition; when that skips a refresh, the layer's next nonzero step refreshes;
     4. KL clipping: ``vFv = sum_p lr_p^2 * <nat_p, grad_p>`` over all parameters, where ``grad_p`` is the raw
        gradient and ``nat_p = grad_p`` for parameters that are not preconditioned (Baselines' estimate). The step
        is scaled by ``min(1, sqrt(kl_clip / vFv))``. By default (Baselines) this is one joint clip over every
@@ -571,6 +573,13 @@ class KFAC(torch.optim.Optimizer):
                 # A bias without gradient contributes a zero column (and is not updated).
                 b_O = V_OI.new_zeros(V_OI.shape[0]) if bias_grad is None else bias_grad.to(V_OI.dtype)
                 V_OI = torch.cat([V_OI, b_O[:, None]], dim=1)
+            if not bool(V_OI.any()):
+                # A zero gradient (e.g. an actor whose loss weight is 0 during MACK's critic warm-up) has a zero natural
+                # gradient: its direction stays the plain (zero) gradient and no eigendecomposition is spent on it. A
+                # refresh it skips is made up at the layer's next use (its eigenbases are dropped).
+                if refresh:
+                    layer.clear_eigen()
+                continue
             nat_OI = self._precondition(layer, V_OI, refresh)
             if nat_OI is None:
                 continue

@@ -342,11 +342,16 @@ class AgentLayout:
 
     def applied_action_table(self) -> np.ndarray:
         """For Discrete games: (n_agents, n_max) int64 table, ``table[i, a]`` = the action agent ``i``'s game
-        applies for padded action ``a`` (``a`` itself when valid, else 0: :meth:`unpad_action`)."""
+        applies for padded action ``a`` (``a`` itself when valid, else 0: :meth:`unpad_action`). Built once per
+        layout (every rollout step reads it); callers must not modify it."""
         if not self.discrete:
             raise TypeError("applied_action_table is only defined for Discrete action spaces")
-        padded = np.arange(self.action_space.n)
-        return np.stack([self.unpad_action(i, padded) for i in range(self.n_agents)])
+        table = self.__dict__.get("_applied_action_table")
+        if table is None:
+            padded = np.arange(self.action_space.n)
+            table = np.stack([self.unpad_action(i, padded) for i in range(self.n_agents)])
+            self.__dict__["_applied_action_table"] = table  # a cache, not a field (the dataclass is frozen)
+        return table
 
     def applied_action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """For Box games: (n_agents, A_max) float32 ``low`` and ``high``, each agent's own bounds on its own

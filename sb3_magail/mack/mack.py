@@ -444,16 +444,16 @@ class MACK(OnPolicyAlgorithm):
             self._rollout_tensors = (obs, applied, actions)
         return self._rollout_tensors
 
-    def _fisher_loss(self, nets, group_obs: th.Tensor, critic_in: th.Tensor) -> th.Tensor:
-        """ACKTR's sampled-Fisher loss on (a random subset of) a group's rollout samples: -log pi(a) at actions
-        drawn from the current policy, plus a Gaussian Fisher for the value head (its output perturbed by unit
-        noise). Its backward, inside ``accumulate_stats()``, feeds K-FAC's Kronecker factors."""
-        n = group_obs.shape[0]
+    def _fisher_rows(self, n: int, device: th.device) -> th.Tensor | None:
+        """The rows of a group's ``n`` rollout samples that K-FAC's sampled-Fisher pass uses (``None``: all)."""
         if self.fisher_batch_size is not None and self.fisher_batch_size < n:
-            rows = th.randperm(n, device=group_obs.device)[: self.fisher_batch_size]
-            group_obs, critic_in = group_obs[rows], critic_in[rows]
-        dist = nets.distribution(group_obs)
-        values = nets.value(critic_in)
+            return th.randperm(n, device=device)[: self.fisher_batch_size]
+        return None
+
+    def _fisher_loss(self, dist, values: th.Tensor) -> th.Tensor:
+        """ACKTR's sampled-Fisher loss of a forward pass over (a random subset of) a group's rollout samples:
+        -log pi(a) at actions drawn from the current policy, plus a Gaussian Fisher for the value head (its output
+        perturbed by unit noise). Its backward, inside ``accumulate_stats()``, feeds K-FAC's Kronecker factors."""
         with th.no_grad():
             sampled = dist.get_actions(deterministic=False)
             value_target = values + th.randn_like(values)
@@ -485,13 +485,19 @@ class MACK(OnPolicyAlgorithm):
             members = list(members)
             group_obs = self.policy.group_observations(obs, g)
             critic_in = self.policy.critic_inputs(obs, actions, g)
-            if opt.stats_due:
+            rows = self._fisher_rows(group_obs.shape[0], group_obs.device) if opt.stats_due else None
+            if opt.stats_due and rows is not None:
                 with opt.accumulate_stats():
-                    self._fisher_loss(nets, group_obs, critic_in).backward()
+                    self._fisher_loss(nets.distribution(group_obs[rows]), nets.value(critic_in[rows])).backward()
+            # (a distribution object is reused by the next nets.distribution call: build the loss's after the above)
             dist = nets.distribution(group_obs)
+            values = nets.value(critic_in)
+            if opt.stats_due and rows is None:
+                # the Fisher batch is the whole rollout: the loss's forward pass serves it too (the networks run once)
+                with opt.accumulate_stats():
+                    self._fisher_loss(dist, values).backward(retain_graph=True)
             log_prob = dist.log_prob(self.policy._group_actions(policy_actions, n_rows, g))
             entropy = dist.entropy()
-            values = nets.value(critic_in)
             adv = advantages[:, members].reshape(-1)
             ret = returns[:, members].reshape(-1)
             if self.normalize_advantage and adv.numel() > 1:

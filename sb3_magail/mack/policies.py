@@ -33,6 +33,7 @@ from stable_baselines3.common.distributions import CategoricalDistribution, Diag
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
+from torch.distributions import Categorical
 
 from sb3_magail.common.joint import applied_actions, joint_rows
 from sb3_magail.common.kfac import KFAC
@@ -91,7 +92,11 @@ class GroupNetworks(nn.Module):
         """Action distribution for a batch of the group's own observations (N, obs_dim)."""
         out = self.action_head(self.actor(obs))
         if self.log_std is None:
-            return self.action_dist.proba_distribution(action_logits=out)
+            # SB3's proba_distribution without torch's argument check of the logits, which costs about as much as
+            # these small networks' forward pass; the rollout's sampler (``sample``) never checked them either, and
+            # K-FAC skips non-finite gradients with a warning
+            self.action_dist.distribution = Categorical(logits=out, validate_args=False)
+            return self.action_dist
         return self.action_dist.proba_distribution(out, self.log_std)
 
     def sample(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
