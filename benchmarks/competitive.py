@@ -14,9 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -27,7 +24,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks._common import cpu_name  # noqa: E402
+from benchmarks._common import run_stamp  # noqa: E402
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.baselines import BC, GAIL  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
@@ -244,13 +241,7 @@ def main(argv=None) -> None:
 
 
 def write(results: dict, args, argv) -> None:
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    stamp = {
-        "command": "python benchmarks/competitive.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "date": time.strftime("%Y-%m-%d"),
-        "commit": commit.stdout.strip() or "unknown",
-        "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
-    }
+    stamp = run_stamp("competitive.py", argv)
     config = {k: v for k, v in vars(args).items() if k not in ("runs", "doc")}
     args.doc.write_text(markdown(results, args, stamp))
     args.doc.with_suffix(".json").write_text(

@@ -15,10 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import re
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -28,7 +24,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks._common import cpu_name  # noqa: E402
+from benchmarks._common import replace_section, run_stamp  # noqa: E402
 from sb3_magail.data import bundled_path, collect_demonstrations, save_demonstrations  # noqa: E402
 from sb3_magail.evaluation import evaluate  # noqa: E402
 from sb3_magail.experts import expert_spec, make_expert  # noqa: E402
@@ -152,24 +148,14 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     results = [build(task, args) for task in args.tasks]
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    stamp = {
-        "command": "python benchmarks/mack_experts.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "date": time.strftime("%Y-%m-%d"),
-        "commit": commit.stdout.strip() or "unknown",
-        "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
-    }
+    stamp = run_stamp("mack_experts.py", argv)
     json_path = ROOT / "docs" / "experts-mack.json"
     previous = json.loads(json_path.read_text())["results"] if json_path.exists() else []
     merged = {r["task"]: r for r in previous} | {r["task"]: r for r in results}
     ordered = [merged[t] for t in TASKS if t in merged]
     json_path.write_text(json.dumps({"stamp": stamp, "results": ordered}, indent=1) + "\n")
     doc = ROOT / "docs" / "experts.md"
-    text = doc.read_text()
-    block = section(ordered, stamp)
-    pattern = re.compile(re.escape(BEGIN) + ".*?" + re.escape(END), re.S)
-    text = pattern.sub(lambda _: block, text) if pattern.search(text) else text.rstrip() + "\n\n" + block + "\n"
-    doc.write_text(text)
+    replace_section(doc, BEGIN, END, section(ordered, stamp))
     print(f"wrote {doc} and {json_path}")
 
 

@@ -1,15 +1,18 @@
 """BC against centralized MAGAIL under the paper's expert protocol: demonstrations sampled from MACK experts.
 
 For ``coop-nav`` and ``coop-comm``, 100 and 200 demonstrations of ``load_demonstrations(task, expert="mack")``
-and each seed: ``sb3_magail.baselines.BC`` (imitation's BC, its default budget) and
-``MAGAIL("MlpPolicy", task, demonstrations=..., discriminator="centralized")`` (the task's
-``zoo_configs/magail.yml`` keywords, ``--budget`` joint steps, ``--magail-kwargs`` on top). Every model is
-evaluated on 100 episodes (stochastic actions, batched simulator, evaluation seed ``10000 + seed``) with the
-MACK expert (stochastic, as it produced the demonstrations) and the random policy on the same episodes; the
-normalized score is ``(R - R_random) / (R_expert - R_random)``. The table gives, per task and number of
-demonstrations, both methods' scores and the paired per-seed difference MAGAIL - BC with its 95% t-interval.
-Writes ``docs/mack-protocol.json`` (after every run, so ``--resume`` continues) and the "paper's protocol"
-section of ``docs/magail.md``.
+and each seed: ``sb3_magail.baselines.BC`` (imitation's BC, ``--bc-batches`` minibatches per policy group) and
+centralized ``MAGAIL`` with the class defaults on 20 batched games, its own BC start the same number of
+minibatches (``bc_pretrain_steps=--bc-batches``), then ``--budget`` joint steps (``--magail-kwargs`` on top).
+The task's ``zoo_configs/magail.yml`` keywords are not used: coop-nav's were tuned against the analytic expert
+(symmetry augmentation assumes an expert that is equivariant, and its 100000 BC steps would give MAGAIL a ten
+times longer BC than the baseline's). Every model is evaluated on 100 episodes (stochastic actions, batched
+simulator, evaluation seed ``10000 + seed``), MAGAIL also right after its BC start, with the MACK expert
+(stochastic, as it produced the demonstrations) and the random policy on the same episodes; the normalized
+score is ``(R - R_random) / (R_expert - R_random)``. The table gives, per task and number of demonstrations,
+the scores and the paired per-seed differences MAGAIL - BC and MAGAIL - its BC start with their 95%
+t-intervals. Writes ``docs/mack-protocol.json`` (after every run, so ``--resume`` continues) and the "paper's
+protocol" section of ``docs/magail.md``.
 
     python benchmarks/mack_protocol.py --seeds 0 1 2
 """
@@ -18,10 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import re
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -32,11 +31,12 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks._common import cpu_name, json_object  # noqa: E402
+from benchmarks._common import json_object, replace_section, run_stamp  # noqa: E402
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.baselines import BC  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
+from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
@@ -46,16 +46,20 @@ PAPER = {"coop-nav": {100: (0.62, 0.71), 200: (0.74, 0.92)}, "coop-comm": {100: 
 BEGIN, END = "<!-- mack-protocol: begin -->", "<!-- mack-protocol: end -->"
 
 
-def run(task: str, n_demos: int, seed: int, method: str, args) -> float:
-    """Team score of one trained model."""
+def run(task: str, n_demos: int, seed: int, method: str, args) -> dict[str, float]:
+    """Team score of one trained model, keyed ``""`` (MAGAIL: also of its BC start, keyed ``"start_"``)."""
     demos = load_demonstrations(task, n_episodes=n_demos, expert="mack")
+    kw = {"n_episodes": 100, "seed": 10_000 + seed, "backend": "batched", "n_envs": 20}
     if method == "BC":
         model = BC(task, demos, seed=seed, n_batches=args.bc_batches).learn()
-    else:
-        model = MAGAIL("MlpPolicy", task, demonstrations=demos, discriminator="centralized", seed=seed, **args.kw)
-        model.learn(int(args.budget))
-    kw = {"n_episodes": 100, "seed": 10_000 + seed, "backend": "batched", "n_envs": 20}
-    return evaluate(model, task, **kw).team_mean
+        return {"": evaluate(model, task, **kw).team_mean}
+    env = make_vec_env(task, n_envs=20, seed=seed, backend="batched")
+    magail_kw = {"bc_pretrain_steps": args.bc_batches} | args.kw
+    model = MAGAIL("MlpPolicy", env, demonstrations=demos, discriminator="centralized", seed=seed, **magail_kw)
+    model.pretrain_bc()
+    start = evaluate(model, task, **kw).team_mean
+    model.learn(int(args.budget))
+    return {"": evaluate(model, task, **kw).team_mean, "start_": start}
 
 
 def references(task: str, seed: int) -> tuple[float, float]:
@@ -64,43 +68,66 @@ def references(task: str, seed: int) -> tuple[float, float]:
     return expert, evaluate("random", task, **kw).team_mean
 
 
+def _sci(x: float) -> str:
+    return f"{x:.0e}".replace("e+0", "e")
+
+
+def _cell(values: np.ndarray) -> str:
+    return f"{values.mean():.3f} +- {values.std():.3f}" if len(values) > 1 else f"{values.mean():.3f}"
+
+
+def _diff(a: np.ndarray, b: np.ndarray) -> str:
+    diff = paired_difference(a, b)
+    if diff.n < 2:
+        return f"{diff.mean:+.3f} | one seed: no interval"
+    return f"{diff.mean:+.3f} [{diff.low:+.3f}, {diff.high:+.3f}] | {verdict(diff)}"
+
+
 def section(data: dict, args, stamp: dict) -> str:
+    warmup = 100 * 10 * 20  # MAGAIL's class defaults: 100 critic-only updates of 10 steps in 20 games
     lines = [
         BEGIN,
         "## BC against MAGAIL under the paper's expert protocol (MACK experts)",
         "",
         "Demonstrations sampled from the MACK experts trained on the true reward (`load_demonstrations(task,",
         'expert="mack")`, `docs/experts.md`), as the paper collected them. BC is `sb3_magail.baselines.BC`',
-        f"(imitation's BC, {args.bc_batches} minibatches per policy group); MAGAIL is centralized, with the task's",
-        f"`zoo_configs/magail.yml` keywords, {args.budget:.0e} joint steps, extra keywords {args.kw}. Normalized",
-        "score against the MACK expert (stochastic) and random play on the same 100 evaluation episodes per seed.",
-        "Difference = MAGAIL - BC, paired by seed, mean [95% t-interval].",
+        f"(imitation's BC, {args.bc_batches} minibatches of 256 per policy group). MAGAIL is centralized with the",
+        f"class defaults on 20 batched games: its own BC start of the same {args.bc_batches} minibatches, then",
+        f"{_sci(args.budget)} joint steps (the first {_sci(warmup)} train only the critics), extra keywords {args.kw}.",
+        "The task's `zoo_configs/magail.yml` keywords are not used: coop-nav's were tuned against the analytic",
+        "expert (symmetry augmentation assumes an equivariant expert, and its 100000 BC steps would give MAGAIL a",
+        "ten times longer BC than the baseline's). Normalized score against the MACK expert (stochastic) and random",
+        "play on the same 100 evaluation episodes per seed (evaluation seed 10000 + seed, stochastic actions).",
+        'Differences are paired by seed: mean [95% t-interval], and "above"/"below" only when the interval',
+        'excludes 0. "MAGAIL\'s BC start" is the MAGAIL model evaluated after `pretrain_bc()`, before `learn()`, so',
+        "MAGAIL - start is what the adversarial phase added.",
         "",
-        "| task | demos | seeds | BC | centralized MAGAIL | MAGAIL - BC | above BC? | paper BC | paper MAGAIL |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| task | demos | seeds | BC | MAGAIL's BC start | centralized MAGAIL | MAGAIL - BC | above BC? | "
+        "MAGAIL - start | above its start? | paper BC | paper MAGAIL |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    seconds: dict[str, list[float]] = {"BC": [], "MAGAIL": []}
     for task in TASKS:
         for n in (100, 200):
-            seeds = [s for s in args.seeds if all(f"{task}|{n}|{s}|{m}" in data["runs"] for m in ("BC", "MAGAIL"))]
-            if not seeds:
-                lines.append(
-                    f"| {task} | {n} | 0 | not measured | not measured | | | "
-                    f"{PAPER[task][n][0]:.2f} | {PAPER[task][n][1]:.2f} |"
-                )
+            paper = f"{PAPER[task][n][0]:.2f} | {PAPER[task][n][1]:.2f}"
+            runs = {m: [data["runs"].get(f"{task}|{n}|{s}|{m}") for s in args.seeds] for m in ("BC", "MAGAIL")}
+            done = [i for i, _ in enumerate(args.seeds) if runs["BC"][i] and runs["MAGAIL"][i]]
+            if not done:
+                lines.append(f"| {task} | {n} | 0 | not measured | | | | | | | {paper} |")
                 continue
-            scores = {
-                m: np.array([data["runs"][f"{task}|{n}|{s}|{m}"]["normalized"] for s in seeds])
-                for m in ("BC", "MAGAIL")
-            }
-            diff = paired_difference(scores["MAGAIL"], scores["BC"])
-            mean, low, high, shown = diff.mean, diff.low, diff.high, verdict(diff)
+            for m in seconds:
+                seconds[m] += [runs[m][i]["seconds"] for i in done]
+            bc = np.array([runs["BC"][i]["normalized"] for i in done])
+            magail = np.array([runs["MAGAIL"][i]["normalized"] for i in done])
+            start = np.array([runs["MAGAIL"][i]["start_normalized"] for i in done])
             lines.append(
-                f"| {task} | {n} | {len(seeds)} | {scores['BC'].mean():.3f} +- {scores['BC'].std():.3f} | "
-                f"{scores['MAGAIL'].mean():.3f} +- {scores['MAGAIL'].std():.3f} | {mean:+.3f} [{low:+.3f}, "
-                f"{high:+.3f}] | {shown} | {PAPER[task][n][0]:.2f} | {PAPER[task][n][1]:.2f} |"
+                f"| {task} | {n} | {len(done)} | {_cell(bc)} | {_cell(start)} | {_cell(magail)} | "
+                f"{_diff(magail, bc)} | {_diff(magail, start)} | {paper} |"
             )
+    timing = ", ".join(f"{m} {np.mean(v):.0f} s per run (training and evaluation)" for m, v in seconds.items() if v)
     lines += [
         "",
+        f"Wall time on this machine (one thread, sharing it with other jobs): {timing or 'none yet'}.",
         f"Generated by `{stamp['command']}` on {stamp['date']} (commit {stamp['commit']}, {stamp['machine']}).",
         END,
     ]
@@ -125,13 +152,7 @@ def main(argv=None) -> None:
         previous = json.loads(json_path.read_text())
         if previous["config"] == config:
             data = previous
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    stamp = {
-        "command": "python benchmarks/mack_protocol.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "date": time.strftime("%Y-%m-%d"),
-        "commit": commit.stdout.strip() or "unknown",
-        "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
-    }
+    stamp = run_stamp("mack_protocol.py", argv)
     for seed in args.seeds:
         for task in args.tasks:
             ref_key = f"{task}|{seed}"
@@ -144,25 +165,15 @@ def main(argv=None) -> None:
                     if key in data["runs"]:
                         continue
                     t0 = time.time()
-                    score = run(task, n, seed, method, args)
-                    data["runs"][key] = {
-                        "team": score,
-                        "normalized": normalized_score(score, rand, expert),
-                        "seconds": round(time.time() - t0, 1),
-                    }
+                    scores = run(task, n, seed, method, args)
+                    data["runs"][key] = {"seconds": round(time.time() - t0, 1)}
+                    for prefix, score in scores.items():  # "" (the trained model), "start_" (MAGAIL's BC start)
+                        data["runs"][key][prefix + "team"] = score
+                        data["runs"][key][prefix + "normalized"] = normalized_score(score, rand, expert)
                     print(key, data["runs"][key], flush=True)
                     data["stamp"] = stamp
                     json_path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
-                    doc = ROOT / "docs" / "magail.md"
-                    text = doc.read_text()
-                    block = section(data, args, stamp)
-                    pattern = re.compile(re.escape(BEGIN) + ".*?" + re.escape(END), re.S)
-                    match = pattern.search(text)
-                    if match:
-                        text = text[: match.start()] + block + text[match.end() :]
-                    else:
-                        text = text.rstrip() + "\n\n" + block + "\n"
-                    doc.write_text(text)
+                    replace_section(ROOT / "docs" / "magail.md", BEGIN, END, section(data, args, stamp))
 
 
 if __name__ == "__main__":
