@@ -110,6 +110,7 @@ def seed_cells(task: str, seed: int, args, runs: Path) -> tuple[dict[str, float]
         row[f"{m}|BC"] = cross_play(models[m], models["BC"], task, **kw).agent_return
     row_refs = {"expert": base.expert_return, "random": base.random_return}
     row_refs["reward_transforms"] = {m: models[m].reward_transform for m in DISCRIMINATORS}
+    row_refs["max_policy_kl"] = {m: getattr(models[m], "max_policy_kl", None) for m in DISCRIMINATORS}
     return row, row_refs
 
 
@@ -117,6 +118,65 @@ def _negated(diff):
     from dataclasses import replace
 
     return replace(diff, mean=-diff.mean, low=-diff.high, high=-diff.low)
+
+
+def _oriented(cells: dict, seeds: list[str], better: str, worse: str, column: str):
+    """Paired difference oriented so that a positive value is the paper's claim that ``better`` beats ``worse``:
+    as an agent (``column="agent"``: higher agent return against BC's adversary) or as an adversary
+    (``column="adversary"``: lower agent return for BC's agent against it)."""
+    if column == "agent":
+        return paired_difference([cells[s][f"{better}|BC"] for s in seeds], [cells[s][f"{worse}|BC"] for s in seeds])
+    return paired_difference([cells[s][f"BC|{worse}"] for s in seeds], [cells[s][f"BC|{better}"] for s in seeds])
+
+
+def _count(items: list, one: str, many: str) -> str:
+    return f"{len(items)} {one if len(items) == 1 else many}"
+
+
+def _orderings(task: str, cells: dict, seeds: list[str]) -> list[str]:
+    """The paper's directions (each method against BC) and pairwise orderings, each checked with its paired
+    95% interval: "holds" only when the interval excludes 0 on the paper's side."""
+    p = PAPER[task]
+    rows, tally = [], {"holds": [], "reversed": [], "not shown": []}
+    for column, index, sign in (("agent", 1, 1), ("adversary", 0, -1)):
+        ranked = sorted(("BC", *METHODS), key=lambda m: -sign * p[m][index])  # the paper's best first
+        column_of = {m: [cells[s][f"{m}|BC" if column == "agent" else f"BC|{m}"] for s in seeds] for m in ranked}
+        here = sorted(ranked, key=lambda m: -sign * np.mean(column_of[m]))
+        plural = {"agent": "agents", "adversary": "adversaries"}[column]
+        rows.append(
+            f"- as {plural} (best first), paper: {' > '.join(NAMES[m] for m in ranked)}; "
+            f"here (means): {' > '.join(NAMES[m] for m in here)}"
+        )
+        for i, better in enumerate(ranked):
+            for worse in ranked[i + 1 :]:
+                diff = _oriented(cells, seeds, better, worse, column)
+                shown = verdict(diff, passed="holds", failed="reversed") if diff.n > 1 else "not shown"
+                tally[shown].append(
+                    f"{NAMES[better]} over {NAMES[worse]} as {column} "
+                    f"({diff.mean:+.2f} [{diff.low:+.2f}, {diff.high:+.2f}])"
+                )
+    n = sum(len(v) for v in tally.values())
+    lines = [
+        "",
+        "The paper's orderings: each pair of methods (BC included) that the paper ranks, as agents against BC's",
+        "adversary and as adversaries against BC's agent, checked with the paired per-seed difference oriented so",
+        'that a positive value is the paper\'s ordering, mean [95% t-interval]; "holds" only when the interval',
+        "excludes 0.",
+        "",
+        *rows,
+        "",
+        f"Of the paper's {n} orderings, {_count(tally['holds'], 'holds', 'hold')} here, "
+        f"{_count(tally['reversed'], 'is reversed', 'are reversed')} and "
+        f"{_count(tally['not shown'], 'is not shown', 'are not shown')} on {len(seeds)} seed(s).",
+    ]
+    for key in ("holds", "reversed"):
+        if tally[key]:
+            lines.append(f"{key.capitalize()}: " + "; ".join(tally[key]) + ".")
+    return [*lines, ""]
+
+
+def _per_method(ref: dict, key: str) -> str:
+    return ", ".join(f"{m} {v}" for m, v in ref.get(key, {}).items()) or "not recorded"
 
 
 def _fmt(values: list[float]) -> str:
@@ -148,8 +208,9 @@ def markdown(results: dict, args, stamp: dict) -> str:
         "orderings, not raw values.",
         "",
         f"Seeds asked for: {', '.join(map(str, args.seeds))}; a task lists the seeds whose five models all exist in",
-        "`--runs` (models found there are reused, so the tables can come from an earlier training run: the reward",
-        "transforms below are read from the models themselves).",
+        "`--runs` (models found there are reused, so the tables can come from an earlier training run: the MAGAIL",
+        "keywords whose defaults changed during the project, the reward transform and max_policy_kl, are read from",
+        "the models themselves).",
         "",
     ]
     for task in TASKS:
@@ -164,8 +225,9 @@ def markdown(results: dict, args, stamp: dict) -> str:
             f"## {task}",
             "",
             f"Seeds {', '.join(seeds)}. References (agent side's return, same episodes): expert vs expert "
-            f"{ref['expert']:.2f}, random vs random {ref['random']:.2f}. MAGAIL reward transforms (read from the "
-            f"models): {', '.join(f'{m} {t}' for m, t in ref.get('reward_transforms', {}).items()) or 'not recorded'}.",
+            f"{ref['expert']:.2f}, random vs random {ref['random']:.2f}. MAGAIL keywords read from the models: "
+            f"reward transform {_per_method(ref, 'reward_transforms')}; "
+            f"max_policy_kl {_per_method(ref, 'max_policy_kl')}.",
             "",
             "| method X | BC agent vs X adversary | X agent vs BC adversary | paper: BC agent vs X adv. | "
             "paper: X agent vs BC adv. |",
@@ -197,15 +259,7 @@ def markdown(results: dict, args, stamp: dict) -> str:
                     shown = "one seed: no interval"
                 row.append(f"| {mean:+.2f} [{low:+.2f}, {high:+.2f}] | {shown} ")
             lines.append("".join(row) + "|")
-        paper_order = sorted(METHODS, key=lambda m: -p[m][1])
-        our_order = sorted(METHODS, key=lambda m: -np.mean([cells[s][f"{m}|BC"] for s in seeds]))
-        lines += [
-            "",
-            "Ordering of the agents against BC's adversary (best first): paper "
-            f"{' > '.join(NAMES[m] for m in paper_order)}; here {' > '.join(NAMES[m] for m in our_order)} (means; the "
-            "intervals above say which gaps are real).",
-            "",
-        ]
+        lines += _orderings(task, cells, seeds)
     lines += [
         f"Generated by `{stamp['command']}` on {stamp['date']} (commit {stamp['commit']}, {stamp['machine']}).",
         "",

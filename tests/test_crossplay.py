@@ -99,3 +99,38 @@ def test_registered_task_uses_the_registry_sides_and_references():
     assert cell.expert_return is not None and cell.random_return is not None
     again = cross_play("random", "random", "predator-prey", n_episodes=6, n_envs=3, backend="batched")
     assert again.agent_return == pytest.approx(cell.random_return)
+
+
+def _competitive_benchmark():
+    """benchmarks/competitive.py as a module (the benchmarks are scripts, not a package)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "competitive.py"
+    spec = importlib.util.spec_from_file_location("competitive_benchmark", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_competitive_orderings_hold_only_when_the_interval_says_so():
+    bench = _competitive_benchmark()
+    rng = np.random.default_rng(0)
+    cells = {}
+    for s in ("0", "1", "2"):
+        row = {"BC|BC": -10.0 + rng.normal(0, 0.01)}
+        for m in bench.METHODS:
+            row[f"BC|{m}"] = row[f"{m}|BC"] = row["BC|BC"] + rng.normal(0, 1.0)  # noise, nothing shown
+        row["D|BC"] = row["BC|BC"] + 5.0 + rng.normal(0, 0.01)  # decentralized's agent clearly beats BC's
+        row["BC|ZS"] = row["BC|BC"] + 3.0 + rng.normal(0, 0.01)  # zero-sum's adversary clearly loses to BC's
+        cells[s] = row
+    text = "\n".join(bench._orderings("keep-away", cells, ["0", "1", "2"]))
+    holds = next(line for line in text.splitlines() if line.startswith("Holds:"))
+    reversed_ = next(line for line in text.splitlines() if line.startswith("Reversed:"))
+    # the paper ranks decentralized first as an agent and zero-sum first as an adversary (keep-away)
+    assert "decentralized MAGAIL over BC as agent (+5.00" in holds
+    assert "zero-sum MAGAIL over BC as adversary (-3.00" in reversed_
+    assert "20 orderings" in text
+    # one seed gives no interval: nothing holds or is reversed
+    one = "\n".join(bench._orderings("keep-away", {"0": cells["0"]}, ["0"]))
+    assert "0 hold here, 0 are reversed and 20 are not shown on 1 seed(s)" in one
