@@ -11,7 +11,8 @@ from gymnasium.utils.env_checker import check_env
 from sb3_magail.baselines import BC, GAIL, SingleAgentView
 from sb3_magail.data import load_demonstrations
 from sb3_magail.envs import make_vec_env
-from sb3_magail.evaluation import evaluate, normalized_score
+from sb3_magail.evaluation import cross_play, evaluate, normalized_score
+from sb3_magail.experts import make_expert
 
 
 @pytest.fixture(scope="module")
@@ -126,6 +127,17 @@ def test_gail_trains_its_own_bc_when_none_is_given():
     assert isinstance(gail.bc, BC) and gail.bc.trained and len(gail.policies) == 2
     with pytest.raises(ValueError, match="one GAIL round"):
         gail.learn(total_timesteps=10)
+    # cross-play takes both baselines, each acting for its own side only
+    kw = {"n_episodes": 4, "n_envs": 2, "backend": "batched", "seed": 3, "deterministic": True}
+    expert = make_expert("keep-away")  # a very different adversary: a swap of the sides would show
+    cell = cross_play(gail, expert, "keep-away", references=False, **kw)
+    direct = evaluate({"agent": gail, "adversary": expert}, "keep-away", **kw)
+    swapped = cross_play(gail.bc, gail, "keep-away", references=False, **kw)
+    assert swapped.agent_return == pytest.approx(
+        evaluate({"agent": gail.bc, "adversary": gail}, "keep-away", **kw).per_agent_mean["agent_0"]
+    )
+    assert cell.agent_return == pytest.approx(direct.per_agent_mean["agent_0"])
+    assert cell.adversary_return == pytest.approx(direct.per_agent_mean["adversary_0"])
 
 
 def test_missing_imitation_names_the_extra_and_the_no_deps_step(monkeypatch):
