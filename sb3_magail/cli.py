@@ -13,6 +13,7 @@ import datetime
 import json
 import os
 import platform
+import re
 import sys
 import warnings
 import zipfile
@@ -121,6 +122,28 @@ def write_text_safely(path: str, text: str, overwrite: bool) -> None:
     with open(tmp, "w") as f:
         f.write(text)
     os.replace(tmp, path)
+
+
+#: a section another command or a person maintains inside a generated page: ``<!-- NAME:begin ... -->`` (or
+#: ``<!-- NAME: begin -->``) up to ``<!-- NAME:end -->`` / ``<!-- NAME: end -->``, on lines of their own
+_MARKED_SECTION = re.compile(r"^<!-- ?([\w-]+): ?begin\b.*?-->$.*?^<!-- ?\1: ?end\b.*?-->$", re.M | re.S)
+
+
+def keep_marked_sections(path: str, text: str) -> str:
+    """``text`` with the marked sections of the existing file ``path`` appended, in their order.
+
+    A table command regenerates its own part of a page; sections written elsewhere (``docs/experts.md``'s
+    multiwalker and MACK-expert sections) must survive ``--overwrite``. A section whose name already occurs in
+    ``text`` is left to ``text``.
+    """
+    if not os.path.exists(path):
+        return text
+    with open(path) as f:
+        old = f.read()
+    kept = [m.group(0) for m in _MARKED_SECTION.finditer(old) if f"<!-- {m.group(1)}" not in text]
+    if not kept:
+        return text
+    return text.rstrip("\n") + "\n\n" + "\n\n".join(kept) + "\n"
 
 
 def _refuse_existing(args: argparse.Namespace) -> None:
@@ -458,7 +481,7 @@ def experts_table_cmd(args: argparse.Namespace) -> int:
             "",
         ]
     )
-    _write_outputs(args, text, data)
+    _write_outputs(args, keep_marked_sections(args.out, text), data)
     return 0
 
 

@@ -159,6 +159,31 @@ def test_tables_write_in_the_current_folder_not_docs(capsys, in_tmp):
     assert_one_line_error(code, err, "random-scores.md exists; pass --overwrite")
 
 
+def test_experts_table_overwrite_keeps_hand_written_sections(capsys, in_tmp):
+    run(capsys, "random-scores", "--tasks", "coop-comm", "--episodes", "2", "--backend", "batched")
+    argv = ["experts-table", "--tasks", "coop-comm", "--episodes", "2", "--random-json", "random-scores.json"]
+    assert run(capsys, *argv)[0] == 0
+    page = in_tmp / "experts.md"
+    by_hand = "\n".join(
+        [
+            "<!-- multiwalker-expert:begin (kept by hand) -->",
+            "## walkers",
+            "by a person",
+            "<!-- multiwalker-expert:end -->",
+        ]
+    )
+    other = "<!-- mack-experts: begin -->\nfrom another script\n<!-- mack-experts: end -->"
+    page.write_text(page.read_text().replace("| coop-comm |", "| stale-row |") + "\n" + by_hand + "\nloose\n" + other)
+    assert run(capsys, *argv, "--overwrite")[0] == 0
+    text = page.read_text()
+    assert "stale-row" not in text and "| coop-comm |" in text  # the generated part is regenerated
+    assert text.count(by_hand) == 1 and text.count(other) == 1  # both sections survive, once, in order
+    assert text.index(by_hand) < text.index(other)
+    assert "loose" not in text  # text outside the marked sections belongs to the generator
+    assert run(capsys, *argv, "--overwrite")[0] == 0
+    assert page.read_text().count(by_hand) == 1  # idempotent
+
+
 def test_tasks_lists_the_registry(capsys):
     code, out, _ = run(capsys, "tasks")
     from sb3_magail.envs import TASKS
