@@ -68,19 +68,15 @@ PAPER = {"BC": (0.398, 1.26), "centralized MAGAIL": (0.262, 26.57)}
 EVAL_SEED = 10_000
 #: what the rendered document says about the conditions of the recorded run (kept with the generator)
 NOTES = [
-    "- **CPU.** The recorded run shared the machine's 2 cores with other jobs (load average far above 2) at nice "
-    "10, with two worker processes. A first attempt with the issue's 5 seeds, a 30,000-step MAGAIL budget, "
-    "5,000 BC steps and 30 evaluation episodes did not finish a single imitation run in 15 minutes and was "
-    "stopped; the grid above is the reduced one its header states ({seeds}). A longer-budget variant "
-    "(centralized MAGAIL at 30,000 steps, the same BC, 5 seeds) was started afterwards and stopped at the "
-    "session's deadline before any of its runs finished.",
-    "- **The expert stands more than it walks.** The PPO expert had about 45 minutes of a small CPU share "
-    "(253,952 joint steps, `docs/experts.md`): it keeps the package up on flat ground, but its easy-ground "
-    "return (table above) shows that it barely moves forward; the paper's expert walks the package along. On "
-    "bumpy ground with the lighter package the same policy falls often (the expert row), which is what makes "
-    "the imitation task hard here too: the front walker starts beyond the flat start pad, on the obstacles.",
+    "- **CPU.** The recorded run had one worker process on the machine's 2 cores, shared with other benchmarks "
+    "(load average about 4); budgets were chosen to finish within an hour there ({seeds}).",
+    "- **The expert walks on flat ground and falls on bumpy ground.** The bundled PPO expert (1,753,088 joint "
+    "steps, `docs/experts.md`) carries the package forward on `multiwalker-easy` without falls, and falls in "
+    "most `multiwalker-hard` episodes (the expert row): the front walker starts beyond the flat start pad, on "
+    "the obstacles, with a package of half the density. This is the paper's premise, a force profile that does "
+    "not transfer, in a stronger form than the paper's expert shows.",
     "- **MAGAIL settings.** The class defaults were tuned on the particle tasks (10-step rollouts, 100 critic-only "
-    "updates after BC); with 8 games they would leave few or no actor updates within this budget, so the run "
+    "updates after BC); with 8 games they would leave few actor updates within this budget, so the run "
     "uses 25-step rollouts and 10 warm-up updates (`--magail-kwargs`, also the `zoo_configs/magail.yml` entry). "
     "Nothing else was tuned.",
 ]
@@ -406,8 +402,10 @@ def bundled_note() -> list[str]:
         return []
     steps = int(path.read_text().splitlines()[-1].split(",")[0])
     return [
-        f"The run was stopped early and its checkpoint after {steps:,} joint steps bundled "
-        f"(`python benchmarks/multiwalker_expert.py --bundle runs/mw-expert/ckpt_{steps:09d}`).",
+        f"The run was stopped at 2.0 million joint steps (its return had been flat for half a million) and its "
+        f"checkpoint after {steps:,} joint steps bundled, the last one without falls on flat ground "
+        "(`docs/experts.md` compares the checkpoints; bundled with "
+        f"`python benchmarks/multiwalker_expert.py --bundle runs/mw-expert/ckpt_{steps:09d}`).",
         "",
     ]
 
