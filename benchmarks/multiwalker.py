@@ -71,7 +71,7 @@ NOTES = [
     "- **CPU.** The recorded run had one worker process on the machine's 2 cores, shared with other benchmarks "
     "(load average about 4); budgets were chosen to finish within an hour there ({seeds}).",
     "- **The expert walks on flat ground and falls on bumpy ground.** The bundled PPO expert (1,753,088 joint "
-    "steps, `docs/experts.md`) carries the package forward on `multiwalker-easy` without falls, and falls in "
+    "steps, `docs/experts.md`) carries the package forward on `multiwalker-easy` and rarely falls there, and falls in "
     "most `multiwalker-hard` episodes (the expert row): the front walker starts beyond the flat start pad, on "
     "the obstacles, with a package of half the density. This is the paper's premise, a force profile that does "
     "not transfer, in a stronger form than the paper's expert shows.",
@@ -403,7 +403,7 @@ def bundled_note() -> list[str]:
     steps = int(path.read_text().splitlines()[-1].split(",")[0])
     return [
         f"The run was stopped at 2.0 million joint steps (its return had been flat for half a million) and its "
-        f"checkpoint after {steps:,} joint steps bundled, the last one without falls on flat ground "
+        f"checkpoint after {steps:,} joint steps bundled, the last one without falls in a 20-episode check on flat ground "
         "(`docs/experts.md` compares the checkpoints; bundled with "
         f"`python benchmarks/multiwalker_expert.py --bundle runs/mw-expert/ckpt_{steps:09d}`).",
         "",
