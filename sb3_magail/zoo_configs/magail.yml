@@ -50,7 +50,7 @@ multiwalker-hard:
   # from the bundled multiwalker-easy demonstrations; longer rollouts and a shorter critic warm-up than the
   # particle defaults, to fit the budget of that run
   n_envs: 8
-  n_timesteps: !!float 1e4
+  n_timesteps: !!float 3e4
   policy: MlpPolicy
   n_steps: 25
   vf_warmup_updates: 10
