@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
+import socket
+import subprocess
 import sys
+import tempfile
+import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -114,6 +120,38 @@ def test_grid_shape():
         build_grid(methods=["bc", "dagger"])
     with pytest.raises(ValueError, match="1..400"):
         build_grid(demos=[500])
+
+
+def test_quick_magail_budgets_come_from_zoo_configs_and_pass_the_critic_warm_up(tmp_path, monkeypatch):
+    """--quick's MAGAIL budgets are zoo_configs/magail.yml's reproduce-quick entry; on every quick task they run
+    adversarial updates after the critic-only warm-up (vf_warmup_updates updates of n_envs x n_steps joint steps)."""
+    import inspect
+
+    import yaml
+
+    from sb3_magail import MAGAIL
+    from sb3_magail.experiments.grid import QUICK, QUICK_ENTRY, quick_magail_budgets
+    from sb3_magail.training import find_config
+
+    entry = yaml.safe_load(find_config("magail").read_text())[QUICK_ENTRY]
+    assert quick_magail_budgets() == {k: int(v) for k, v in entry.items()}
+    defaults = {k: p.default for k, p in inspect.signature(MAGAIL.__init__).parameters.items()}
+    cells = [c for c in build_grid(quick=True, **{k: QUICK[k] for k in ("tasks", "demos", "seeds", "experts")})]
+    magail = [c for c in cells if c.kind == "train" and METHODS[c.method].kind == "magail"]
+    assert {c.task for c in magail} == set(QUICK["tasks"])
+    for cell in magail:
+        hp = cell.config["hyperparams"]
+        warmup = hp.get("vf_warmup_updates", defaults["vf_warmup_updates"]) * hp.get("n_steps", defaults["n_steps"])
+        assert hp["n_timesteps"] >= 2 * warmup * hp["n_envs"], (cell.key, hp)  # as many adversarial steps as warm-up
+        assert hp["n_timesteps"] <= int(entry["n_timesteps"]) and hp["bc_pretrain_steps"] <= entry["bc_pretrain_steps"]
+    # another file (SB3_MAGAIL_ZOO_CONFIGS) without the entry is refused, naming what is missing
+    own = tmp_path / "magail.yml"
+    own.write_text(
+        yaml.safe_dump({k: v for k, v in yaml.safe_load(find_config("magail").read_text()).items() if k != QUICK_ENTRY})
+    )
+    monkeypatch.setenv("SB3_MAGAIL_ZOO_CONFIGS", str(own))
+    with pytest.raises(ValueError, match="reproduce-quick"):
+        build_grid(["coop-comm"], [100], ["centralized"], [0], ["analytic"], quick=True)
 
 
 def test_failing_cell_is_recorded_and_the_grid_goes_on(tmp_path):
@@ -235,6 +273,88 @@ def test_ray_and_local_agree_and_a_killed_ray_worker_loses_only_its_cell(tmp_pat
     # the MAGAIL cell measured reward recovery on held-out expert and policy rollouts
     recovery = local["train/coop-comm/analytic/100-demos/centralized/seed-0"]["result"]["reward_recovery"]
     assert set(recovery) >= {"expert", "policy"} and -1 <= recovery["policy"]["episode"]["pearson"] <= 1
+
+
+def _free_ports(n: int) -> list[int]:
+    sockets = [socket.socket() for _ in range(n)]
+    for sock in sockets:
+        sock.bind(("127.0.0.1", 0))
+    ports = [sock.getsockname()[1] for sock in sockets]
+    for sock in sockets:
+        sock.close()
+    return ports
+
+
+@contextmanager
+def ray_head(num_cpus: int = 1):
+    """A separate one-node Ray cluster (``ray start --head --block`` in its own process group, every port chosen
+    free), yielding its address ``127.0.0.1:PORT``; the group is terminated on exit."""
+    port, client, node, objects, agent, agent_grpc, metrics, runtime_env, dashboard, *workers = _free_ports(24)
+    temp_dir = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's unix socket paths are length-limited
+    command = [
+        sys.executable,
+        "-c",
+        "import sys; from ray.scripts.scripts import main; sys.exit(main())",
+        "start",
+        "--head",
+        "--block",
+        f"--port={port}",
+        f"--num-cpus={num_cpus}",
+        "--include-dashboard=false",
+        f"--dashboard-port={dashboard}",
+        "--disable-usage-stats",
+        f"--temp-dir={temp_dir}",
+        f"--ray-client-server-port={client}",
+        f"--node-manager-port={node}",
+        f"--object-manager-port={objects}",
+        f"--dashboard-agent-listen-port={agent}",
+        f"--dashboard-agent-grpc-port={agent_grpc}",
+        f"--metrics-export-port={metrics}",
+        f"--runtime-env-agent-port={runtime_env}",
+        f"--worker-port-list={','.join(map(str, workers))}",
+    ]
+    log = open(Path(temp_dir) / "head.log", "w")
+    head = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while "Ray runtime started" not in Path(log.name).read_text():
+            if head.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"ray start failed:\n{Path(log.name).read_text()[-3000:]}")
+            time.sleep(0.5)
+        yield f"127.0.0.1:{port}"
+    finally:
+        for sig in (signal.SIGTERM, signal.SIGKILL):  # SIGKILL: whatever SIGTERM left running (raylet, GCS)
+            try:
+                os.killpg(head.pid, sig)  # the head and every process it started (one process group)
+            except ProcessLookupError:
+                break
+            try:
+                head.wait(5)
+            except subprocess.TimeoutExpired:
+                pass
+        log.close()
+        shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def test_a_separate_ray_cluster_at_an_address_gives_the_local_results(tmp_path):
+    """``--backend ray --address 127.0.0.1:PORT`` on a cluster started apart (``ray start --head``): the package is
+    shipped to its workers (``py_modules``) and the records equal the local backend's."""
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    from ray import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import this test module
+    methods = ["bc", "centralized"]
+    run(tmp_path / "local", methods, jobs=1)
+    with ray_head(num_cpus=1) as address:
+        summary = run(tmp_path / "ray", methods, backend="ray", address=address)
+    local, remote = records(tmp_path / "local"), records(tmp_path / "ray")
+    assert summary["done"] == len(local) == len(remote) == 3 and summary["failed"] == 0  # 1 reference + 2 trained
+    for key, record in local.items():
+        assert record["status"] == "done" and remote[key]["status"] == "done", (key, remote[key].get("error"))
+        assert remote[key]["result"] == record["result"] | _timing(remote[key]["result"]), key
+        assert remote[key]["pid"] != os.getpid()  # run by the cluster's workers, not the driver
+    session = json.loads((tmp_path / "ray" / "sessions.jsonl").read_text().splitlines()[-1])
+    assert session["backend"] == "ray"
 
 
 def _timing(result: dict) -> dict:

@@ -56,3 +56,10 @@ multiwalker-hard:
   vf_warmup_updates: 10
   bc_pretrain_steps: 2000
   demonstrations: multiwalker-easy
+
+reproduce-quick:
+  # not a task: the MAGAIL budgets of `sb3-magail reproduce --quick` (docs/reproduction.md), each replacing a task's
+  # value above where it is smaller. At the particle entries' update size (20 games x 10 steps = 200 joint steps),
+  # 4e4 joint steps are the 100 critic-only warm-up updates (vf_warmup_updates) and then 100 adversarial updates.
+  n_timesteps: !!float 4e4
+  bc_pretrain_steps: 1000

@@ -4,7 +4,8 @@ A *cell* is one unit of work with one JSON result: the expert and random referen
 one training run of a method (task, expert, demonstrations, method, seed), or one cross-play evaluation of a
 competitive task's trained models. Budgets and hyperparameters come from ``zoo_configs/`` through
 :func:`sb3_magail.training.load_hyperparams` (one source of truth); ``--quick`` scales them down by the fixed
-rules of :data:`QUICK`, recorded in every quick cell's configuration.
+rules of :data:`QUICK` and the budgets of ``zoo_configs/magail.yml``'s :data:`QUICK_ENTRY`, recorded in every quick
+cell's configuration.
 """
 
 from __future__ import annotations
@@ -46,14 +47,16 @@ QUICK = {
     "experts": ("analytic",),
     "eval_episodes": 50,
     "recovery_episodes": 10,
-    # joint environment steps of MAGAIL's learn(); BC steps of its pretraining; budget keywords of BC and GAIL
-    "magail_timesteps": 5_000,
-    "magail_bc_steps": 1_000,
+    # MAGAIL's budgets are the QUICK_ENTRY of zoo_configs/magail.yml; these are the budget keywords of BC and GAIL,
+    # whose full-grid budgets are their classes' documented defaults (they have no zoo_configs file)
     "baseline_overrides": {
         "bc": {"n_batches": 1_000},
         "gail": {"total_timesteps": 5_000, "bc_kwargs": {"n_batches": 1_000}},
     },
 }
+
+#: the entry of zoo_configs/magail.yml that holds the --quick grid's MAGAIL budgets (not a task: no task reads it)
+QUICK_ENTRY = "reproduce-quick"
 
 
 @dataclass(frozen=True)
@@ -167,6 +170,28 @@ def zoo_entry(algo: str, task: str) -> dict[str, Any]:
         return {}
 
 
+def quick_magail_budgets() -> dict[str, int]:
+    """The ``--quick`` grid's MAGAIL budgets: the :data:`QUICK_ENTRY` entry of ``zoo_configs/magail.yml`` (or of the
+    file ``$SB3_MAGAIL_ZOO_CONFIGS`` names), ``n_timesteps`` and optionally ``bc_pretrain_steps``."""
+    import yaml
+
+    from sb3_magail.training import find_config
+
+    file = find_config("magail")
+    entry = (yaml.safe_load(file.read_text()) or {}).get(QUICK_ENTRY)
+    if not isinstance(entry, dict) or "n_timesteps" not in entry or set(entry) - {"n_timesteps", "bc_pretrain_steps"}:
+        raise ValueError(
+            f"{file} needs a {QUICK_ENTRY!r} entry with the --quick grid's MAGAIL budgets: n_timesteps and optionally "
+            f"bc_pretrain_steps (whole numbers), got {entry!r}"
+        )
+    budgets = {}
+    for key, value in entry.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 1 or value != int(value):
+            raise ValueError(f"{file}: {QUICK_ENTRY}.{key} must be a positive whole number, got {value!r}")
+        budgets[key] = int(value)
+    return budgets
+
+
 def method_hyperparams(method: Method, task: str, quick: bool) -> dict[str, Any]:
     """The keywords a method is trained with on a task: its zoo entry, scaled down for ``--quick``."""
     if method.kind == "magail":
@@ -174,9 +199,11 @@ def method_hyperparams(method: Method, task: str, quick: bool) -> dict[str, Any]
         if not hp:
             raise ValueError(f"zoo_configs/magail.yml has no entry for {task!r}: MAGAIL's budget would be a guess")
         hp["discriminator"] = method.discriminator
-        if quick:
-            hp["n_timesteps"] = min(float(hp["n_timesteps"]), QUICK["magail_timesteps"])
-            hp["bc_pretrain_steps"] = min(int(hp.get("bc_pretrain_steps", 10_000)), QUICK["magail_bc_steps"])
+        if quick:  # the quick entry's budgets, where they are smaller than the task's
+            budgets = quick_magail_budgets()
+            hp["n_timesteps"] = min(int(float(hp["n_timesteps"])), budgets["n_timesteps"])
+            if "bc_pretrain_steps" in budgets:
+                hp["bc_pretrain_steps"] = min(int(hp.get("bc_pretrain_steps", 10_000)), budgets["bc_pretrain_steps"])
         hp["n_timesteps"] = int(float(hp["n_timesteps"]))
         return hp
     hp = {**_baseline_defaults(method.kind), **zoo_entry(method.kind, task)}
