@@ -43,16 +43,17 @@ from sb3_magail.experiments.report import update_doc, write_report
 from sb3_magail.experiments.store import ResultsDir
 
 #: seconds per unit of budget when no finished cell of the same (task, method) says better: per environment step of
-#: MAGAIL's ``learn()`` and GAIL's generators (all agents), per BC step (MAGAIL's pretraining, BC's batches), plus a
-#: fixed overhead per cell (demonstrations, evaluation, reward recovery). Measured by the quick grid in
-#: docs/reproduction/quick on this 2-core machine at load average ~17 (docs/reproduction.md, "Time"); an idle machine
-#: is several times faster, and the finished cells of a results directory replace these as soon as there are some.
+#: MAGAIL's ``learn()`` and GAIL's generators (all agents; GAIL's BC folded in), per BC step (MAGAIL's pretraining,
+#: BC's batches), plus a fixed overhead per cell (demonstrations, evaluation, reward recovery). Measured by the quick
+#: grid in docs/reproduction/quick (2026-12-15 16:27 UTC) on this 2-core machine at load average ~5, where each of
+#: its 2 workers got about a third of a core (docs/reproduction.md, "Status"); an idle machine is about 3 times
+#: faster, and the finished cells of a results directory replace these as soon as there are some.
 DEFAULT_RATES = {
-    "magail": {"step": 1 / 200, "bc": 1 / 30, "overhead": 5.0},
-    "bc": {"step": 0.0, "bc": 1 / 12, "overhead": 3.0},
-    "gail": {"step": 1 / 100, "bc": 1 / 12, "overhead": 3.0},
-    "reference": {"step": 0.0, "bc": 0.0, "overhead": 10.0},
-    "crossplay": {"step": 0.0, "bc": 0.0, "overhead": 15.0},
+    "magail": {"step": 1 / 540, "bc": 1 / 100, "overhead": 2.0},
+    "bc": {"step": 0.0, "bc": 1 / 53, "overhead": 1.0},
+    "gail": {"step": 1 / 260, "bc": 0.0, "overhead": 1.0},
+    "reference": {"step": 0.0, "bc": 0.0, "overhead": 3.0},
+    "crossplay": {"step": 0.0, "bc": 0.0, "overhead": 3.0},
 }
 
 
