@@ -403,8 +403,8 @@ def bundled_note() -> list[str]:
     steps = int(path.read_text().splitlines()[-1].split(",")[0])
     return [
         f"The run was stopped at 2.0 million joint steps (its return had been flat for half a million) and its "
-        f"checkpoint after {steps:,} joint steps bundled, the last one without falls in a 20-episode check on flat ground "
-        "(`docs/experts.md` compares the checkpoints; bundled with "
+        f"checkpoint after {steps:,} joint steps bundled, the last one without falls in a 20-episode check on "
+        "flat ground (`docs/experts.md` compares the checkpoints; bundled with "
         f"`python benchmarks/multiwalker_expert.py --bundle runs/mw-expert/ckpt_{steps:09d}`).",
         "",
     ]
