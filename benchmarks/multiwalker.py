@@ -75,6 +75,13 @@ NOTES = [
     "most `multiwalker-hard` episodes (the expert row): the front walker starts beyond the flat start pad, on "
     "the obstacles, with a package of half the density. This is the paper's premise, a force profile that does "
     "not transfer, in a stronger form than the paper's expert shows.",
+    "- **A longer adversarial stage does not change it.** Centralized MAGAIL at 200,000 joint steps (about 6 min "
+    "per run), the same BC and seeds: `python benchmarks/multiwalker.py run --seeds 0 1 2 3 4 --budget 200000 "
+    "--games 8 --episodes 30 --expert-episodes 50 --bc-steps 2000 --discriminators centralized --out "
+    "runs/multiwalker-2e5.json --models runs/multiwalker-2e5 --magail-kwargs "
+    '\'{{"n_steps": 25, "vf_warmup_updates": 10}}\'` gave failure rate 0.900 +- 0.021 against BC\'s '
+    "0.893 +- 0.039, paired MAGAIL - BC +0.007 [-0.061, +0.075] (team return -0.56 [-11.52, +10.41]): not "
+    "distinguishable either.",
     "- **MAGAIL settings.** The class defaults were tuned on the particle tasks (10-step rollouts, 100 critic-only "
     "updates after BC); with 8 games they would leave few actor updates within this budget, so the run "
     "uses 25-step rollouts and 10 warm-up updates (`--magail-kwargs`, also the `zoo_configs/magail.yml` entry). "
