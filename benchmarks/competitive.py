@@ -29,28 +29,16 @@ from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.baselines import BC, GAIL  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.evaluation import cross_play  # noqa: E402
+from sb3_magail.experiments.paper import CROSS_PLAY  # noqa: E402
 
 TASKS = ("keep-away", "predator-prey")
 METHODS = ("GAIL", "C", "D", "ZS")
 DISCRIMINATORS = {"C": "centralized", "D": "decentralized", "ZS": "zero-sum"}
 NAMES = {"BC": "BC", "GAIL": "GAIL", "C": "centralized MAGAIL", "D": "decentralized MAGAIL", "ZS": "zero-sum MAGAIL"}
-#: the paper's Table 2, agent reward: (BC agent vs X adversary, X agent vs BC adversary); BC is BC vs BC
-PAPER = {
-    "predator-prey": {
-        "BC": (-93.20, -93.20),
-        "GAIL": (-93.71, -90.55),
-        "C": (-93.75, -91.36),
-        "D": (-95.22, -85.00),
-        "ZS": (-95.48, -89.4),
-    },
-    "keep-away": {
-        "BC": (24.22, 24.22),
-        "GAIL": (24.04, 26.22),
-        "C": (23.28, 26.61),
-        "D": (23.56, 28.73),
-        "ZS": (23.19, 27.80),
-    },
-}
+#: the paper's Table 2, agent reward: (BC agent vs X adversary, X agent vs BC adversary); BC is BC vs BC. One copy of
+#: the figures, in the reproduction harness; here keyed by this script's method labels
+_LABELS = {"BC": "bc", "GAIL": "gail", "C": "centralized", "D": "decentralized", "ZS": "zero-sum"}
+PAPER = {task: {label: CROSS_PLAY[task][method] for label, method in _LABELS.items()} for task in TASKS}
 
 
 def train(task: str, seed: int, args, runs: Path) -> None:
