@@ -68,15 +68,17 @@ PAPER = {"BC": (0.398, 1.26), "centralized MAGAIL": (0.262, 26.57)}
 EVAL_SEED = 10_000
 #: what the rendered document says about the conditions of the recorded run (kept with the generator)
 NOTES = [
-    "- **CPU.** The recorded run had one worker process on the machine's 2 cores, shared with other benchmarks "
-    "(load average about 4); budgets were chosen to finish within an hour there ({seeds}).",
+    "- **CPU.** The recorded run had two worker processes on the machine's otherwise idle 2 cores (about 4 min); "
+    "budgets were chosen when the machine was shared, to finish within an hour ({seeds}).",
     "- **The expert walks on flat ground and falls on bumpy ground.** The bundled PPO expert (1,753,088 joint "
     "steps, `docs/experts.md`) carries the package forward on `multiwalker-easy` and rarely falls there, and falls in "
     "most `multiwalker-hard` episodes (the expert row): the front walker starts beyond the flat start pad, on "
     "the obstacles, with a package of half the density. This is the paper's premise, a force profile that does "
     "not transfer, in a stronger form than the paper's expert shows.",
     "- **A longer adversarial stage does not change it.** Centralized MAGAIL at 200,000 joint steps (about 6 min "
-    "per run), the same BC and seeds: `python benchmarks/multiwalker.py run --seeds 0 1 2 3 4 --budget 200000 "
+    "per run), the same BC and seeds, measured on an earlier copy of the same 50 demonstrations whose "
+    "observations kept 12 mantissa bits (`collect --mantissa-bits 12`, 6.6 MB; the bundled copy keeps 7, 4.7 MB): "
+    "`python benchmarks/multiwalker.py run --seeds 0 1 2 3 4 --budget 200000 "
     "--games 8 --episodes 30 --expert-episodes 50 --bc-steps 2000 --discriminators centralized --out "
     "runs/multiwalker-2e5.json --models runs/multiwalker-2e5 --magail-kwargs "
     '\'{{"n_steps": 25, "vf_warmup_updates": 10}}\'` gave failure rate 0.900 +- 0.021 against BC\'s '
@@ -642,7 +644,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--n", type=int, default=50, help="collect: episodes to record")
     parser.add_argument("--seed", type=int, default=0, help="collect: seed of the recorded games")
     parser.add_argument("--overwrite", action="store_true", help="collect: replace the bundled set")
-    parser.add_argument("--mantissa-bits", type=int, default=12, help="collect: observation precision (23: exact)")
+    parser.add_argument("--mantissa-bits", type=int, default=7, help="collect: observation precision (23: exact)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--demos", type=int, default=10)
     parser.add_argument("--bc-steps", type=int, default=5000)
