@@ -4,11 +4,13 @@
 
     sb3-magail reproduce --quick                       # reduced grid, small budgets (<= 15 min on 2 cores)
     sb3-magail reproduce --tasks coop-nav coop-comm    # the cooperative grid at the zoo budgets
+    sb3-magail reproduce --tasks multiwalker-hard      # the multiwalker experiment (10 demonstrations)
     sb3-magail reproduce --backend ray --address ray://head:10001 --out runs/full
     sb3-magail reproduce --report-only --out runs/full # regenerate report.md and figure2.png
 
 The grid (:mod:`~sb3_magail.experiments.grid`) is tasks x expert protocols x demonstrations x methods x seeds,
-plus the expert/random references of every (task, protocol, seed) and the cross-play of the competitive tasks.
+plus the expert/random references of every (task, protocol, seed) and the cross-play of the competitive tasks;
+the multiwalker experiment (``multiwalker-hard``) is one more task with its own protocol.
 Each cell's JSON lands under ``--out`` (:mod:`~sb3_magail.experiments.store`); a rerun skips finished cells,
 refuses cells recorded with another configuration, and reruns failed or interrupted ones. The report
 (:mod:`~sb3_magail.experiments.report`) is regenerated from the directory after every run.
@@ -31,7 +33,9 @@ from sb3_magail.experiments.grid import (
     COOPERATIVE_TASKS,
     DEMOS,
     EXPERTS,
+    GRID_ALIASES,
     METHODS,
+    MULTIWALKER,
     QUICK,
     SEEDS,
     TASKS,
@@ -55,6 +59,21 @@ DEFAULT_RATES = {
     "reference": {"step": 0.0, "bc": 0.0, "overhead": 3.0},
     "crossplay": {"step": 0.0, "bc": 0.0, "overhead": 3.0},
 }
+#: the same for the tasks whose cells cost differently. Multiwalker runs on the PettingZoo games (no batched
+#: simulator), evaluates 100 episodes of up to 500 steps, and its references also play the expert on flat ground.
+#: Measured on this 2-core machine at load average ~3 (2026-12-16): the step rates (MAGAIL's learn(), MAGAIL's
+#: BC steps, GAIL's steps and its BC's batches) in a reduced run of the multiwalker grid (2 seeds, 4000 joint steps
+#: after 500 BC steps, GAIL one 2048-step round per walker, 2 workers); a reference cell at the grid's 100
+#: episodes took 57 s on 1 worker; the other overheads (demonstrations, 100 evaluation episodes, reward recovery)
+#: are scaled from that reference's steps per second
+DEFAULT_TASK_RATES = {
+    "multiwalker-hard": {
+        "magail": {"step": 1 / 400, "bc": 1 / 170, "overhead": 40.0},
+        "bc": {"step": 0.0, "bc": 1 / 170, "overhead": 25.0},
+        "gail": {"step": 1 / 300, "bc": 1 / 200, "overhead": 25.0},
+        "reference": {"step": 0.0, "bc": 0.0, "overhead": 60.0},
+    }
+}
 
 
 def budgets(cell: Cell) -> tuple[float, float]:
@@ -63,6 +82,8 @@ def budgets(cell: Cell) -> tuple[float, float]:
     hp = cell.config.get("hyperparams", {}) if cell.kind == "train" else {}
     if "n_timesteps" in hp:
         return float(hp["n_timesteps"]), float(hp.get("bc_pretrain_steps", 10_000))
+    if cell.config.get("trainer") == "magail-bc":  # MAGAIL's pretraining alone (multiwalker's BC)
+        return 0.0, float(hp.get("bc_pretrain_steps", 10_000))
     if "total_timesteps" in hp:
         from sb3_magail.envs import get_task
 
@@ -90,7 +111,7 @@ def estimator(store: ResultsDir):
         steps, bc = budgets(cell)
         result = record.get("result", {})
         learn, bc_seconds = float(result.get("learn_seconds", 0.0)), float(result.get("bc_seconds", 0.0))
-        if _kind(cell) == "bc":  # BC's learn() is all BC steps
+        if _kind(cell) == "bc" and "bc_seconds" not in result:  # the baseline BC's learn() is all BC steps
             learn, bc_seconds = 0.0, learn
         overhead = max(0.0, float(record.get("wall_seconds", 0.0)) - learn - bc_seconds)
         measured.setdefault((c["kind"], c["task"], c.get("method")), []).append(
@@ -102,7 +123,7 @@ def estimator(store: ResultsDir):
         rates = (
             {k: sum(p[k] for p in past) / len(past) for k in ("step", "bc", "overhead")}
             if past
-            else DEFAULT_RATES[_kind(cell)]
+            else {**DEFAULT_RATES, **DEFAULT_TASK_RATES.get(cell.task, {})}[_kind(cell)]
         )
         steps, bc = budgets(cell)
         return rates["overhead"] + rates["step"] * steps + rates["bc"] * bc
@@ -141,7 +162,8 @@ def reproduce(
 ) -> dict[str, Any]:
     """Run (or resume) a grid into ``out`` and regenerate its report.
 
-    Arguments left ``None`` take the full grid's values, or the quick grid's with ``quick``.
+    Arguments left ``None`` take the full grid's values, or the quick grid's with ``quick``; ``demos=None`` gives each
+    task its own default counts (the particle tasks 100-400, multiwalker the paper's 10).
 
     :return: ``{"done", "failed", "skipped", "expected_seconds", "report"}``
     """
@@ -153,7 +175,7 @@ def reproduce(
         experts = QUICK["experts"] if experts is None else experts
     cells = build_grid(
         tasks=COOPERATIVE_TASKS if tasks is None else tasks,
-        demos=DEMOS if demos is None else demos,
+        demos=demos,
         methods=list(registry) if methods is None else methods,
         seeds=SEEDS if seeds is None else seeds,
         experts=EXPERTS if experts is None else experts,
@@ -215,9 +237,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--tasks",
         nargs="+",
         default=None,
-        help=f"task ids (default: {' '.join(COOPERATIVE_TASKS)}; all: {' '.join(TASKS)})",
+        help=f"task ids (default: {' '.join(COOPERATIVE_TASKS)}; all: {' '.join(TASKS)}; "
+        + ", ".join(f"{a} = {t}" for a, t in GRID_ALIASES.items())
+        + ")",
     )
-    p.add_argument("--demos", nargs="+", type=int, default=None, help=f"demonstration counts (default {DEMOS})")
+    p.add_argument(
+        "--demos",
+        nargs="+",
+        type=int,
+        default=None,
+        help=f"demonstration counts (default: each task's own, {' '.join(map(str, DEMOS))} for the particle tasks "
+        f"and the paper's {' '.join(map(str, MULTIWALKER['demos']))} for multiwalker-hard, whose bundled set holds "
+        "50 episodes)",
+    )
     p.add_argument("--methods", nargs="+", default=None, choices=sorted(METHODS), help="methods (default: all)")
     p.add_argument("--seeds", nargs="+", type=int, default=None, help=f"seeds (default {SEEDS})")
     p.add_argument(

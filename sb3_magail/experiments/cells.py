@@ -90,38 +90,57 @@ def demonstrations(task: str, expert: str, n_episodes: int):
 
 
 def _score(result) -> dict[str, Any]:
-    return {
+    score = {
         "team_mean": result.team_mean,
         "team_std": result.team_std,
         "per_agent": result.per_agent_mean,
         "episodes": result.n_episodes,
     }
+    if np.isfinite(result.failure_rate):  # games with a failure notion (multiwalker: a walker or the package fell)
+        score["failure_rate"] = result.failure_rate
+        score["mean_length"] = float(np.mean(result.episode_lengths))
+    return score
 
 
-def _evaluate(policy: Any, cell: Cell) -> dict[str, Any]:
+def _evaluate(policy: Any, cell: Cell, task: str | None = None) -> dict[str, Any]:
     from sb3_magail.evaluation import evaluate
 
     result = evaluate(
         policy,
-        cell.task,
+        cell.task if task is None else task,
         n_episodes=int(cell.config["eval_episodes"]),
         seed=EVAL_SEED_OFFSET + cell.seed,
         backend=cell.config.get("eval_backend", "batched"),
+        deterministic=bool(cell.config.get("eval_deterministic", False)),
     )
     return _score(result)
 
 
+def _expert_task(cell: Cell) -> str:
+    """The task whose expert the cell's protocol uses (multiwalker: the flat-ground task it was trained on)."""
+    return str(cell.config.get("expert_task", cell.task))
+
+
 def run_reference(cell: Cell) -> dict[str, Any]:
-    """The expert's and the random policy's scores on the cell's evaluation seed."""
-    return {"expert": _evaluate(expert_policy(cell.task, cell.expert), cell), "random": _evaluate("random", cell)}
+    """The expert's and the random policy's scores on the cell's evaluation seed; when the expert belongs to another
+    task (multiwalker), also the expert on its own task (``expert_on_demo_task``)."""
+    expert = expert_policy(_expert_task(cell), cell.expert)
+    result = {"expert": _evaluate(expert, cell), "random": _evaluate("random", cell)}
+    if _expert_task(cell) != cell.task:
+        result["expert_on_demo_task"] = {"task": _expert_task(cell), **_evaluate(expert, cell, _expert_task(cell))}
+    return result
 
 
 # ---------------------------------------------------------------------------------------------------------
 # training
-def train_magail(task: str, demos, seed: int, hyperparams: dict[str, Any]):
-    """MAGAIL with a zoo entry's keywords on its own games; returns ``(model, info)`` (env steps and times)."""
+def train_magail(task: str, demos, seed: int, hyperparams: dict[str, Any], learn: bool = True):
+    """MAGAIL with a zoo entry's keywords on its own games; returns ``(model, info)`` (env steps, times and BC's
+    final negative log-likelihood per actor).
+
+    :param learn: ``False``: BC alone (``pretrain_bc()``, no adversarial stage; the multiwalker experiment's BC)
+    """
     from sb3_magail import MAGAIL
-    from sb3_magail.envs import make_vec_env
+    from sb3_magail.envs import get_task, make_vec_env
 
     hp = dict(hyperparams)
     env = {k: hp.pop(k) for k in _ENV_KEYS if k in hp}
@@ -129,17 +148,21 @@ def train_magail(task: str, demos, seed: int, hyperparams: dict[str, Any]):
         task,
         n_envs=int(env.get("n_envs", 20)),
         seed=seed,
-        backend=env.get("backend", "batched"),
+        backend=env.get("backend", "batched" if get_task(task).batched else "pettingzoo"),
         **env.get("env_kwargs", {}),
     )
     model = MAGAIL(env.get("policy", "MlpPolicy"), venv, demonstrations=demos, seed=seed, **hp)
     start = time.perf_counter()
-    model.pretrain_bc()
-    bc_seconds = time.perf_counter() - start
-    start = time.perf_counter()
-    model.learn(int(env["n_timesteps"]))
-    learn_seconds = time.perf_counter() - start
-    return model, {"env_steps": int(model.num_timesteps), "bc_seconds": bc_seconds, "learn_seconds": learn_seconds}
+    nll = model.pretrain_bc()
+    info: dict[str, Any] = {"bc_seconds": time.perf_counter() - start}
+    if nll is not None:
+        info["bc_nll"] = [float(x) for x in np.atleast_1d(nll)]
+    if learn:
+        start = time.perf_counter()
+        model.learn(int(env["n_timesteps"]))
+        info["learn_seconds"] = time.perf_counter() - start
+    info["env_steps"] = int(model.num_timesteps)
+    return model, info
 
 
 def train_baseline(kind: str, task: str, demos, seed: int, hyperparams: dict[str, Any]):
@@ -159,9 +182,13 @@ def train_baseline(kind: str, task: str, demos, seed: int, hyperparams: dict[str
     return model, info
 
 
-def _train(method: Method, task: str, demos, seed: int, hyperparams: dict[str, Any]):
+def _train(method: Method, task: str, demos, seed: int, hyperparams: dict[str, Any], trainer: str | None = None):
     if method.train is not None:
         return method.train(task, demos, seed, hyperparams)
+    if trainer == "magail-bc":  # the multiwalker experiment's BC: MAGAIL's own pretraining, no learn()
+        return train_magail(task, demos, seed, hyperparams, learn=False)
+    if trainer is not None:
+        raise ValueError(f"unknown trainer {trainer!r} in the cell's configuration")
     if method.kind == "magail":
         return train_magail(task, demos, seed, hyperparams)
     return train_baseline(method.kind, task, demos, seed, hyperparams)
@@ -173,15 +200,18 @@ def run_train(cell: Cell, method: Method) -> tuple[dict[str, Any], dict[str, byt
 
     th.manual_seed(cell.seed)
     np.random.seed(cell.seed)  # noqa: NPY002  (code that draws from numpy's global generator)
-    demos = demonstrations(cell.task, cell.expert, int(cell.demos))
+    demos = demonstrations(str(cell.config.get("demo_set", cell.task)), cell.expert, int(cell.demos))
     start = time.perf_counter()
-    model, info = _train(method, cell.task, demos, cell.seed, dict(cell.config.get("hyperparams", {})))
+    hyperparams = dict(cell.config.get("hyperparams", {}))
+    model, info = _train(method, cell.task, demos, cell.seed, hyperparams, cell.config.get("trainer"))
     train_seconds = time.perf_counter() - start
     env_steps = int(info.get("env_steps", 0))
     result = {"score": _evaluate(model, cell), "train_seconds": round(train_seconds, 2), "env_steps": env_steps}
     for name in ("bc_seconds", "learn_seconds"):
         if name in info:
             result[name] = round(float(info[name]), 2)
+    if "bc_nll" in info:
+        result["bc_nll"] = info["bc_nll"]
     learn_seconds = result.get("learn_seconds", train_seconds)
     if env_steps and learn_seconds > 0:
         result["steps_per_second"] = round(env_steps / learn_seconds, 1)
@@ -190,7 +220,13 @@ def run_train(cell: Cell, method: Method) -> tuple[dict[str, Any], dict[str, byt
         from sb3_magail.experiments.recovery import reward_recovery
 
         result["reward_recovery"] = reward_recovery(
-            model, cell.task, expert_policy(cell.task, cell.expert), n_recovery, RECOVERY_SEED_OFFSET + cell.seed
+            model,
+            cell.task,
+            expert_policy(_expert_task(cell), cell.expert),
+            n_recovery,
+            RECOVERY_SEED_OFFSET + cell.seed,
+            backend=cell.config.get("eval_backend", "batched"),
+            expert_deterministic=bool(cell.config.get("eval_deterministic", False)),
         )
     artifacts = {}
     if cell.config.get("save_model"):

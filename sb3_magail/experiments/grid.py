@@ -2,10 +2,12 @@
 
 A *cell* is one unit of work with one JSON result: the expert and random references of a (task, expert, seed),
 one training run of a method (task, expert, demonstrations, method, seed), or one cross-play evaluation of a
-competitive task's trained models. Budgets and hyperparameters come from ``zoo_configs/`` through
-:func:`sb3_magail.training.load_hyperparams` (one source of truth); ``--quick`` scales them down by the fixed
-rules of :data:`QUICK` and the budgets of ``zoo_configs/magail.yml``'s :data:`QUICK_ENTRY`, recorded in every quick
-cell's configuration.
+competitive task's trained models. The multiwalker experiment (:data:`CONTROL_TASKS`, the paper's section 5.2) is
+part of the same grid with its own protocol (:data:`MULTIWALKER`): demonstrations from another task's bundled set,
+deterministic evaluation by failure rate, its own demonstration counts. Budgets and hyperparameters come from
+``zoo_configs/`` through :func:`sb3_magail.training.load_hyperparams` (one source of truth); ``--quick`` scales
+them down by the fixed rules of :data:`QUICK` and the budgets of ``zoo_configs/magail.yml``'s :data:`QUICK_ENTRY`,
+recorded in every quick cell's configuration.
 """
 
 from __future__ import annotations
@@ -21,9 +23,15 @@ from sb3_magail.envs import get_task
 #: the paper's particle tasks, cooperative then competitive
 COOPERATIVE_TASKS = ("coop-nav", "coop-comm")
 COMPETITIVE_TASKS = ("keep-away", "predator-prey")
-TASKS = COOPERATIVE_TASKS + COMPETITIVE_TASKS
-#: nested demonstration counts (the bundled sets hold 400 episodes)
+#: the paper's cooperative-control task: imitation on bumpy ground from the expert's flat-ground demonstrations
+CONTROL_TASKS = ("multiwalker-hard",)
+TASKS = COOPERATIVE_TASKS + COMPETITIVE_TASKS + CONTROL_TASKS
+#: names ``--tasks`` accepts for a grid task besides the task registry's ids and aliases
+GRID_ALIASES = {"multiwalker": "multiwalker-hard"}
+#: nested demonstration counts of the particle tasks (their bundled sets hold 400 episodes)
 DEMOS = (100, 200, 300, 400)
+#: episodes of each particle task's bundled demonstration sets
+PARTICLE_BUNDLED_EPISODES = 400
 SEEDS = (0, 1, 2, 3, 4)
 #: expert protocols: "analytic" (the shipped analytic experts of the cooperative tasks) and "mack" (MACK experts
 #: trained on the true reward, the paper's protocol; the only experts of the competitive tasks)
@@ -57,6 +65,18 @@ QUICK = {
 
 #: the entry of zoo_configs/magail.yml that holds the --quick grid's MAGAIL budgets (not a task: no task reads it)
 QUICK_ENTRY = "reproduce-quick"
+
+#: the multiwalker experiment's protocol (``benchmarks/multiwalker.py run``'s, in the grid). The demonstrations are the
+#: first ``n`` episodes of the bundled set its zoo_configs/magail.yml entry names (``demonstrations:``,
+#: ``multiwalker-easy``), recorded by that task's expert, which the references also evaluate on both grounds.
+#: Evaluation is deterministic (the actors' mean actions) and scored by failure rate and team return.
+MULTIWALKER = {
+    "expert": "ppo",  # the expert protocol: the bundled parameter-shared PPO expert of multiwalker-easy
+    "demos": (10,),  # the paper's number of demonstrations
+    "eval_episodes": 100,
+    "recovery_episodes": 20,
+    "eval_backend": "pettingzoo",  # the multiwalker games have no batched simulator
+}
 
 
 @dataclass(frozen=True)
@@ -162,8 +182,16 @@ def _plain(value: Any) -> Any:
 def zoo_entry(algo: str, task: str) -> dict[str, Any]:
     """``zoo_configs/<algo>.yml``'s entry for ``task``, or ``{}`` when there is no such file or entry (the class
     defaults are then used, and the empty entry is what the cell records)."""
-    from sb3_magail.training import load_hyperparams
+    import os
+    from pathlib import Path
 
+    from sb3_magail.training import ALGOS, CONFIGS_ENV, load_hyperparams
+
+    named = os.environ.get(CONFIGS_ENV)
+    if algo not in ALGOS and named and not Path(named).expanduser().is_dir():
+        # a single file named by $SB3_MAGAIL_ZOO_CONFIGS replaces the package's mack.yml / magail.yml; the
+        # baselines have no package file, so only a folder's own bc.yml / gail.yml is theirs
+        return {}
     try:
         return load_hyperparams(algo, task)
     except (FileNotFoundError, KeyError):
@@ -231,14 +259,135 @@ def is_competitive(task: str) -> bool:
     return get_task(task).sides is not None
 
 
+def is_control(task: str) -> bool:
+    """Whether a task is the multiwalker experiment's (:data:`CONTROL_TASKS`)."""
+    return get_task(task).task_id in CONTROL_TASKS
+
+
 def experts_for(task: str, experts: Iterable[str]) -> list[str]:
-    """The expert protocols that exist for a task: competitive tasks only have their MACK experts."""
+    """The expert protocols that exist for a task: competitive tasks only have their MACK experts, the multiwalker
+    experiment only its PPO expert."""
+    if is_control(task):
+        return [MULTIWALKER["expert"]]
     return ["mack"] if is_competitive(task) else list(experts)
+
+
+def grid_task(name: str) -> str:
+    """The task id of a grid task name (registry ids and aliases, and :data:`GRID_ALIASES`); ``ValueError`` for a
+    multiwalker variant other than the experiment's (the expert's flat-ground task is where demonstrations come
+    from, not a task the grid imitates on)."""
+    task_id = get_task(GRID_ALIASES.get(name, name)).task_id
+    if get_task(task_id).game == "multiwalker" and task_id not in CONTROL_TASKS:
+        raise ValueError(
+            f"the grid has no protocol for task {name!r}: {task_id!r} is where the multiwalker expert walks and its "
+            f"demonstrations come from; the experiment imitates on {CONTROL_TASKS[0]}: --tasks {CONTROL_TASKS[0]} "
+            f"(or {next(a for a, t in GRID_ALIASES.items() if t == CONTROL_TASKS[0])})"
+        )
+    return task_id
+
+
+def demo_set(task: str) -> str:
+    """The bundled demonstration set a multiwalker cell imitates: its zoo_configs/magail.yml entry's
+    ``demonstrations`` (a task id whose bundled set is read)."""
+    name = zoo_entry("magail", task).get("demonstrations")
+    if not isinstance(name, str):
+        raise ValueError(
+            f"zoo_configs/magail.yml's {task!r} entry needs `demonstrations: <task id>` naming the bundled set the "
+            f"multiwalker experiment imitates (multiwalker-easy), got {name!r}"
+        )
+    return get_task(name).task_id
+
+
+def bundled_episodes(demo_task: str) -> int:
+    """Episodes in a task's bundled demonstration set (read from the file, which loads with allow_pickle=False)."""
+    import numpy as np
+
+    from sb3_magail.data.io import bundled_path
+
+    path = bundled_path(demo_task)
+    if not path.exists():
+        raise FileNotFoundError(f"no bundled demonstrations for {demo_task!r} at {path}")
+    with np.load(path, allow_pickle=False) as npz:
+        return int(npz["lengths"].shape[0])
+
+
+def task_demos(task: str, demos: Sequence[int] | None) -> list[int]:
+    """The demonstration counts of a task: ``demos``, checked against its bundled set, or the task's default
+    (:data:`DEMOS` for the particle tasks, ``MULTIWALKER["demos"]`` for multiwalker)."""
+    if is_control(task):
+        source = demo_set(task)
+        total = bundled_episodes(source)
+        if demos is None:
+            return list(MULTIWALKER["demos"])
+        bad = [d for d in demos if not 1 <= int(d) <= total]
+        if bad:
+            raise ValueError(
+                f"{task}: demonstration counts must be in 1..{total} (the bundled {source} set it imitates holds "
+                f"{total} episodes), got {bad}; its default is the paper's {', '.join(map(str, MULTIWALKER['demos']))} "
+                f"(leave --demos out, or run multiwalker in a command of its own when the particle tasks take "
+                f"other counts)"
+            )
+        return [int(d) for d in demos]
+    if demos is None:
+        return list(DEMOS)
+    bad = [d for d in demos if not 1 <= int(d) <= PARTICLE_BUNDLED_EPISODES]
+    if bad:
+        raise ValueError(
+            f"demonstration counts must be in 1..{PARTICLE_BUNDLED_EPISODES} (the bundled sets hold "
+            f"{PARTICLE_BUNDLED_EPISODES} episodes), got {bad}"
+        )
+    return [int(d) for d in demos]
+
+
+def control_configs(task: str, methods: Sequence[str], registry: Mapping[str, Method]) -> tuple[dict, dict]:
+    """(evaluation config, {method: train config}) of the multiwalker experiment's cells (:data:`MULTIWALKER`).
+
+    ``bc`` is MAGAIL's own behaviour cloning (``MAGAIL(...).pretrain_bc()``, the centralized cell's model before
+    ``learn()``: the same actors, so the paired MAGAIL - BC difference isolates the adversarial stage); ``gail`` gets
+    the MAGAIL entry's budget in game steps (``n_timesteps / n_agents`` steps per agent's view) after its class's
+    default BC."""
+    source = demo_set(task)
+    eval_config = {
+        "eval_episodes": MULTIWALKER["eval_episodes"],
+        "eval_backend": MULTIWALKER["eval_backend"],
+        "eval_deterministic": True,
+        "quick": False,
+        "demo_set": source,
+        "expert_task": source,  # the expert plays (and is evaluated) on its own ground too
+    }
+    configs = {}
+    for name in methods:
+        method = registry[name]
+        if method.competitive_only:
+            continue
+        extra: dict[str, Any] = {}
+        if method.kind == "magail":
+            hp = method_hyperparams(method, task, quick=False)
+            hp.pop("demonstrations", None)  # given to the cell as the first n episodes of `demo_set`
+        elif method.kind == "bc":
+            hp = method_hyperparams(registry.get("centralized", METHODS["centralized"]), task, quick=False)
+            hp.pop("demonstrations", None)
+            hp.pop("n_timesteps")  # BC alone: no adversarial stage
+            extra["trainer"] = "magail-bc"
+        elif method.kind == "gail":
+            n_timesteps = int(float(zoo_entry("magail", task)["n_timesteps"]))
+            own = zoo_entry("gail", task)
+            hp = {**_baseline_defaults("gail"), "total_timesteps": n_timesteps // len(get_task(task).roles), **own}
+        else:
+            hp = method_hyperparams(method, task, quick=False)
+        configs[name] = {
+            **eval_config,
+            **extra,
+            "hyperparams": hp,
+            "recovery_episodes": MULTIWALKER["recovery_episodes"] if method.is_magail else 0,
+            "save_model": False,
+        }
+    return eval_config, configs
 
 
 def build_grid(
     tasks: Sequence[str] = COOPERATIVE_TASKS,
-    demos: Sequence[int] = DEMOS,
+    demos: Sequence[int] | None = None,
     methods: Sequence[str] = ("bc", "gail", "centralized", "decentralized", "zero-sum"),
     seeds: Sequence[int] = SEEDS,
     experts: Sequence[str] = EXPERTS,
@@ -248,15 +397,17 @@ def build_grid(
 ) -> list[Cell]:
     """Every cell of a grid, references first, then training runs, then cross-play.
 
-    :param tasks: task ids (aliases resolve)
-    :param demos: demonstration episodes
+    :param tasks: task ids (aliases resolve, :data:`GRID_ALIASES` too)
+    :param demos: demonstration episodes; ``None``: each task's default (:func:`task_demos`)
     :param methods: method names of ``registry``; competitive-only methods are skipped on cooperative tasks
     :param seeds: seeds
     :param experts: expert protocols for the cooperative tasks
     :param quick: scale budgets and episodes down (:data:`QUICK`)
     :param registry: the methods (default :data:`METHODS`)
     :param crossplay_demos: demonstration counts at which competitive models are cross-played (default: 200
-        if it is in ``demos``, else every count)
+        if it is in the task's counts, else every count)
+    :raises ValueError: an unknown method, expert protocol or task, a demonstration count outside a task's bundled
+        set, or ``quick`` with the multiwalker experiment (it has no quick budgets)
     """
     registry = METHODS if registry is None else registry
     unknown = [m for m in methods if m not in registry]
@@ -265,33 +416,44 @@ def build_grid(
     bad_experts = [e for e in experts if e not in EXPERTS]
     if bad_experts:
         raise ValueError(f"unknown expert protocols {bad_experts}; expected some of {EXPERTS}")
-    bad_demos = [d for d in demos if not 1 <= int(d) <= 400]
-    if bad_demos:
+    task_ids = list(dict.fromkeys(grid_task(t) for t in tasks))
+    if quick and any(is_control(t) for t in task_ids):
         raise ValueError(
-            f"demonstration counts must be in 1..400 (the bundled sets hold 400 episodes), got {bad_demos}"
+            "--quick has no multiwalker budgets (the quick grid is coop-comm and keep-away, <= 15 min on 2 cores); "
+            "run the multiwalker experiment at its zoo_configs budgets without --quick: "
+            "sb3-magail reproduce --tasks multiwalker-hard"
         )
-    task_ids = [get_task(t).task_id for t in tasks]
+    counts = {task: task_demos(task, demos) for task in task_ids}
     episodes = QUICK["eval_episodes"] if quick else EVAL_EPISODES
     recovery = QUICK["recovery_episodes"] if quick else RECOVERY_EPISODES
-    eval_config = {"eval_episodes": episodes, "eval_backend": "batched", "quick": quick}
-    if crossplay_demos is None:
-        crossplay_demos = [CROSSPLAY_DEMOS] if CROSSPLAY_DEMOS in demos else list(demos)
+    particle_eval = {"eval_episodes": episodes, "eval_backend": "batched", "quick": quick}
     refs: list[Cell] = []
     trains: list[Cell] = []
     plays: list[Cell] = []
     for task in task_ids:
         competitive = is_competitive(task)
+        control = is_control(task)
+        eval_config, control_train = control_configs(task, methods, registry) if control else (particle_eval, {})
+        plays_at = crossplay_demos
+        if plays_at is None:
+            plays_at = [CROSSPLAY_DEMOS] if CROSSPLAY_DEMOS in counts[task] else counts[task]
         for expert in experts_for(task, experts):
             for seed in seeds:
                 refs.append(Cell("reference", task, expert, int(seed), config=eval_config))
-            for n in demos:
+            for n in counts[task]:
+                if control:
+                    # seed-major, as below
+                    for seed in seeds:
+                        for name, config in control_train.items():
+                            trains.append(Cell("train", task, expert, int(seed), int(n), name, config))
+                    continue
                 configs = {}
                 for name in methods:
                     method = registry[name]
                     if method.competitive_only and not competitive:
                         continue
                     configs[name] = {
-                        **eval_config,
+                        **particle_eval,
                         "hyperparams": method_hyperparams(method, task, quick),
                         "recovery_episodes": recovery if method.is_magail else 0,
                         "save_model": competitive,
@@ -300,14 +462,14 @@ def build_grid(
                 for seed in seeds:
                     for name, config in configs.items():
                         trains.append(Cell("train", task, expert, int(seed), int(n), name, config))
-                if not competitive or n not in crossplay_demos or "bc" not in methods:
+                if not competitive or n not in plays_at or "bc" not in methods:
                     continue
                 for name in methods:
                     for seed in seeds:
                         deps = tuple(
                             Cell("train", task, expert, int(seed), int(n), m).key for m in dict.fromkeys(("bc", name))
                         )
-                        plays.append(Cell("crossplay", task, expert, int(seed), int(n), name, eval_config, deps))
+                        plays.append(Cell("crossplay", task, expert, int(seed), int(n), name, particle_eval, deps))
     return refs + trains + plays
 
 

@@ -45,3 +45,8 @@ CROSS_PLAY = {
 
 #: joint environment steps of one MAGAIL run in the authors' code
 BUDGET = 5.5e7
+
+#: the multiwalker experiment (section 5.2; 10 demonstrations, imitation on bumpy ground from flat-ground
+#: demonstrations): (failure rate, reward) by method; the paper reports BC and centralized MAGAIL only. Its reward
+#: comes from the authors' multiwalker fork and is not on our scale; failure rates are comparable in kind
+MULTIWALKER = {"bc": (0.398, 1.26), "centralized": (0.262, 26.57)}

@@ -5,7 +5,9 @@ Reward recovery: how well MAGAIL's learned per-agent reward (the discriminator's
 each agent's true reward. On held-out rollouts of the expert and of the trained policy (fresh initial states:
 seed ``RECOVERY_SEED_OFFSET + seed``, not the demonstrations'), it gives per agent the Pearson and the Spearman
 correlation between learned and true reward over every step (``step``) and between learned and true episode
-returns (``episode``, MA-AIRL's table), and their mean over agents.
+returns (``episode``, MA-AIRL's table), and their mean over agents. Episodes may end at different steps in
+different games (multiwalker ends one when a walker or the package falls): every game plays the same number of
+complete episodes, and the steps a game takes after its last one are left out.
 """
 
 from __future__ import annotations
@@ -15,35 +17,39 @@ from typing import Any
 import numpy as np
 
 
-def _rollouts(policy: Any, task: str, n_episodes: int, seed: int, n_envs: int = 10):
-    """(obs, actions, true rewards) of ``n_episodes`` complete fixed-length episodes, slot form per step:
-    arrays of shape (steps, n_slots, ...), with the episode index of every (step, game)."""
+def _rollouts(
+    policy: Any,
+    task: str,
+    n_episodes: int,
+    seed: int,
+    n_envs: int = 10,
+    backend: str = "batched",
+    deterministic: bool = False,
+):
+    """(obs, actions, true rewards) of complete episodes, ``ceil(n_episodes / n_envs)`` per game, slot form per
+    step: arrays of shape (steps, n_slots, ...), with the episode index of every (step, game), ``-1`` for the steps
+    a game takes after its last episode (episodes of different lengths)."""
     from sb3_magail.envs import get_agent_layout, make_vec_env
     from sb3_magail.evaluation import as_policy_fn
 
     n_envs = min(n_envs, n_episodes)
     rounds = -(-n_episodes // n_envs)
-    venv = make_vec_env(task, n_envs=n_envs, seed=seed, backend="batched")
+    venv = make_vec_env(task, n_envs=n_envs, seed=seed, backend=backend)
     try:
         layout = get_agent_layout(venv)
-        act = as_policy_fn(policy, layout, deterministic=False, seed=seed)
+        act = as_policy_fn(policy, layout, deterministic=deterministic, seed=seed)
         obs = venv.reset()
         all_obs, all_actions, all_rewards, episode_ids = [], [], [], []
-        episode = np.arange(n_envs)
-        done_rounds = 0
-        while done_rounds < rounds:
+        finished = np.zeros(n_envs, dtype=int)  # complete episodes of each game
+        games = np.arange(n_envs)
+        while (finished < rounds).any():
             actions = np.asarray(act(obs))
             next_obs, rewards, dones, _ = venv.step(actions)
             all_obs.append(obs)
             all_actions.append(actions)
             all_rewards.append(np.asarray(rewards, dtype=np.float64))
-            episode_ids.append(episode.copy())
-            game_done = np.asarray(dones).reshape(n_envs, layout.n_agents).all(axis=1)
-            if game_done.any():
-                if not game_done.all():
-                    raise ValueError(f"reward recovery needs fixed-length episodes; {task!r} games ended apart")
-                done_rounds += 1
-                episode = episode + n_envs
+            episode_ids.append(np.where(finished < rounds, finished * n_envs + games, -1))
+            finished += np.asarray(dones).reshape(n_envs, layout.n_agents).all(axis=1)
             obs = next_obs
         return layout, np.stack(all_obs), np.stack(all_actions), np.stack(all_rewards), np.stack(episode_ids)
     finally:
@@ -81,7 +87,15 @@ def learned_rewards(model: Any, obs: np.ndarray, actions: np.ndarray) -> np.ndar
     return model.discriminator.reward(samples, model.reward_transform).cpu().numpy().reshape(steps, n_slots)
 
 
-def reward_recovery(model: Any, task: str, expert: Any, n_episodes: int, seed: int) -> dict[str, Any]:
+def reward_recovery(
+    model: Any,
+    task: str,
+    expert: Any,
+    n_episodes: int,
+    seed: int,
+    backend: str = "batched",
+    expert_deterministic: bool = False,
+) -> dict[str, Any]:
     """Correlations between a MAGAIL model's learned rewards and the true rewards (module docstring).
 
     :param model: a trained :class:`~sb3_magail.MAGAIL`
@@ -89,22 +103,29 @@ def reward_recovery(model: Any, task: str, expert: Any, n_episodes: int, seed: i
     :param expert: the expert policy whose held-out rollouts are scored
     :param n_episodes: episodes per source (expert, policy)
     :param seed: environment seed of the held-out rollouts
+    :param backend: simulator of the rollouts (``"pettingzoo"`` for tasks without a batched one)
+    :param expert_deterministic: the expert plays its mean actions (as it did in its demonstrations); the policy
+        always samples, as the generator did in training
     :return: ``{source: {"step"|"episode": {"pearson", "spearman", "per_agent": {...}}}}``
     """
     out: dict[str, Any] = {"episodes": n_episodes, "seed": seed, "transform": model.reward_transform}
     for source, policy in (("expert", expert), ("policy", model)):
-        layout, obs, actions, true, episode_ids = _rollouts(policy, task, n_episodes, seed)
+        deterministic = expert_deterministic and source == "expert"
+        layout, obs, actions, true, episode_ids = _rollouts(
+            policy, task, n_episodes, seed, backend=backend, deterministic=deterministic
+        )
         learned = learned_rewards(model, obs, actions)
         n_agents = layout.n_agents
+        kept = episode_ids >= 0  # (steps, n_games)
         per_level: dict[str, Any] = {}
         for level in ("step", "episode"):
             per_agent = {}
             for i, agent in enumerate(layout.agent_ids):
-                r_hat, r = learned[:, i::n_agents], true[:, i::n_agents]  # (steps, n_games)
+                r_hat, r = learned[:, i::n_agents][kept], true[:, i::n_agents][kept]  # row-major over (step, game)
                 if level == "episode":
-                    ids = episode_ids.reshape(-1)
-                    r_hat = np.bincount(ids, weights=r_hat.reshape(-1))
-                    r = np.bincount(ids, weights=r.reshape(-1))
+                    ids = episode_ids[kept]
+                    r_hat = np.bincount(ids, weights=r_hat)
+                    r = np.bincount(ids, weights=r)
                 per_agent[agent] = _correlations(r_hat.reshape(-1), r.reshape(-1))
             per_level[level] = {
                 "pearson": _mean([c["pearson"] for c in per_agent.values()]),

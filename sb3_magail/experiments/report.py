@@ -1,11 +1,17 @@
-"""The report of a results directory: Figure 2, the cooperative table, Table 2's cross-play, paired statistics and
-reward recovery, generated from the cell records alone (``report.md`` and ``figure2.png`` in the directory).
+"""The report of a results directory: Figure 2, the cooperative table, Table 2's cross-play, the multiwalker table,
+paired statistics and reward recovery, generated from the cell records alone (``report.md`` and ``figure2.png`` in
+the directory).
 
 Statistics: a cell's normalized score uses the expert and random references measured on its own evaluation seed.
 Mean +- std are over seeds (sample std, ``ddof=1``). "MAGAIL - BC" is the per-seed paired difference of normalized
 scores (same seed, same demonstrations, same evaluation states) with its 95% t-interval
 (:mod:`sb3_magail.common.stats`); the words "above" and "met" appear only when that interval excludes zero (above)
 or the shortfall (met: the interval of our normalized score lies entirely above the paper's value).
+
+Multiwalker: failure rate and team return, mean +- std over seeds; "method - BC" is the per-seed paired difference
+of failure rates, so a negative difference is fewer failures than BC (better). "below" / "above" (fewer / more
+failures than BC) appear only when its 95% interval excludes zero, and the paper's claim (centralized MAGAIL fails
+less often than BC) is "met" only when the interval lies below zero ("not met" when it lies above).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from sb3_magail.experiments import paper
-from sb3_magail.experiments.grid import METHODS, is_competitive
+from sb3_magail.experiments.grid import METHODS, is_competitive, is_control
 from sb3_magail.experiments.store import ResultsDir
 
 FIGURE = "figure2.png"
@@ -101,11 +107,22 @@ class Results:
             out[seed] = (score, self.normalized(task, expert, seed, score))
         return out
 
-    def keys(self, competitive: bool) -> list[tuple[str, str, int, str]]:
+    def keys(self, competitive: bool, control: bool = False) -> list[tuple[str, str, int, str]]:
+        """Training keys of the particle tasks of one kind (competitive or cooperative), or of the multiwalker
+        experiment with ``control``."""
+
         def order(k):
             return (k[0], k[1], k[2], _rank(k[3]))
 
-        return sorted((k for k in self.train if is_competitive(k[0]) == competitive), key=order)
+        if control:
+            return sorted((k for k in self.train if is_control(k[0])), key=order)
+        return sorted(
+            (k for k in self.train if not is_control(k[0]) and is_competitive(k[0]) == competitive), key=order
+        )
+
+    def values(self, key: tuple[str, str, int, str], field: str) -> dict[int, float]:
+        """seed -> a score field (``team_mean``, ``failure_rate``) of a (task, expert, demos, method)."""
+        return {s: r["result"]["score"][field] for s, r in sorted(self.train.get(key, {}).items())}
 
 
 def _label(method: str) -> str:
@@ -211,7 +228,10 @@ def references_table(results: Results) -> list[str]:
         return []
     grouped: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for (task, expert, _), ref in sorted(results.refs.items()):
-        grouped[(task, expert)].append(ref)
+        if not is_control(task):  # the multiwalker references are in its own table
+            grouped[(task, expert)].append(ref)
+    if not grouped:
+        return []
     lines = ["| task | expert | seeds | expert team score | random team score |", "| --- | --- | ---: | ---: | ---: |"]
     for (task, expert), refs in grouped.items():
         lines.append(
@@ -294,10 +314,75 @@ def crossplay_table(results: Results) -> list[str]:
     return lines
 
 
+def multiwalker_table(results: Results) -> list[str]:
+    """The multiwalker experiment: references and methods (failure rate, team return), then the paired
+    method - BC failure-rate differences (module docstring)."""
+    keys = results.keys(competitive=False, control=True)
+    ref_groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for (task, expert, _), ref in sorted(results.refs.items()):
+        if is_control(task):
+            ref_groups[(task, expert)].append(ref)
+    if not keys and not ref_groups:
+        return []
+    lines = [
+        "| task | demos | policy | seeds | failure rate | team return | paper (failure rate, reward) |",
+        "| --- | ---: | --- | ---: | ---: | ---: | --- |",
+    ]
+    for (task, expert), refs in ref_groups.items():
+        own = [r["expert_on_demo_task"] for r in refs if "expert_on_demo_task" in r]
+        rows = [(f"expert ({expert}) on {task}", [r["expert"] for r in refs])]
+        if own:
+            rows.append((f"expert ({expert}) on {own[0]['task']}, its own ground", own))
+        rows.append((f"random on {task}", [r["random"] for r in refs]))
+        for label, scores in rows:
+            lines.append(
+                f"| {task} | - | {label} | {len(scores)} | {_pm([s.get('failure_rate') for s in scores])} | "
+                f"{_pm([s['team_mean'] for s in scores], 2)} | - |"
+            )
+    for key in keys:
+        task, _, demos, method = key
+        fail, ret = results.values(key, "failure_rate"), results.values(key, "team_mean")
+        ref = paper.MULTIWALKER.get(method)
+        lines.append(
+            f"| {task} | {demos} | {_label(method)} | {len(fail)} | {_pm(list(fail.values()))} | "
+            f"{_pm(list(ret.values()), 2)} | {'-' if ref is None else f'{ref[0]:.3f}, {ref[1]:.2f}'} |"
+        )
+    rows = []
+    words = {"below": "below (fewer failures than BC)", "above": "above (more failures than BC)"}
+    for key in keys:
+        task, expert, demos, method = key
+        if method == "bc":
+            continue
+        bc_key = (task, expert, demos, "bc")
+        fail, bc_fail = results.values(key, "failure_rate"), results.values(bc_key, "failure_rate")
+        ret, bc_ret = results.values(key, "team_mean"), results.values(bc_key, "team_mean")
+        seeds = sorted(set(fail) & set(bc_fail))
+        if not seeds:
+            continue
+        stat = paired([fail[s] for s in seeds], [bc_fail[s] for s in seeds])
+        gain = paired([ret[s] for s in seeds], [bc_ret[s] for s in seeds])
+        claim = "-"
+        if method == "centralized":
+            claim = {"below": "met", "above": "not met"}.get(stat["verdict"], "not shown")
+        rows.append(
+            f"| {task} | {demos} | {_label(method)} - BC | {len(seeds)} | {_interval(stat)} | "
+            f"{words.get(stat['verdict'], stat['verdict'])} | {_interval(gain, 2)} | {claim} |"
+        )
+    if rows:
+        lines += [
+            "",
+            "| task | demos | difference | paired seeds | failure rate: mean [95% interval] | verdict | "
+            "team return: mean [95% interval] | the paper's claim |",
+            "| --- | ---: | --- | ---: | --- | --- | --- | --- |",
+            *rows,
+        ]
+    return lines
+
+
 def recovery_table(results: Results) -> list[str]:
     rows = []
-    for competitive in (False, True):
-        for key in results.keys(competitive):
+    for competitive, control in ((False, False), (True, False), (False, True)):
+        for key in results.keys(competitive, control):
             recs = [r["result"].get("reward_recovery") for r in results.train[key].values()]
             recs = [r for r in recs if r]
             if not recs:
@@ -372,6 +457,7 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
         ("MAGAIL - BC, paired over seeds (normalized score)", paired_table(results), []),
         ("References (expert and random, measured in this grid)", references_table(results), []),
         ("Table 2: competitive cross-play (agent side's episode return)", crossplay_table(results), _play_note()),
+        ("Multiwalker: imitation on bumpy ground (failure rate)", multiwalker_table(results), _multiwalker_note()),
         ("Reward recovery (learned vs true reward, held-out rollouts)", recovery_table(results), _recovery_note()),
         ("Time", timing_table(results), []),
     ]
@@ -402,6 +488,20 @@ def _play_note() -> list[str]:
         "seeds. The last column is the paired difference, over seeds, between this method's agent and the BC agent,",
         "both against the BC adversary. The paper's environment fork differs from mpe2, so compare directions and",
         "orderings, not raw values.",
+        "",
+    ]
+
+
+def _multiwalker_note() -> list[str]:
+    return [
+        "The paper's section 5.2: the expert walks on flat ground with the heavy package (multiwalker-easy), the",
+        "methods imitate its first demonstrations on bumpy ground with a lighter package (multiwalker-hard). Failure:",
+        "an episode ends because a walker or the package fell. Every policy is evaluated with deterministic (mean)",
+        "actions on the cell's evaluation seed; the expert and random rows are measured in this grid on the same",
+        "seeds. BC is MAGAIL's own pretraining (the MAGAIL cells' actors before their adversarial stage). Mean +- std",
+        "over seeds (sample std). Differences are method - BC per seed: negative is fewer failures than BC (better);",
+        '"below"/"above" and "met"/"not met" only when the 95% t-interval excludes zero, otherwise "not shown". The',
+        "paper's rewards come from the authors' multiwalker fork and are not on our scale.",
         "",
     ]
 
