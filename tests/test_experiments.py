@@ -65,6 +65,11 @@ def dies_once_train(task, demos, seed, hyperparams):
     return toy_train(task, demos, seed, hyperparams)
 
 
+def slow_train(task, demos, seed, hyperparams):
+    time.sleep(2.0)
+    return toy_train(task, demos, seed, hyperparams)
+
+
 def tiny_magail_train(task, demos, seed, hyperparams):
     return train_magail(task, demos, seed, {**hyperparams, "n_timesteps": 400, "bc_pretrain_steps": 20})
 
@@ -74,6 +79,7 @@ TOY = {
     "boom": Method("boom", "Boom", "gail", train=boom_train, load=toy_load),
     "dies": Method("dies", "Dies once", "gail", train=dies_once_train, load=toy_load),
     "centralized": Method("centralized", "Centralized MAGAIL", "magail", "centralized", train=tiny_magail_train),
+    "slow": Method("slow", "Slow", "gail", train=slow_train, load=toy_load),
 }
 
 
@@ -362,6 +368,94 @@ def _timing(result: dict) -> dict:
     return {
         k: v for k, v in result.items() if k in ("train_seconds", "bc_seconds", "learn_seconds", "steps_per_second")
     }
+
+
+# ---------------------------------------------------------------------------------------------------------
+# MAGAIL cells that differ only in their discriminator run one BC
+def test_magail_cells_of_one_seed_share_the_first_ones_bc():
+    cells = build_grid(["coop-nav", "keep-away"], [100], list(METHODS), [0, 1], ["analytic"])
+    trains = {c.key: c for c in cells if c.kind == "train"}
+    for c in trains.values():
+        donor = f"train/{c.task}/{c.expert}/100-demos/centralized/seed-{c.seed}"
+        assert c.bc_from == (donor if c.method in ("decentralized", "zero-sum") else None), c.key
+        assert c.bc_from is None or c.bc_from in trains
+    # not part of the configuration: the results are the same either way (next test)
+    c = next(c for c in trains.values() if c.bc_from)
+    assert Cell(c.kind, c.task, c.expert, c.seed, c.demos, c.method, c.config).config_hash() == c.config_hash()
+    # a grid without the donor method clones its own
+    alone = build_grid(["coop-nav"], [100], ["decentralized"], [0], ["analytic"])
+    assert [c.bc_from for c in alone if c.kind == "train"] == [None]
+    # other BC-relevant keywords: no sharing
+    from sb3_magail.experiments.grid import share_bc
+
+    base = {"hyperparams": {"bc_pretrain_steps": 100, "discriminator": "centralized"}}
+    other = {"hyperparams": {"bc_pretrain_steps": 200, "discriminator": "decentralized"}}
+    same = {"hyperparams": {"bc_pretrain_steps": 100, "discriminator": "decentralized", "reward": "gail"}}
+    methods = {n: METHODS[n] for n in ("centralized", "decentralized")}
+    assert share_bc(methods, {"centralized": base, "decentralized": other}) == {}
+    assert share_bc(methods, {"centralized": base, "decentralized": same}) == {"decentralized": "centralized"}
+    no_bc = {"hyperparams": {"bc_pretrain_steps": 0, "discriminator": "decentralized"}}
+    assert share_bc(methods, {"centralized": {"hyperparams": {**no_bc["hyperparams"]}}, "decentralized": no_bc}) == {}
+
+
+def test_a_reused_bc_gives_the_same_result_bit_for_bit():
+    """The decentralized cell started from the centralized cell's BC actors ends exactly where its own BC leads;
+    actors that do not fit are refused with the reason, and the cell clones its own."""
+    from sb3_magail.experiments.cells import execute
+    from sb3_magail.experiments.grid import method_hyperparams
+    from sb3_magail.experiments.store import BC_ACTORS, bc_input_key
+
+    def cell(method, bc_from=None):
+        hp = {**method_hyperparams(METHODS[method], "coop-comm", quick=True), "n_timesteps": 400}
+        hp["bc_pretrain_steps"] = 30
+        config = {"eval_episodes": 4, "eval_backend": "batched", "quick": True, "hyperparams": hp}
+        return Cell("train", "coop-comm", "analytic", 0, 100, method, config, bc_from=bc_from)
+
+    donor = cell("centralized")
+    donor_record, artifacts = execute(donor)
+    assert donor_record["status"] == "done", donor_record.get("traceback")
+    assert set(artifacts) == {BC_ACTORS}
+    shared = cell("decentralized", bc_from=donor.key)
+    reused, reused_artifacts = execute(shared, {bc_input_key(donor.key): artifacts[BC_ACTORS]})
+    own, own_artifacts = execute(shared)  # no input: its own BC
+    assert reused["status"] == own["status"] == "done", (reused.get("traceback"), own.get("traceback"))
+    assert reused["result"]["bc_reused_from"] == donor.key and "bc_reused_from" not in own["result"]
+    assert own_artifacts[BC_ACTORS] == artifacts[BC_ACTORS] and BC_ACTORS not in reused_artifacts
+    strip = {"bc_reused_from", *_timing(own["result"])}
+    assert {k: v for k, v in reused["result"].items() if k not in strip} == {
+        k: v for k, v in own["result"].items() if k not in strip
+    }
+    # a file that is not the model's actors: refused, said why, and BC runs
+    for bad, reason in ((b"not an npz", "readable .npz"), (_npz(w=np.zeros(3, np.float32)), "hold")):
+        broken, _ = execute(shared, {bc_input_key(donor.key): bad})
+        assert broken["status"] == "done" and reason in broken["result"]["bc_reuse_error"]
+        assert broken["result"]["score"] == own["result"]["score"]
+
+
+def _npz(**arrays) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def test_a_cell_that_reuses_a_bc_waits_for_it_and_runs_when_it_failed(tmp_path):
+    store = ResultsDir(tmp_path)
+    config = {"eval_episodes": 2, "eval_backend": "batched"}
+
+    def train(method, bc_from=None, seed=0):
+        return Cell("train", "coop-comm", "analytic", seed, 100, method, config, bc_from=bc_from)
+
+    slow, failing = train("slow"), train("boom", seed=1)
+    waits, runs_anyway = train("bc", slow.key), train("bc", failing.key, seed=1)
+    # two workers: without the soft dependency, `waits` would start at once beside `slow`
+    summary = run_cells([slow, waits, failing, runs_anyway], store, LocalBackend(store, 2, TOY), progress=False)
+    assert summary == {"done": 3, "failed": 1, "skipped": 0}
+    recs = records(tmp_path)
+    started = {k: time.mktime(time.strptime(r["started"], "%Y-%m-%d %H:%M:%S UTC")) for k, r in recs.items()}
+    assert started[waits.key] >= started[slow.key] + 2
+    assert recs[runs_anyway.key]["status"] == "done" and recs[failing.key]["status"] == "failed"
 
 
 # ---------------------------------------------------------------------------------------------------------

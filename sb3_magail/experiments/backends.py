@@ -1,7 +1,8 @@
 """Where cells run: a local process pool or a Ray cluster, behind one scheduler.
 
 The scheduler (:func:`run_cells`) hands each unfinished cell whose dependencies are done to a backend,
-``jobs`` at a time, and stores what comes back. Both backends run :func:`~sb3_magail.experiments.cells.execute`
+``jobs`` at a time, and stores what comes back. A cell that reuses another's BC (``Cell.bc_from``) waits until
+that one has ended, done or failed. Both backends run :func:`~sb3_magail.experiments.cells.execute`
 and return the same record, so a grid may be run partly on one and partly on the other.
 
 - ``local``: a pool of ``jobs`` spawned processes, one cell at a time each; a worker that dies (killed, out of
@@ -323,6 +324,8 @@ def run_cells(
             for cell in list(pending):
                 if backend.free() <= 0:
                     break
+                if cell.bc_from is not None and cell.bc_from in waiting:
+                    continue  # a soft dependency: run after the cell whose BC it reuses, whatever that one's fate
                 dep_status = [store.status(d) for d in cell.deps]
                 if all(s == "done" for s in dep_status):
                     pending.remove(cell)

@@ -7,6 +7,7 @@ torch runs on one thread, so the same cell gives the same numbers in a local wor
 
 from __future__ import annotations
 
+import io
 import os
 import platform
 import socket
@@ -53,7 +54,7 @@ def execute(cell: Cell, inputs: dict[str, bytes] | None = None, registry: dict[s
         if cell.kind == "reference":
             result = run_reference(cell)
         elif cell.kind == "train":
-            result, artifacts = run_train(cell, registry[cell.method])
+            result, artifacts = run_train(cell, registry[cell.method], inputs)
         elif cell.kind == "crossplay":
             result = run_crossplay(cell, inputs or {}, registry)
         else:
@@ -133,11 +134,74 @@ def run_reference(cell: Cell) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------------------------------
 # training
-def train_magail(task: str, demos, seed: int, hyperparams: dict[str, Any], learn: bool = True):
+def _bc_parameters(model: Any) -> dict[str, Any]:
+    """What behaviour cloning changes in a MAGAIL model: every policy group's actor, action head and log-std."""
+    params = {}
+    for g, nets in enumerate(model.policy.group_nets):
+        for part in ("actor", "action_head"):
+            for name, param in getattr(nets, part).named_parameters():
+                params[f"group{g}/{part}/{name}"] = param
+        if nets.log_std is not None:
+            params[f"group{g}/log_std"] = nets.log_std
+    return params
+
+
+#: the entry of a BC-actors file that holds BC's final negative log-likelihood per actor (not a parameter)
+_BC_NLL = "bc_nll"
+
+
+def bc_actors_bytes(model: Any, nll: Any = None) -> bytes:
+    """A MAGAIL model's behaviour-cloned actors (and BC's final loss per actor, ``nll``) as an ``.npz`` without
+    pickles, for the cells that share its BC."""
+    arrays = {k: p.detach().cpu().numpy() for k, p in _bc_parameters(model).items()}
+    if nll is not None:
+        arrays[_BC_NLL] = np.atleast_1d(np.asarray(nll, dtype=np.float64))
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def load_bc_actors(model: Any, data: bytes) -> list[float] | None:
+    """Put actors saved by :func:`bc_actors_bytes` into ``model`` (exact copies) and mark its BC done; returns the
+    BC loss saved with them.
+
+    :raises ValueError: when the file is not such an ``.npz`` or its arrays do not match the model's actors
+    """
+    import torch as th
+
+    params = _bc_parameters(model)
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+        nll = arrays.pop(_BC_NLL, None)
+    except Exception as exc:  # zipfile.BadZipFile, ValueError (pickled arrays), OSError
+        reason = f"{type(exc).__name__}: {exc}"
+        raise ValueError(f"the BC actors are not a readable .npz without pickles ({reason})") from None
+    if set(arrays) != set(params):
+        raise ValueError(f"the BC actors hold {sorted(arrays)}, the model's actors are {sorted(params)}")
+    for key, param in params.items():
+        if tuple(arrays[key].shape) != tuple(param.shape) or arrays[key].dtype != np.dtype(str(param.dtype)[6:]):
+            raise ValueError(
+                f"BC actor {key}: saved {arrays[key].dtype} {arrays[key].shape}, the model has {param.dtype} "
+                f"{tuple(param.shape)}"
+            )
+    with th.no_grad():
+        for key, param in params.items():
+            param.copy_(th.as_tensor(arrays[key]))
+    model.policy.set_training_mode(True)  # what pretrain_bc leaves (the MLPs have no mode-dependent layers)
+    model.bc_done = True
+    return None if nll is None else [float(x) for x in nll]
+
+
+def train_magail(
+    task: str, demos, seed: int, hyperparams: dict[str, Any], learn: bool = True, bc_actors: bytes | None = None
+):
     """MAGAIL with a zoo entry's keywords on its own games; returns ``(model, info)`` (env steps, times and BC's
     final negative log-likelihood per actor).
 
     :param learn: ``False``: BC alone (``pretrain_bc()``, no adversarial stage; the multiwalker experiment's BC)
+    :param bc_actors: actors another cell cloned with the same BC (:func:`bc_actors_bytes`; ``Cell.bc_from``): they
+        replace this run's BC. When they do not fit, the run clones its own and ``info["bc_reuse_error"]`` says why.
     """
     from sb3_magail import MAGAIL
     from sb3_magail.envs import get_task, make_vec_env
@@ -152,10 +216,20 @@ def train_magail(task: str, demos, seed: int, hyperparams: dict[str, Any], learn
         **env.get("env_kwargs", {}),
     )
     model = MAGAIL(env.get("policy", "MlpPolicy"), venv, demonstrations=demos, seed=seed, **hp)
+    info: dict[str, Any] = {}
+    nll = None
     start = time.perf_counter()
-    nll = model.pretrain_bc()
-    info: dict[str, Any] = {"bc_seconds": time.perf_counter() - start}
-    if nll is not None:
+    if bc_actors is not None and model.bc_pretrain_steps > 0:
+        try:
+            nll = load_bc_actors(model, bc_actors)
+            info["bc_reused"] = True
+        except ValueError as exc:
+            info["bc_reuse_error"] = str(exc)
+    if not model.bc_done and model.bc_pretrain_steps > 0:
+        nll = model.pretrain_bc()
+        info["bc_actors"] = bc_actors_bytes(model, nll)
+    info["bc_seconds"] = time.perf_counter() - start
+    if model.bc_done and nll is not None:
         info["bc_nll"] = [float(x) for x in np.atleast_1d(nll)]
     if learn:
         start = time.perf_counter()
@@ -182,28 +256,44 @@ def train_baseline(kind: str, task: str, demos, seed: int, hyperparams: dict[str
     return model, info
 
 
-def _train(method: Method, task: str, demos, seed: int, hyperparams: dict[str, Any], trainer: str | None = None):
+def _train(
+    method: Method,
+    task: str,
+    demos,
+    seed: int,
+    hyperparams: dict[str, Any],
+    trainer: str | None = None,
+    bc_actors: bytes | None = None,
+):
     if method.train is not None:
         return method.train(task, demos, seed, hyperparams)
     if trainer == "magail-bc":  # the multiwalker experiment's BC: MAGAIL's own pretraining, no learn()
-        return train_magail(task, demos, seed, hyperparams, learn=False)
+        return train_magail(task, demos, seed, hyperparams, learn=False, bc_actors=bc_actors)
     if trainer is not None:
         raise ValueError(f"unknown trainer {trainer!r} in the cell's configuration")
     if method.kind == "magail":
-        return train_magail(task, demos, seed, hyperparams)
+        return train_magail(task, demos, seed, hyperparams, bc_actors=bc_actors)
     return train_baseline(method.kind, task, demos, seed, hyperparams)
 
 
-def run_train(cell: Cell, method: Method) -> tuple[dict[str, Any], dict[str, bytes]]:
-    """Train, evaluate on the evaluation seed, measure reward recovery (MAGAIL), keep the model if asked."""
+def run_train(
+    cell: Cell, method: Method, inputs: dict[str, bytes] | None = None
+) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """Train, evaluate on the evaluation seed, measure reward recovery (MAGAIL), keep the model if asked.
+
+    :param inputs: may hold the BC actors of ``cell.bc_from`` (under :func:`~sb3_magail.experiments.store.bc_input_key`)
+    """
     import torch as th
+
+    from sb3_magail.experiments.store import BC_ACTORS, bc_input_key
 
     th.manual_seed(cell.seed)
     np.random.seed(cell.seed)  # noqa: NPY002  (code that draws from numpy's global generator)
     demos = demonstrations(str(cell.config.get("demo_set", cell.task)), cell.expert, int(cell.demos))
+    bc_actors = None if cell.bc_from is None else (inputs or {}).get(bc_input_key(cell.bc_from))
     start = time.perf_counter()
     hyperparams = dict(cell.config.get("hyperparams", {}))
-    model, info = _train(method, cell.task, demos, cell.seed, hyperparams, cell.config.get("trainer"))
+    model, info = _train(method, cell.task, demos, cell.seed, hyperparams, cell.config.get("trainer"), bc_actors)
     train_seconds = time.perf_counter() - start
     env_steps = int(info.get("env_steps", 0))
     result = {"score": _evaluate(model, cell), "train_seconds": round(train_seconds, 2), "env_steps": env_steps}
@@ -212,6 +302,10 @@ def run_train(cell: Cell, method: Method) -> tuple[dict[str, Any], dict[str, byt
             result[name] = round(float(info[name]), 2)
     if "bc_nll" in info:
         result["bc_nll"] = info["bc_nll"]
+    if info.get("bc_reused"):
+        result["bc_reused_from"] = cell.bc_from
+    if "bc_reuse_error" in info:
+        result["bc_reuse_error"] = info["bc_reuse_error"]
     learn_seconds = result.get("learn_seconds", train_seconds)
     if env_steps and learn_seconds > 0:
         result["steps_per_second"] = round(env_steps / learn_seconds, 1)
@@ -231,6 +325,8 @@ def run_train(cell: Cell, method: Method) -> tuple[dict[str, Any], dict[str, byt
     artifacts = {}
     if cell.config.get("save_model"):
         artifacts["model.zip"] = model_bytes(model)
+    if "bc_actors" in info:
+        artifacts[BC_ACTORS] = info["bc_actors"]
     return result, artifacts
 
 

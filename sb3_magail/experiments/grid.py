@@ -130,6 +130,10 @@ class Cell:
     :param method: method name (``None`` for references)
     :param config: everything else the result depends on (hyperparameters, budgets, episodes)
     :param deps: keys of the cells whose outputs this one needs (cross-play: the two trained models)
+    :param bc_from: key of a MAGAIL cell whose behaviour-cloned actors this MAGAIL cell starts from instead of
+        running the same BC again (:func:`share_bc`). A soft dependency: the cell waits while that one is pending
+        or running, and runs its own BC when that one failed or left no actors. Either way its result is the
+        same, bit for bit (tests/test_experiments.py), so it is not part of the configuration.
     """
 
     kind: str
@@ -140,6 +144,7 @@ class Cell:
     method: str | None = None
     config: Mapping[str, Any] = field(default_factory=dict, compare=False)
     deps: tuple[str, ...] = ()
+    bc_from: str | None = None
 
     @property
     def key(self) -> str:
@@ -441,14 +446,8 @@ def build_grid(
             for seed in seeds:
                 refs.append(Cell("reference", task, expert, int(seed), config=eval_config))
             for n in counts[task]:
-                if control:
-                    # seed-major, as below
-                    for seed in seeds:
-                        for name, config in control_train.items():
-                            trains.append(Cell("train", task, expert, int(seed), int(n), name, config))
-                    continue
-                configs = {}
-                for name in methods:
+                configs = dict(control_train)
+                for name in [] if control else methods:
                     method = registry[name]
                     if method.competitive_only and not competitive:
                         continue
@@ -458,10 +457,13 @@ def build_grid(
                         "recovery_episodes": recovery if method.is_magail else 0,
                         "save_model": competitive,
                     }
+                donors = share_bc({name: registry[name] for name in configs}, configs)
                 # seed-major: an interrupted grid has whole seeds (every method) for the paired statistics
                 for seed in seeds:
                     for name, config in configs.items():
-                        trains.append(Cell("train", task, expert, int(seed), int(n), name, config))
+                        donor = donors.get(name)
+                        bc_from = None if donor is None else Cell("train", task, expert, int(seed), int(n), donor).key
+                        trains.append(Cell("train", task, expert, int(seed), int(n), name, config, bc_from=bc_from))
                 if not competitive or n not in plays_at or "bc" not in methods:
                     continue
                 for name in methods:
@@ -471,6 +473,39 @@ def build_grid(
                         )
                         plays.append(Cell("crossplay", task, expert, int(seed), int(n), name, particle_eval, deps))
     return refs + trains + plays
+
+
+#: MAGAIL keywords that do not touch behaviour cloning: cells that differ only in these clone the same actors
+BC_NEUTRAL_KEYS = ("discriminator", "reward")
+
+
+def share_bc(methods: Mapping[str, Method], configs: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:
+    """Which MAGAIL methods of one (task, expert, demonstrations, seed) can start from another's BC: ``{method:
+    donor}``, the donor being the first MAGAIL method with the same configuration up to :data:`BC_NEUTRAL_KEYS`.
+
+    MAGAIL builds its actors before its discriminator and clones them with a generator of its own
+    (:meth:`~sb3_magail.MAGAIL.pretrain_bc`), so such cells clone the very same actors; the grid runs that BC once.
+    Methods with their own ``train`` are left out (their trainer is not MAGAIL's), and so are runs without BC.
+    """
+
+    def bc_part(config: Mapping[str, Any]) -> str:
+        hp = {k: v for k, v in config.get("hyperparams", {}).items() if k not in BC_NEUTRAL_KEYS}
+        return json.dumps(_plain({**config, "hyperparams": hp}), sort_keys=True)
+
+    donors: dict[str, str] = {}
+    first: dict[str, str] = {}
+    for name, config in configs.items():
+        method = methods[name]
+        if not method.is_magail or method.train is not None:
+            continue
+        if int(config.get("hyperparams", {}).get("bc_pretrain_steps", 1)) <= 0:
+            continue
+        part = bc_part(config)
+        if part in first:
+            donors[name] = first[part]
+        else:
+            first[part] = name
+    return donors
 
 
 def quick_grid(registry: Mapping[str, Method] | None = None, methods: Sequence[str] | None = None) -> list[Cell]:

@@ -5,6 +5,9 @@ Layout of ``DIR``::
     cells/<kind>/<task>/<expert>/[<n>-demos/<method>/]seed-<s>.json    one record per cell
     models/<cell key>.zip                                              trained models of competitive tasks
                                                                        (for cross-play; git-ignored)
+    models/<cell key>.bc-actors.npz                                    a MAGAIL cell's actors right after BC,
+                                                                       for the cells that share its BC
+                                                                       (``Cell.bc_from``; git-ignored)
     sessions.jsonl                                                     one line per run of the command
     report.md, figure2.png                                             regenerated after every run
 
@@ -21,6 +24,16 @@ from pathlib import Path
 from typing import Any
 
 from sb3_magail.experiments.grid import Cell
+
+#: the BC-actors artifact of a MAGAIL cell (``Cell.bc_from``)
+BC_ACTORS = "bc-actors.npz"
+#: the files a cell may store next to its record
+ARTIFACTS = ("model.zip", BC_ACTORS)
+
+
+def bc_input_key(key: str) -> str:
+    """The key under which a cell's inputs hold the BC actors of cell ``key``."""
+    return f"{key}#{BC_ACTORS}"
 
 
 class ConfigMismatchError(ValueError):
@@ -56,6 +69,11 @@ class ResultsDir:
     def model_path(self, key: str) -> Path:
         return self.root / "models" / f"{key}.zip"
 
+    def artifact_path(self, key: str, name: str) -> Path:
+        if name not in ARTIFACTS:
+            raise ValueError(f"unknown artifact {name!r}; expected one of {ARTIFACTS}")
+        return self.model_path(key) if name == "model.zip" else self.root / "models" / f"{key}.{name}"
+
     # -- reading --------------------------------------------------------------------------------------
     def record(self, key: str) -> dict[str, Any] | None:
         path = self.record_path(key)
@@ -88,6 +106,10 @@ class ResultsDir:
             path = self.model_path(key)
             if path.exists():
                 out[key] = path.read_bytes()
+        if cell.bc_from is not None:
+            path = self.artifact_path(cell.bc_from, BC_ACTORS)
+            if path.exists():
+                out[bc_input_key(cell.bc_from)] = path.read_bytes()
         return out
 
     def check(self, cells: Iterable[Cell]) -> None:
@@ -118,9 +140,7 @@ class ResultsDir:
         """Store a cell's record (and its model first, if any)."""
         key = record["key"]
         for name, data in (artifacts or {}).items():
-            if name != "model.zip":
-                raise ValueError(f"unknown artifact {name!r}")
-            atomic_write(self.model_path(key), data)
+            atomic_write(self.artifact_path(key, name), data)
             ignore = self.root / "models" / ".gitignore"
             if not ignore.exists():  # models (~1 MB each) stay out of version control; the records go in
                 ignore.write_text("*\n")
