@@ -38,7 +38,11 @@ def test_verdict_needs_the_whole_interval():
     assert verdict(paired_difference([0.986, 0.987, 0.985], [0.997] * 3), margin=0.02, passed="met") == "met"
     assert verdict(paired_difference([0.967, 0.966, 0.968], [0.997] * 3), margin=0.02, passed="met") == "below"
     exact = paired_difference([0.9, 0.9], [0.9, 0.9])  # zero difference, zero spread: not shown above 0
-    assert (exact.low, exact.high) == (0.0, 0.0) and verdict(exact) == "not shown"
+    assert (exact.low, exact.high) == (-math.inf, math.inf) and verdict(exact) == "not shown"
+    # the same nonzero difference on every seed (a zero-width t-interval) is not evidence either
+    same = paired_difference([0.80, 0.75], [0.85, 0.80])
+    assert same.std == 0.0 and verdict(same) == "not shown" and "the same value on all 2 seeds" in str(same)
+    assert verdict(paired_difference([0.80, 0.75, 0.70], [0.85, 0.81, 0.75])) == "below"  # some spread: shown
 
 
 def test_one_seed_has_no_interval_and_never_passes():

@@ -10,7 +10,10 @@ the interval excludes the shortfall::
     verdict(paired_difference(scores, 0.98), passed="met")      # a target: every plausible mean is >= 0.98
     verdict(paired_difference(final, bc_start), margin=0.02, passed="met")  # "within 0.02 of BC or above"
 
-With one seed there is no interval (infinite half-width) and the verdict is never "met"/"above".
+With one seed there is no interval (infinite half-width) and the verdict is never "met"/"above". Neither is there
+one when every seed gives the same difference (zero spread, e.g. a failure rate over the same episodes moving by
+the same count): the sample then says nothing about the seed-to-seed variance, and a zero-width t-interval would
+call any nonzero difference shown.
 """
 
 from __future__ import annotations
@@ -28,8 +31,8 @@ class Interval:
     """Mean of per-seed differences with its two-sided confidence interval.
 
     :param mean: mean difference
-    :param low: lower end of the interval (``-inf`` with fewer than 2 seeds)
-    :param high: upper end (``inf`` with fewer than 2 seeds)
+    :param low: lower end of the interval (``-inf`` with fewer than 2 seeds or no spread)
+    :param high: upper end (``inf`` with fewer than 2 seeds or no spread)
     :param n: number of seeds (pairs)
     :param std: sample standard deviation of the differences (``ddof=1``; NaN with one seed)
     :param confidence: the interval's confidence level
@@ -49,6 +52,8 @@ class Interval:
     def __str__(self) -> str:
         level = f"{100 * self.confidence:g}%"
         if not math.isfinite(self.half_width):
+            if self.n >= 2:
+                return f"{self.mean:+.3f} (no {level} interval: the same value on all {self.n} seeds)"
             return f"{self.mean:+.3f} ({level} interval needs >= 2 seeds; n={self.n})"
         return f"{self.mean:+.3f} [{self.low:+.3f}, {self.high:+.3f}] ({level}, n={self.n})"
 
@@ -67,6 +72,9 @@ def mean_interval(values: Sequence[float] | np.ndarray, confidence: float = 0.95
     if n < 2:
         return Interval(mean, -math.inf, math.inf, n, math.nan, confidence)
     std = float(x.std(ddof=1))
+    if std <= 1e-12 * max(1.0, float(np.abs(x).max())):
+        # no spread beyond rounding: no estimate of the variance, so no interval (module docstring)
+        return Interval(mean, -math.inf, math.inf, n, 0.0, confidence)
     half = float(_stats.t.ppf(0.5 + confidence / 2.0, n - 1)) * std / math.sqrt(n)
     return Interval(mean, mean - half, mean + half, n, std, confidence)
 
