@@ -17,3 +17,19 @@ def record_discriminator_actions(model, monkeypatch) -> list:
 
     monkeypatch.setattr(model.discriminator, "loss", spy)
     return seen
+
+
+def write_done_record(store, cell, result: dict, wall_seconds: float = 10.0, env_steps: int = 100) -> None:
+    """Store a finished record of ``cell`` with ``result`` in a results directory (report fixtures)."""
+    store.write(
+        {
+            "key": cell.key,
+            "config": cell.full_config(),
+            "config_hash": cell.config_hash(),
+            "status": "done",
+            "result": result,
+            "wall_seconds": wall_seconds,
+            "env_steps": env_steps,
+            "commit": "abc1234",
+        }
+    )

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import write_done_record
 from scipy import stats
 
 from sb3_magail.experiments import build_grid, reproduce, write_report
@@ -460,19 +461,6 @@ def test_a_cell_that_reuses_a_bc_waits_for_it_and_runs_when_it_failed(tmp_path):
 
 # ---------------------------------------------------------------------------------------------------------
 # the report, from a fixture results directory with known numbers
-def _write(store: ResultsDir, cell: Cell, result: dict) -> None:
-    store.write(
-        {
-            "key": cell.key,
-            "config": cell.full_config(),
-            "config_hash": cell.config_hash(),
-            "status": "done",
-            "result": result,
-            "wall_seconds": 10.0,
-            "env_steps": 100,
-            "commit": "abc1234",
-        }
-    )
 
 
 def fixture_dir(root: Path, magail_gain: dict[int, float]) -> ResultsDir:
@@ -485,25 +473,25 @@ def fixture_dir(root: Path, magail_gain: dict[int, float]) -> ResultsDir:
             "expert": {"team_mean": -10.0 - seed, "per_agent": {}},
             "random": {"team_mean": -110.0 - seed, "per_agent": {}},
         }
-        _write(store, Cell("reference", "coop-nav", "analytic", seed), ref)
+        write_done_record(store, Cell("reference", "coop-nav", "analytic", seed), ref)
         for demos in (100, 200):
             bc_norm = 0.6 + 0.02 * seed
             for method, norm in (("bc", bc_norm), ("centralized", bc_norm + magail_gain[demos] + rng.normal(0, 0.01))):
                 score = -110.0 - seed + 100.0 * norm
-                _write(
+                write_done_record(
                     store, Cell("train", "coop-nav", "analytic", seed, demos, method), {"score": {"team_mean": score}}
                 )
         ka = {
             "expert": {"team_mean": 0.0, "per_agent": {"adversary_0": 1.0, "agent_0": -5.0}},
             "random": {"team_mean": 0.0, "per_agent": {"adversary_0": 3.0, "agent_0": -60.0}},
         }
-        _write(store, Cell("reference", "keep-away", "mack", seed), ka)
+        write_done_record(store, Cell("reference", "keep-away", "mack", seed), ka)
         for method, (a, b) in (("bc", (-9.0, -9.0)), ("decentralized", (-10.0 - seed * 0.1, -7.0 + seed * 0.1))):
             play = {
                 "bc_agent_vs_method_adversary": {"agent_return": a},
                 "method_agent_vs_bc_adversary": {"agent_return": b},
             }
-            _write(store, Cell("crossplay", "keep-away", "mack", seed, 200, method), play)
+            write_done_record(store, Cell("crossplay", "keep-away", "mack", seed, 200, method), play)
     return store
 
 

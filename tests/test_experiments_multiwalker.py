@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import write_done_record
 from scipy import stats
 
 pytest.importorskip("Box2D")
@@ -141,19 +142,6 @@ def build_config(method: str) -> dict:
 
 # ---------------------------------------------------------------------------------------------------------
 # the table, from a fixture results directory with known numbers
-def _write(store: ResultsDir, cell: Cell, result: dict) -> None:
-    store.write(
-        {
-            "key": cell.key,
-            "config": cell.full_config(),
-            "config_hash": cell.config_hash(),
-            "status": "done",
-            "result": result,
-            "wall_seconds": 30.0,
-            "env_steps": 1000,
-            "commit": "abc1234",
-        }
-    )
 
 
 def _score(failure: float, team: float) -> dict:
@@ -175,18 +163,24 @@ def multiwalker_fixture(root: Path, with_particle: bool = False) -> ResultsDir:
             "random": _score(1.0, -105.0),
             "expert_on_demo_task": {"task": "multiwalker-easy", **_score(0.06, 41.8)},
         }
-        _write(store, Cell("reference", TASK, "ppo", seed, config=config), ref)
+        write_done_record(store, Cell("reference", TASK, "ppo", seed, config=config), ref)
         for method, fails in (("bc", BC_FAIL), ("centralized", CENTRAL_FAIL), ("decentralized", DECENTRAL_FAIL)):
             team = -80.0 + 100 * (0.9 - fails[seed])
-            _write(store, Cell("train", TASK, "ppo", seed, 10, method, config), {"score": _score(fails[seed], team)})
-        _write(store, Cell("train", TASK, "ppo", seed, 10, "gail", config), {"score": _score(GAIL_FAIL[seed], -90.0)})
+            write_done_record(
+                store, Cell("train", TASK, "ppo", seed, 10, method, config), {"score": _score(fails[seed], team)}
+            )
+        write_done_record(
+            store, Cell("train", TASK, "ppo", seed, 10, "gail", config), {"score": _score(GAIL_FAIL[seed], -90.0)}
+        )
         if with_particle:
             particle = {
                 "expert": {"team_mean": -10.0, "per_agent": {}},
                 "random": {"team_mean": -110.0, "per_agent": {}},
             }
-            _write(store, Cell("reference", "coop-nav", "analytic", seed), particle)
-            _write(store, Cell("train", "coop-nav", "analytic", seed, 100, "bc"), {"score": {"team_mean": -40.0}})
+            write_done_record(store, Cell("reference", "coop-nav", "analytic", seed), particle)
+            write_done_record(
+                store, Cell("train", "coop-nav", "analytic", seed, 100, "bc"), {"score": {"team_mean": -40.0}}
+            )
     return store
 
 
