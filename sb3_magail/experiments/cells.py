@@ -135,15 +135,13 @@ def run_reference(cell: Cell) -> dict[str, Any]:
 # ---------------------------------------------------------------------------------------------------------
 # training
 def _bc_parameters(model: Any) -> dict[str, Any]:
-    """What behaviour cloning changes in a MAGAIL model: every policy group's actor, action head and log-std."""
-    params = {}
-    for g, nets in enumerate(model.policy.group_nets):
-        for part in ("actor", "action_head"):
-            for name, param in getattr(nets, part).named_parameters():
-                params[f"group{g}/{part}/{name}"] = param
-        if nets.log_std is not None:
-            params[f"group{g}/log_std"] = nets.log_std
-    return params
+    """What behaviour cloning changes in a MAGAIL model (its ``_actor_parameters`` of every policy group), by
+    ``group<g>/<index>``."""
+    return {
+        f"group{g}/{i}": param
+        for g, nets in enumerate(model.policy.group_nets)
+        for i, param in enumerate(model._actor_parameters(nets))
+    }
 
 
 #: the entry of a BC-actors file that holds BC's final negative log-likelihood per actor (not a parameter)

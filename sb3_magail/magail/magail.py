@@ -448,10 +448,7 @@ class MAGAIL(MACK):
         losses = []
         self.policy.set_training_mode(True)
         for g, nets in enumerate(self.policy.group_nets):
-            params = [*nets.actor.parameters(), *nets.action_head.parameters()]
-            if nets.log_std is not None:
-                params.append(nets.log_std)
-            opt = th.optim.Adam(params, lr=lr)
+            opt = th.optim.Adam(self._actor_parameters(nets), lr=lr)
             loss = th.zeros(())
             for step in range(n_steps):
                 if self.bc_lr_decay == "linear":
@@ -637,6 +634,7 @@ class MAGAIL(MACK):
         buf.compute_returns_and_advantage(last_values=last_values, dones=dones)
 
     def _actor_parameters(self, nets) -> list[th.nn.Parameter]:
+        """What behaviour cloning trains and the KL bound steps back: a group's actor, action head and log-std."""
         params = [*nets.actor.parameters(), *nets.action_head.parameters()]
         return params if nets.log_std is None else [*params, nets.log_std]
 
