@@ -55,6 +55,7 @@ from sb3_magail.data import collect_demonstrations, load_demonstrations, save_de
 from sb3_magail.data.io import bundled_path  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate  # noqa: E402
+from sb3_magail.experiments.paper import MULTIWALKER as MULTIWALKER_PAPER  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,8 +64,8 @@ DEFAULT_OUT = ROOT / "docs" / "multiwalker.json"
 ASSETS = ROOT / "docs" / "multiwalker"
 EASY, HARD = "multiwalker-easy", "multiwalker-hard"
 METHODS = ("BC", "centralized MAGAIL", "decentralized MAGAIL")
-#: the paper's figures with 10 demonstrations (failure rate, reward)
-PAPER = {"BC": (0.398, 1.26), "centralized MAGAIL": (0.262, 26.57)}
+#: the paper's figures with 10 demonstrations (failure rate, reward), as the reproduction grid has them
+PAPER = {"BC": MULTIWALKER_PAPER["bc"], "centralized MAGAIL": MULTIWALKER_PAPER["centralized"]}
 EVAL_SEED = 10_000
 #: what the rendered document says about the conditions of the recorded run (kept with the generator)
 NOTES = [
