@@ -112,8 +112,10 @@ def test_grid_shape():
     kinds = {k: [c for c in cells if c.kind == k] for k in ("reference", "train", "crossplay")}
     # references: (coop-nav analytic, keep-away mack) x 2 seeds; zero-sum only on the competitive task
     assert len(kinds["reference"]) == 4
-    assert len(kinds["train"]) == 2 * 2 * 4 + 2 * 2 * 5
+    # MAGAIL's BC start (magail-bc) only on the cooperative task, zero-sum only on the competitive one
+    assert len(kinds["train"]) == 2 * 2 * 5 + 2 * 2 * 5
     assert not [c for c in kinds["train"] if c.task == "coop-nav" and c.method == "zero-sum"]
+    assert not [c for c in kinds["train"] if c.task == "keep-away" and c.method == "magail-bc"]
     # cross-play at 200 demonstrations only, each cell needing the BC model and its own method's model
     assert {c.demos for c in kinds["crossplay"]} == {200} and len(kinds["crossplay"]) == 5 * 2
     play = next(c for c in kinds["crossplay"] if c.method == "gail" and c.seed == 1)
@@ -378,7 +380,7 @@ def test_magail_cells_of_one_seed_share_the_first_ones_bc():
     trains = {c.key: c for c in cells if c.kind == "train"}
     for c in trains.values():
         donor = f"train/{c.task}/{c.expert}/100-demos/centralized/seed-{c.seed}"
-        assert c.bc_from == (donor if c.method in ("decentralized", "zero-sum") else None), c.key
+        assert c.bc_from == (donor if c.method in ("decentralized", "zero-sum", "magail-bc") else None), c.key
         assert c.bc_from is None or c.bc_from in trains
     # not part of the configuration: the results are the same either way (next test)
     c = next(c for c in trains.values() if c.bc_from)
@@ -397,6 +399,14 @@ def test_magail_cells_of_one_seed_share_the_first_ones_bc():
     assert share_bc(methods, {"centralized": base, "decentralized": same}) == {"decentralized": "centralized"}
     no_bc = {"hyperparams": {"bc_pretrain_steps": 0, "discriminator": "decentralized"}}
     assert share_bc(methods, {"centralized": {"hyperparams": {**no_bc["hyperparams"]}}, "decentralized": no_bc}) == {}
+    # MAGAIL's BC alone takes the actors of a MAGAIL run with its BC keywords, and never gives its own
+    methods = {n: METHODS[n] for n in ("magail-bc", "centralized")}
+    run = {"recovery_episodes": 20, "hyperparams": {**base["hyperparams"], "n_timesteps": 1000}}
+    alone = {"trainer": "magail-bc", "recovery_episodes": 0, "hyperparams": base["hyperparams"]}
+    assert share_bc(methods, {"magail-bc": alone, "centralized": run}) == {"magail-bc": "centralized"}
+    longer = {**alone, "hyperparams": {**alone["hyperparams"], "bc_pretrain_steps": 200}}
+    assert share_bc(methods, {"magail-bc": longer, "centralized": run}) == {}
+    assert share_bc({"magail-bc": METHODS["magail-bc"]}, {"magail-bc": alone}) == {}
 
 
 def test_a_reused_bc_gives_the_same_result_bit_for_bit():
@@ -431,6 +441,17 @@ def test_a_reused_bc_gives_the_same_result_bit_for_bit():
         broken, _ = execute(shared, {bc_input_key(donor.key): bad})
         assert broken["status"] == "done" and reason in broken["result"]["bc_reuse_error"]
         assert broken["result"]["score"] == own["result"]["score"]
+    # MAGAIL's BC start: the donor's actors evaluated as they are, the same as cloning them again; no learn()
+    hp = {k: v for k, v in donor.config["hyperparams"].items() if k != "n_timesteps"}
+    config = {**donor.config, "hyperparams": hp, "trainer": "magail-bc"}
+    start = Cell("train", "coop-comm", "analytic", 0, 100, "magail-bc", config, bc_from=donor.key)
+    from_donor, _ = execute(start, {bc_input_key(donor.key): artifacts[BC_ACTORS]})
+    cloned, cloned_artifacts = execute(start)
+    assert from_donor["status"] == cloned["status"] == "done", (from_donor.get("traceback"), cloned.get("traceback"))
+    assert from_donor["result"]["bc_reused_from"] == donor.key and cloned_artifacts[BC_ACTORS] == artifacts[BC_ACTORS]
+    assert from_donor["result"]["score"] == cloned["result"]["score"] and from_donor["env_steps"] == 0
+    assert from_donor["result"]["bc_nll"] == cloned["result"]["bc_nll"] == donor_record["result"]["bc_nll"]
+    assert "reward_recovery" not in from_donor["result"]
 
 
 def _npz(**arrays) -> bytes:
@@ -524,14 +545,38 @@ def test_report_from_a_fixture_directory(tmp_path):
     assert write_report(tmp_path).read_text().startswith("# Reproduction")
 
 
+def test_the_paired_table_compares_magail_with_its_own_bc_start_too(tmp_path):
+    """MAGAIL - MAGAIL's BC start (the adversarial stage's gain) beside MAGAIL - BC, with scipy's t-interval."""
+    store = fixture_dir(tmp_path, magail_gain={100: 0.1, 200: 0.0})
+    centralized = Results(store).per_seed(("coop-nav", "analytic", 100, "centralized"))
+    rng = np.random.default_rng(1)
+    for seed, (score, _) in centralized.items():  # the start is 0.05 (normalized) below MAGAIL, +- 0.005
+        start = {"score": {"team_mean": score - 5.0 + rng.normal(0, 0.5)}}
+        write_done_record(store, Cell("train", "coop-nav", "analytic", seed, 100, "magail-bc"), start)
+    text = render(store)
+    results = Results(store)
+    ours = [n for _, n in results.per_seed(("coop-nav", "analytic", 100, "centralized")).values()]
+    start = [n for _, n in results.per_seed(("coop-nav", "analytic", 100, "magail-bc")).values()]
+    diff = np.subtract(ours, start)
+    low, high = stats.t.interval(0.95, len(diff) - 1, loc=diff.mean(), scale=stats.sem(diff))
+    row = next(line for line in text.splitlines() if "| Centralized MAGAIL - MAGAIL's BC start |" in line)
+    assert row.startswith("| coop-nav | analytic | 100 |") and row.rstrip(" |").endswith("above")
+    assert f"{diff.mean():+.3f} [{low:+.3f}, {high:+.3f}]" in row
+    assert not [line for line in text.splitlines() if "| 200 | Centralized MAGAIL - MAGAIL's BC start" in line]
+    assert "| coop-nav | analytic | 200 | Centralized MAGAIL - BC |" in text  # the BC baseline's rows stay
+    table = [line for line in text.splitlines() if line.startswith("| coop-nav | analytic | 100 |")]
+    assert [line.split("|")[4].strip() for line in table][:3] == ["BC", "MAGAIL's BC start", "Centralized MAGAIL"]
+
+
 def test_command_line(tmp_path, capsys):
     from sb3_magail.cli import main
 
     out = tmp_path / "full"
     assert main(["reproduce", "--dry-run", "--out", str(out), "--jobs", "2"]) == 0
     printed = capsys.readouterr().out
-    # the full cooperative grid: 2 tasks x 2 experts x (5 references + 4 demos x 4 methods x 5 seeds)
-    assert "340 cells, 0 already finished" in printed and "expected time" in printed
+    # the full cooperative grid: 2 tasks x 2 experts x (5 references + 4 demos x 5 methods x 5 seeds), the methods
+    # BC, MAGAIL's BC start, GAIL, centralized and decentralized MAGAIL
+    assert "420 cells, 0 already finished" in printed and "expected time" in printed
     assert not out.exists()  # a dry run writes nothing
     assert main(["reproduce", "--report-only", "--out", str(out)]) == 2
     assert "holds no results" in capsys.readouterr().err

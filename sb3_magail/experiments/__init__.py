@@ -34,6 +34,7 @@ from sb3_magail.experiments.grid import (
     DEMOS,
     EXPERTS,
     GRID_ALIASES,
+    MAGAIL_BC,
     METHODS,
     MULTIWALKER,
     QUICK,
@@ -82,7 +83,7 @@ def budgets(cell: Cell) -> tuple[float, float]:
     hp = cell.config.get("hyperparams", {}) if cell.kind == "train" else {}
     if "n_timesteps" in hp:
         return float(hp["n_timesteps"]), float(hp.get("bc_pretrain_steps", 10_000))
-    if cell.config.get("trainer") == "magail-bc":  # MAGAIL's pretraining alone (multiwalker's BC)
+    if cell.config.get("trainer") == MAGAIL_BC:  # MAGAIL's pretraining alone (magail-bc; multiwalker's BC)
         return 0.0, float(hp.get("bc_pretrain_steps", 10_000))
     if "total_timesteps" in hp:
         from sb3_magail.envs import get_task
@@ -101,8 +102,10 @@ def _kind(cell: Cell) -> str:
 
 def estimator(store: ResultsDir):
     """``estimate(cell) -> seconds``: the cell's budgets times the rates measured on the finished cells of the same
-    kind, task and method in ``store`` when there are some, else :data:`DEFAULT_RATES`."""
-    measured: dict[tuple, list[dict[str, float]]] = {}
+    kind, task and method in ``store`` when there are some, else :data:`DEFAULT_RATES`. A cell that starts from
+    another's BC (``Cell.bc_from``) is charged no BC steps, and the BC rate is measured on the cells that ran their
+    own."""
+    measured: dict[tuple, list[dict[str, float | None]]] = {}
     for record in store.records():
         if record.get("status") != "done":
             continue
@@ -114,18 +117,22 @@ def estimator(store: ResultsDir):
         if _kind(cell) == "bc" and "bc_seconds" not in result:  # the baseline BC's learn() is all BC steps
             learn, bc_seconds = 0.0, learn
         overhead = max(0.0, float(record.get("wall_seconds", 0.0)) - learn - bc_seconds)
+        own_bc = bc and not result.get("bc_reused_from")
         measured.setdefault((c["kind"], c["task"], c.get("method")), []).append(
-            {"step": learn / steps if steps else 0.0, "bc": bc_seconds / bc if bc else 0.0, "overhead": overhead}
+            {"step": learn / steps if steps else 0.0, "bc": bc_seconds / bc if own_bc else None, "overhead": overhead}
         )
 
+    def mean(past: list[dict[str, float | None]], name: str, default: float) -> float:
+        values = [p[name] for p in past if p[name] is not None]
+        return sum(values) / len(values) if values else default
+
     def estimate(cell: Cell) -> float:
+        defaults = {**DEFAULT_RATES, **DEFAULT_TASK_RATES.get(cell.task, {})}[_kind(cell)]
         past = measured.get((cell.kind, cell.task, cell.method))
-        rates = (
-            {k: sum(p[k] for p in past) / len(past) for k in ("step", "bc", "overhead")}
-            if past
-            else {**DEFAULT_RATES, **DEFAULT_TASK_RATES.get(cell.task, {})}[_kind(cell)]
-        )
+        rates = {k: mean(past, k, defaults[k]) for k in ("step", "bc", "overhead")} if past else defaults
         steps, bc = budgets(cell)
+        if cell.bc_from is not None:  # it starts from its donor's actors (when the donor left them)
+            bc = 0.0
         return rates["overhead"] + rates["step"] * steps + rates["bc"] * bc
 
     return estimate

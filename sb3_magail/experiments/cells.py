@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, METHODS, RECOVERY_SEED_OFFSET, Cell, Method
+from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, MAGAIL_BC, METHODS, RECOVERY_SEED_OFFSET, Cell, Method
 
 #: environment keys of a zoo entry (the rest are the algorithm's keywords)
 _ENV_KEYS = ("backend", "n_envs", "n_timesteps", "policy", "env_kwargs")
@@ -265,7 +265,7 @@ def _train(
 ):
     if method.train is not None:
         return method.train(task, demos, seed, hyperparams)
-    if trainer == "magail-bc":  # the multiwalker experiment's BC: MAGAIL's own pretraining, no learn()
+    if trainer == MAGAIL_BC:  # MAGAIL's own pretraining, no learn() (magail-bc; multiwalker's bc)
         return train_magail(task, demos, seed, hyperparams, learn=False, bc_actors=bc_actors)
     if trainer is not None:
         raise ValueError(f"unknown trainer {trainer!r} in the cell's configuration")

@@ -88,6 +88,9 @@ class Method:
     :param kind: ``"magail"``, ``"bc"`` or ``"gail"`` (which trainer builds it)
     :param discriminator: MAGAIL's discriminator for ``kind="magail"``
     :param competitive_only: only run on the two-sided (competitive) tasks
+    :param cooperative_only: only run on the cooperative particle tasks
+    :param trainer: ``"magail-bc"``: the cell is MAGAIL's own behaviour cloning (``pretrain_bc()`` with the
+        centralized method's zoo entry, no adversarial stage), recorded as the configuration's ``trainer``
     :param train: ``train(task, demonstrations, seed, hyperparams) -> (model, info)`` (``info["env_steps"]``:
         environment steps of training); ``None`` uses the trainer of ``kind`` in :mod:`sb3_magail.experiments.cells`
     :param load: ``load(path) -> model`` for a model this method saved; ``None`` uses the class of ``kind``
@@ -98,6 +101,8 @@ class Method:
     kind: str
     discriminator: str | None = None
     competitive_only: bool = False
+    cooperative_only: bool = False
+    trainer: str | None = None
     train: Callable[..., Any] | None = field(default=None, compare=False)
     load: Callable[[Any], Any] | None = field(default=None, compare=False)
 
@@ -105,6 +110,9 @@ class Method:
     def is_magail(self) -> bool:
         return self.kind == "magail"
 
+
+#: the trainer of MAGAIL's behaviour cloning alone (:attr:`Method.trainer`, a cell configuration's ``trainer``)
+MAGAIL_BC = "magail-bc"
 
 METHODS: dict[str, Method] = {
     m.name: m
@@ -114,6 +122,9 @@ METHODS: dict[str, Method] = {
         Method("centralized", "Centralized MAGAIL", "magail", "centralized"),
         Method("decentralized", "Decentralized MAGAIL", "magail", "decentralized"),
         Method("zero-sum", "Zero-sum MAGAIL", "magail", "zero-sum", competitive_only=True),
+        # the MAGAIL cells' own start: their actors right after BC (the same actors, bit for bit: share_bc), so that
+        # MAGAIL - this is what the adversarial stage adds. On multiwalker the `bc` method already is this.
+        Method("magail-bc", "MAGAIL's BC start", "bc", cooperative_only=True, trainer=MAGAIL_BC),
     )
 }
 
@@ -245,6 +256,17 @@ def method_hyperparams(method: Method, task: str, quick: bool) -> dict[str, Any]
     return hp
 
 
+def magail_bc_hyperparams(task: str, quick: bool, registry: Mapping[str, Method] | None = None) -> dict[str, Any]:
+    """The keywords of MAGAIL's behaviour cloning alone (the :data:`MAGAIL_BC` trainer): the centralized method's
+    (:func:`method_hyperparams`) without its adversarial budget ``n_timesteps``, and without ``demonstrations`` (the
+    cell gives the first ``n`` episodes itself)."""
+    centralized = (registry or METHODS).get("centralized", METHODS["centralized"])
+    hp = method_hyperparams(centralized, task, quick)
+    hp.pop("demonstrations", None)
+    hp.pop("n_timesteps")
+    return hp
+
+
 def _baseline_defaults(kind: str) -> dict[str, Any]:
     """The documented default budget of a baseline class (recorded, so that a changed default is a changed config)."""
     if kind == "bc":
@@ -363,17 +385,15 @@ def control_configs(task: str, methods: Sequence[str], registry: Mapping[str, Me
     configs = {}
     for name in methods:
         method = registry[name]
-        if method.competitive_only:
+        if method.competitive_only or method.cooperative_only:  # magail-bc: here `bc` is MAGAIL's own BC already
             continue
         extra: dict[str, Any] = {}
         if method.kind == "magail":
             hp = method_hyperparams(method, task, quick=False)
             hp.pop("demonstrations", None)  # given to the cell as the first n episodes of `demo_set`
         elif method.kind == "bc":
-            hp = method_hyperparams(registry.get("centralized", METHODS["centralized"]), task, quick=False)
-            hp.pop("demonstrations", None)
-            hp.pop("n_timesteps")  # BC alone: no adversarial stage
-            extra["trainer"] = "magail-bc"
+            hp = magail_bc_hyperparams(task, quick=False, registry=registry)  # BC alone: no adversarial stage
+            extra["trainer"] = MAGAIL_BC
         elif method.kind == "gail":
             n_timesteps = int(float(zoo_entry("magail", task)["n_timesteps"]))
             own = zoo_entry("gail", task)
@@ -393,7 +413,7 @@ def control_configs(task: str, methods: Sequence[str], registry: Mapping[str, Me
 def build_grid(
     tasks: Sequence[str] = COOPERATIVE_TASKS,
     demos: Sequence[int] | None = None,
-    methods: Sequence[str] = ("bc", "gail", "centralized", "decentralized", "zero-sum"),
+    methods: Sequence[str] | None = None,
     seeds: Sequence[int] = SEEDS,
     experts: Sequence[str] = EXPERTS,
     quick: bool = False,
@@ -404,7 +424,8 @@ def build_grid(
 
     :param tasks: task ids (aliases resolve, :data:`GRID_ALIASES` too)
     :param demos: demonstration episodes; ``None``: each task's default (:func:`task_demos`)
-    :param methods: method names of ``registry``; competitive-only methods are skipped on cooperative tasks
+    :param methods: method names of ``registry`` (default: all of them); competitive-only methods are skipped on
+        cooperative tasks, cooperative-only ones on the competitive tasks and multiwalker
     :param seeds: seeds
     :param experts: expert protocols for the cooperative tasks
     :param quick: scale budgets and episodes down (:data:`QUICK`)
@@ -415,6 +436,7 @@ def build_grid(
         set, or ``quick`` with the multiwalker experiment (it has no quick budgets)
     """
     registry = METHODS if registry is None else registry
+    methods = list(registry) if methods is None else list(methods)
     unknown = [m for m in methods if m not in registry]
     if unknown:
         raise ValueError(f"unknown methods {unknown}; expected some of {sorted(registry)}")
@@ -449,11 +471,18 @@ def build_grid(
                 configs = dict(control_train)
                 for name in [] if control else methods:
                     method = registry[name]
-                    if method.competitive_only and not competitive:
+                    if (method.competitive_only and not competitive) or (method.cooperative_only and competitive):
                         continue
+                    if method.trainer == MAGAIL_BC:
+                        hp, extra = magail_bc_hyperparams(task, quick, registry), {"trainer": MAGAIL_BC}
+                    elif method.trainer is not None:
+                        raise ValueError(f"method {name!r}: unknown trainer {method.trainer!r}")
+                    else:
+                        hp, extra = method_hyperparams(method, task, quick), {}
                     configs[name] = {
                         **particle_eval,
-                        "hyperparams": method_hyperparams(method, task, quick),
+                        **extra,
+                        "hyperparams": hp,
                         "recovery_episodes": recovery if method.is_magail else 0,
                         "save_model": competitive,
                     }
@@ -466,7 +495,7 @@ def build_grid(
                         trains.append(Cell("train", task, expert, int(seed), int(n), name, config, bc_from=bc_from))
                 if not competitive or n not in plays_at or "bc" not in methods:
                     continue
-                for name in methods:
+                for name in (m for m in methods if m in configs):
                     for seed in seeds:
                         deps = tuple(
                             Cell("train", task, expert, int(seed), int(n), m).key for m in dict.fromkeys(("bc", name))
@@ -476,12 +505,17 @@ def build_grid(
 
 
 #: MAGAIL keywords that do not touch behaviour cloning: cells that differ only in these clone the same actors
-BC_NEUTRAL_KEYS = ("discriminator", "reward")
+#: (``n_timesteps`` is the adversarial stage's budget, which starts after BC)
+BC_NEUTRAL_KEYS = ("discriminator", "reward", "n_timesteps")
+#: cell configuration entries that do not touch behaviour cloning (what is done after it, and with the result)
+BC_NEUTRAL_CONFIG = ("recovery_episodes", "save_model", "trainer")
 
 
 def share_bc(methods: Mapping[str, Method], configs: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:
-    """Which MAGAIL methods of one (task, expert, demonstrations, seed) can start from another's BC: ``{method:
-    donor}``, the donor being the first MAGAIL method with the same configuration up to :data:`BC_NEUTRAL_KEYS`.
+    """Which methods of one (task, expert, demonstrations, seed) can start from a MAGAIL method's BC: ``{method:
+    donor}``. The donor is the first MAGAIL method of each configuration up to :data:`BC_NEUTRAL_KEYS` and
+    :data:`BC_NEUTRAL_CONFIG`; the other MAGAIL methods, and the cells of MAGAIL's BC alone (the :data:`MAGAIL_BC`
+    trainer), with that configuration take its actors.
 
     MAGAIL builds its actors before its discriminator and clones them with a generator of its own
     (:meth:`~sb3_magail.MAGAIL.pretrain_bc`), so such cells clone the very same actors; the grid runs that BC once.
@@ -490,21 +524,24 @@ def share_bc(methods: Mapping[str, Method], configs: Mapping[str, Mapping[str, A
 
     def bc_part(config: Mapping[str, Any]) -> str:
         hp = {k: v for k, v in config.get("hyperparams", {}).items() if k not in BC_NEUTRAL_KEYS}
-        return json.dumps(_plain({**config, "hyperparams": hp}), sort_keys=True)
+        rest = {k: v for k, v in config.items() if k not in BC_NEUTRAL_CONFIG}
+        return json.dumps(_plain({**rest, "hyperparams": hp}), sort_keys=True)
 
-    donors: dict[str, str] = {}
+    def clones(name: str) -> bool:
+        method, config = methods[name], configs[name]
+        if method.train is not None or int(config.get("hyperparams", {}).get("bc_pretrain_steps", 1)) <= 0:
+            return False
+        return (method.is_magail and config.get("trainer") is None) or config.get("trainer") == MAGAIL_BC
+
     first: dict[str, str] = {}
-    for name, config in configs.items():
-        method = methods[name]
-        if not method.is_magail or method.train is not None:
-            continue
-        if int(config.get("hyperparams", {}).get("bc_pretrain_steps", 1)) <= 0:
-            continue
-        part = bc_part(config)
-        if part in first:
-            donors[name] = first[part]
-        else:
-            first[part] = name
+    for name in configs:
+        if clones(name) and configs[name].get("trainer") is None:  # a MAGAIL run: it clones, then learns
+            first.setdefault(bc_part(configs[name]), name)
+    donors = {}
+    for name in configs:
+        donor = first.get(bc_part(configs[name])) if clones(name) else None
+        if donor is not None and donor != name:
+            donors[name] = donor
     return donors
 
 

@@ -31,7 +31,9 @@ from sb3_magail.experiments.store import ResultsDir
 
 FIGURE = "figure2.png"
 REPORT = "report.md"
-_ORDER = ("bc", "gail", "centralized", "decentralized", "zero-sum")
+_ORDER = ("bc", "magail-bc", "gail", "centralized", "decentralized", "zero-sum")
+#: the baselines of the paired table: imitation's BC, and MAGAIL's own start (its actors right after BC)
+_PAIRED_BASELINES = ("bc", "magail-bc")
 
 
 def _rank(method: str) -> tuple[int, str]:
@@ -245,18 +247,19 @@ def paired_table(results: Results) -> list[str]:
     rows = []
     for key in results.keys(competitive=False):
         task, expert, demos, method = key
-        if method in ("bc",) or not METHODS.get(method, METHODS["centralized"]).is_magail:
+        if method in _PAIRED_BASELINES or not METHODS.get(method, METHODS["centralized"]).is_magail:
             continue
-        bc = results.per_seed((task, expert, demos, "bc"))
         ours = results.per_seed(key)
-        seeds = sorted(s for s in ours if s in bc and ours[s][1] is not None and bc[s][1] is not None)
-        if not seeds:
-            continue
-        stat = paired([ours[s][1] for s in seeds], [bc[s][1] for s in seeds])
-        rows.append(
-            f"| {task} | {expert} | {demos} | {_label(method)} - BC | {len(seeds)} | {_interval(stat)} | "
-            f"{stat['verdict']} |"
-        )
+        for baseline in _PAIRED_BASELINES:
+            base = results.per_seed((task, expert, demos, baseline))
+            seeds = sorted(s for s in ours if s in base and ours[s][1] is not None and base[s][1] is not None)
+            if not seeds:
+                continue
+            stat = paired([ours[s][1] for s in seeds], [base[s][1] for s in seeds])
+            rows.append(
+                f"| {task} | {expert} | {demos} | {_label(method)} - {_label(baseline)} | {len(seeds)} | "
+                f"{_interval(stat)} | {stat['verdict']} |"
+            )
     if not rows:
         return []
     return [
@@ -454,7 +457,7 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
         lines += ["## Figure 2", "", f"![Figure 2]({link})", ""]
     sections = [
         ("Cooperative tasks", cooperative_table(results), _coop_note()),
-        ("MAGAIL - BC, paired over seeds (normalized score)", paired_table(results), []),
+        ("MAGAIL - BC, paired over seeds (normalized score)", paired_table(results), _paired_note()),
         ("References (expert and random, measured in this grid)", references_table(results), []),
         ("Table 2: competitive cross-play (agent side's episode return)", crossplay_table(results), _play_note()),
         ("Multiwalker: imitation on bumpy ground (failure rate)", multiwalker_table(results), _multiwalker_note()),
@@ -478,6 +481,17 @@ def _coop_note() -> list[str]:
         'Paper: the normalized score from its tables. "vs paper": met when the 95% interval of our mean lies above the',
         "paper's value, not met when it lies below it, otherwise not shown (the interval holds the paper's value, or",
         "one seed gives no interval). The interval is printed after the verdict.",
+        "",
+    ]
+
+
+def _paired_note() -> list[str]:
+    return [
+        "BC is imitation's behaviour cloning at its class defaults (the paper's baseline). MAGAIL's BC start is the",
+        "MAGAIL cells' own actors right after their behaviour cloning (the zoo entry's `bc_pretrain_steps`, before the",
+        "adversarial stage; the same actors bit for bit), so MAGAIL - MAGAIL's BC start is what the adversarial stage",
+        'adds, and MAGAIL - BC also holds the difference between the two BC recipes. "above"/"below" only when the',
+        '95% interval excludes zero, otherwise "not shown".',
         "",
     ]
 
