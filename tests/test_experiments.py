@@ -577,6 +577,10 @@ def test_command_line(tmp_path, capsys):
     # the full cooperative grid: 2 tasks x 2 experts x (5 references + 4 demos x 5 methods x 5 seeds), the methods
     # BC, MAGAIL's BC start, GAIL, centralized and decentralized MAGAIL
     assert "420 cells, 0 already finished" in printed and "expected time" in printed
+    # and by task, protocol and method: every method of both tasks and protocols, and the references
+    by_method = [line.split(":")[0].split() for line in printed.splitlines() if line.endswith("h of one worker")]
+    assert len(by_method) == 2 * 2 * 6
+    assert ["coop-nav", "mack", "magail-bc"] in by_method and ["coop-comm", "analytic", "reference"] in by_method
     assert not out.exists()  # a dry run writes nothing
     assert main(["reproduce", "--report-only", "--out", str(out)]) == 2
     assert "holds no results" in capsys.readouterr().err

@@ -138,6 +138,18 @@ def estimator(store: ResultsDir):
     return estimate
 
 
+def time_by_method(cells: Sequence[Cell], estimate) -> list[str]:
+    """The expected time of ``cells`` by (task, expert protocol, method), in hours of one worker, longest first."""
+    groups: dict[tuple[str, str, str], list[float]] = {}
+    for cell in cells:
+        groups.setdefault((cell.task, cell.expert, cell.method or cell.kind), []).append(estimate(cell))
+    rows = sorted(groups.items(), key=lambda item: -sum(item[1]))
+    return [
+        f"  {task} {expert} {name}: {len(times)} cells, {sum(times) / 3600:.1f} h of one worker"
+        for (task, expert, name), times in rows
+    ]
+
+
 def machine() -> str:
     cpu = platform.machine()
     try:
@@ -204,6 +216,8 @@ def reproduce(
     )
     summary: dict[str, Any] = {"expected_seconds": expected, "done": 0, "failed": 0, "skipped": len(cells) - len(todo)}
     if dry_run:
+        for line in time_by_method(todo, estimate):
+            print(line)
         return summary
     session = {
         "command": command or "sb3_magail.experiments.reproduce(...)",
