@@ -385,9 +385,11 @@ def test_magail_cells_of_one_seed_share_the_first_ones_bc():
     # not part of the configuration: the results are the same either way (next test)
     c = next(c for c in trains.values() if c.bc_from)
     assert Cell(c.kind, c.task, c.expert, c.seed, c.demos, c.method, c.config).config_hash() == c.config_hash()
-    # a grid without the donor method clones its own
-    alone = build_grid(["coop-nav"], [100], ["decentralized"], [0], ["analytic"])
-    assert [c.bc_from for c in alone if c.kind == "train"] == [None]
+    # a grid without the donor method still names it, with the configuration its record must have (next tests)
+    alone = [c for c in build_grid(["coop-nav"], [100], ["decentralized"], [0], ["analytic"]) if c.kind == "train"]
+    donor = trains["train/coop-nav/analytic/100-demos/centralized/seed-0"]
+    assert [(c.bc_from, c.bc_from_hash) for c in alone] == [(donor.key, donor.config_hash())]
+    assert trains["train/coop-nav/analytic/100-demos/magail-bc/seed-0"].bc_from_hash == donor.config_hash()
     # other BC-relevant keywords: no sharing
     from sb3_magail.experiments.grid import share_bc
 
@@ -460,6 +462,29 @@ def _npz(**arrays) -> bytes:
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)
     return buffer.getvalue()
+
+
+def test_saved_bc_actors_are_used_only_from_a_finished_donor_of_the_expected_configuration(tmp_path):
+    from sb3_magail.experiments.store import BC_ACTORS, bc_input_key
+
+    store = ResultsDir(tmp_path)
+    donor = Cell("train", "coop-nav", "analytic", 0, 100, "centralized", {"hyperparams": {"bc_pretrain_steps": 5}})
+    other = Cell("train", "coop-nav", "analytic", 0, 100, "centralized", {"hyperparams": {"bc_pretrain_steps": 6}})
+
+    def recipient(expected):
+        return Cell("train", "coop-nav", "analytic", 0, 100, "magail-bc", bc_from=donor.key, bc_from_hash=expected)
+
+    write_done_record(store, donor, {"score": {"team_mean": 0.0}})
+    store.write(json.loads(store.record_path(donor.key).read_text()), {BC_ACTORS: b"actors"})
+    key = bc_input_key(donor.key)
+    assert store.inputs(recipient(donor.config_hash())) == {key: b"actors"}
+    assert store.inputs(recipient(None)) == {key: b"actors"}
+    # actors left by a donor recorded with another configuration (a changed zoo entry) are not used
+    assert store.inputs(recipient(other.config_hash())) == {}
+    # nor those of a donor whose latest run failed (the file is an earlier run's)
+    failed = json.loads(store.record_path(donor.key).read_text())
+    store.record_path(donor.key).write_text(json.dumps({**failed, "status": "failed", "error": "boom"}))
+    assert store.inputs(recipient(donor.config_hash())) == {}
 
 
 def test_a_cell_that_reuses_a_bc_waits_for_it_and_runs_when_it_failed(tmp_path):

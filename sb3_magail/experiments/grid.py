@@ -145,6 +145,9 @@ class Cell:
         running the same BC again (:func:`share_bc`). A soft dependency: the cell waits while that one is pending
         or running, and runs its own BC when that one failed or left no actors. Either way its result is the
         same, bit for bit (tests/test_experiments.py), so it is not part of the configuration.
+    :param bc_from_hash: the configuration hash ``bc_from`` must have been recorded with: its saved actors are used
+        only when its record is finished with this hash (a donor of another configuration, or one that failed
+        after an earlier run left actors, is not used). ``None``: any finished record.
     """
 
     kind: str
@@ -156,6 +159,7 @@ class Cell:
     config: Mapping[str, Any] = field(default_factory=dict, compare=False)
     deps: tuple[str, ...] = ()
     bc_from: str | None = None
+    bc_from_hash: str | None = None
 
     @property
     def key(self) -> str:
@@ -460,7 +464,25 @@ def build_grid(
     for task in task_ids:
         competitive = is_competitive(task)
         control = is_control(task)
-        eval_config, control_train = control_configs(task, methods, registry) if control else (particle_eval, {})
+        eval_config, configs = control_configs(task, methods, registry) if control else (particle_eval, {})
+        for name in [] if control else methods:
+            if _runs_on(registry[name], competitive):
+                configs[name] = _particle_config(registry, name, task, quick, particle_eval, recovery, competitive)
+        # BC donors are looked for among every MAGAIL method of the registry, also those not run now: a finished
+        # donor's saved actors serve a later run of its recipients (Cell.bc_from_hash checks them)
+        pool = dict(configs)
+        for name, method in registry.items():
+            if name in pool or not method.is_magail or method.train is not None or not _runs_on(method, competitive):
+                continue
+            try:
+                pool[name] = (
+                    control_configs(task, [name], registry)[1][name]
+                    if control
+                    else _particle_config(registry, name, task, quick, particle_eval, recovery, competitive)
+                )
+            except ValueError:  # no zoo entry for it: it cannot be a donor
+                continue
+        donors = share_bc({n: registry[n] for n in registry if n in pool}, {n: pool[n] for n in registry if n in pool})
         plays_at = crossplay_demos
         if plays_at is None:
             plays_at = [CROSSPLAY_DEMOS] if CROSSPLAY_DEMOS in counts[task] else counts[task]
@@ -468,31 +490,28 @@ def build_grid(
             for seed in seeds:
                 refs.append(Cell("reference", task, expert, int(seed), config=eval_config))
             for n in counts[task]:
-                configs = dict(control_train)
-                for name in [] if control else methods:
-                    method = registry[name]
-                    if (method.competitive_only and not competitive) or (method.cooperative_only and competitive):
-                        continue
-                    if method.trainer == MAGAIL_BC:
-                        hp, extra = magail_bc_hyperparams(task, quick, registry), {"trainer": MAGAIL_BC}
-                    elif method.trainer is not None:
-                        raise ValueError(f"method {name!r}: unknown trainer {method.trainer!r}")
-                    else:
-                        hp, extra = method_hyperparams(method, task, quick), {}
-                    configs[name] = {
-                        **particle_eval,
-                        **extra,
-                        "hyperparams": hp,
-                        "recovery_episodes": recovery if method.is_magail else 0,
-                        "save_model": competitive,
-                    }
-                donors = share_bc({name: registry[name] for name in configs}, configs)
                 # seed-major: an interrupted grid has whole seeds (every method) for the paired statistics
                 for seed in seeds:
                     for name, config in configs.items():
                         donor = donors.get(name)
-                        bc_from = None if donor is None else Cell("train", task, expert, int(seed), int(n), donor).key
-                        trains.append(Cell("train", task, expert, int(seed), int(n), name, config, bc_from=bc_from))
+                        donor_cell = (
+                            None
+                            if donor is None
+                            else Cell("train", task, expert, int(seed), int(n), donor, pool[donor])
+                        )
+                        trains.append(
+                            Cell(
+                                "train",
+                                task,
+                                expert,
+                                int(seed),
+                                int(n),
+                                name,
+                                config,
+                                bc_from=None if donor_cell is None else donor_cell.key,
+                                bc_from_hash=None if donor_cell is None else donor_cell.config_hash(),
+                            )
+                        )
                 if not competitive or n not in plays_at or "bc" not in methods:
                     continue
                 for name in (m for m in methods if m in configs):
@@ -509,6 +528,37 @@ def build_grid(
 BC_NEUTRAL_KEYS = ("discriminator", "reward", "n_timesteps")
 #: cell configuration entries that do not touch behaviour cloning (what is done after it, and with the result)
 BC_NEUTRAL_CONFIG = ("recovery_episodes", "save_model", "trainer")
+
+
+def _runs_on(method: Method, competitive: bool) -> bool:
+    """Whether a method has cells on a particle task of this kind (competitive or cooperative)."""
+    return not ((method.competitive_only and not competitive) or (method.cooperative_only and competitive))
+
+
+def _particle_config(
+    registry: Mapping[str, Method],
+    name: str,
+    task: str,
+    quick: bool,
+    particle_eval: Mapping[str, Any],
+    recovery: int,
+    competitive: bool,
+) -> dict[str, Any]:
+    """The configuration of a particle task's training cells of one method (every count and seed share it)."""
+    method = registry[name]
+    if method.trainer == MAGAIL_BC:
+        hp, extra = magail_bc_hyperparams(task, quick, registry), {"trainer": MAGAIL_BC}
+    elif method.trainer is not None:
+        raise ValueError(f"method {name!r}: unknown trainer {method.trainer!r}")
+    else:
+        hp, extra = method_hyperparams(method, task, quick), {}
+    return {
+        **particle_eval,
+        **extra,
+        "hyperparams": hp,
+        "recovery_episodes": recovery if method.is_magail else 0,
+        "save_model": competitive,
+    }
 
 
 def share_bc(methods: Mapping[str, Method], configs: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:

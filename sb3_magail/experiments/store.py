@@ -100,7 +100,8 @@ class ResultsDir:
             yield record
 
     def inputs(self, cell: Cell) -> dict[str, bytes]:
-        """The saved models of a cell's dependencies, by key (missing ones are left out)."""
+        """The saved models of a cell's dependencies, by key (missing ones are left out), and the BC actors of its
+        ``bc_from`` when that cell finished with the configuration ``bc_from_hash`` names."""
         out = {}
         for key in cell.deps:
             path = self.model_path(key)
@@ -108,7 +109,12 @@ class ResultsDir:
                 out[key] = path.read_bytes()
         if cell.bc_from is not None:
             path = self.artifact_path(cell.bc_from, BC_ACTORS)
-            if path.exists():
+            donor = self.record(cell.bc_from) if path.exists() else None
+            if (
+                donor is not None
+                and donor.get("status") == "done"
+                and cell.bc_from_hash in (None, donor.get("config_hash"))
+            ):
                 out[bc_input_key(cell.bc_from)] = path.read_bytes()
         return out
 
