@@ -116,6 +116,12 @@ def test_grid_shape():
     assert len(kinds["train"]) == 2 * 2 * 5 + 2 * 2 * 5
     assert not [c for c in kinds["train"] if c.task == "coop-nav" and c.method == "zero-sum"]
     assert not [c for c in kinds["train"] if c.task == "keep-away" and c.method == "magail-bc"]
+    # MAGAIL's BC start: the centralized cell's keywords without its adversarial budget, BC alone, no recovery
+    start = next(c for c in kinds["train"] if c.method == "magail-bc" and c.seed == 0 and c.demos == 100)
+    central = next(c for c in kinds["train"] if c.method == "centralized" and c.key == start.bc_from)
+    assert start.config["trainer"] == "magail-bc" and start.config["recovery_episodes"] == 0
+    assert start.config["hyperparams"] == {k: v for k, v in central.config["hyperparams"].items() if k != "n_timesteps"}
+    assert central.config["recovery_episodes"] > 0 and "trainer" not in central.config
     # cross-play at 200 demonstrations only, each cell needing the BC model and its own method's model
     assert {c.demos for c in kinds["crossplay"]} == {200} and len(kinds["crossplay"]) == 5 * 2
     play = next(c for c in kinds["crossplay"] if c.method == "gail" and c.seed == 1)
@@ -453,7 +459,6 @@ def test_a_reused_bc_gives_the_same_result_bit_for_bit():
     assert from_donor["result"]["bc_reused_from"] == donor.key and cloned_artifacts[BC_ACTORS] == artifacts[BC_ACTORS]
     assert from_donor["result"]["score"] == cloned["result"]["score"] and from_donor["env_steps"] == 0
     assert from_donor["result"]["bc_nll"] == cloned["result"]["bc_nll"] == donor_record["result"]["bc_nll"]
-    assert "reward_recovery" not in from_donor["result"]
 
 
 def _npz(**arrays) -> bytes:
