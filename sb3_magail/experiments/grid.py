@@ -141,10 +141,11 @@ class Cell:
     :param method: method name (``None`` for references)
     :param config: everything else the result depends on (hyperparameters, budgets, episodes)
     :param deps: keys of the cells whose outputs this one needs (cross-play: the two trained models)
-    :param bc_from: key of a MAGAIL cell whose behaviour-cloned actors this MAGAIL cell starts from instead of
-        running the same BC again (:func:`share_bc`). A soft dependency: the cell waits while that one is pending
-        or running, and runs its own BC when that one failed or left no actors. Either way its result is the
-        same, bit for bit (tests/test_experiments.py), so it is not part of the configuration.
+    :param bc_from: key of a MAGAIL cell whose behaviour-cloned actors this cell (another MAGAIL method, or MAGAIL's
+        BC alone) starts from instead of running the same BC again (:func:`share_bc`). A soft dependency: the cell
+        waits while that one is pending or running, and runs its own BC when that one failed or left no actors.
+        Either way its result is the same, bit for bit (tests/test_experiments.py), so it is not part of the
+        configuration.
     :param bc_from_hash: the configuration hash ``bc_from`` must have been recorded with: its saved actors are used
         only when its record is finished with this hash (a donor of another configuration, or one that failed
         after an earlier run left actors, is not used). ``None``: any finished record.
