@@ -575,6 +575,20 @@ def test_report_from_a_fixture_directory(tmp_path):
     assert write_report(tmp_path).read_text().startswith("# Reproduction")
 
 
+def test_the_page_counts_finished_cells_and_names_the_largest_logged_run_not_a_plan(tmp_path):
+    """Runs may cover part of a grid: the page gives each logged run's size and never calls the largest "planned"."""
+    store = fixture_dir(tmp_path, magail_gain={100: 0.1, 200: 0.0})
+    done = len(Results(store).records)
+    for command, started, cells in (("sb3-magail reproduce --demos 100", "t0", 7), ("sb3-magail reproduce", "t1", 70)):
+        store.log_session({"command": command, "started": started, "cells": cells, "status": "running"})
+    store.log_session({"command": "sb3-magail reproduce", "started": "t1", "cells": 70, "status": "finished"})
+    lines = render(store).splitlines()
+    assert f"- cells finished: {done}; 0 failed; the largest run logged here covered 70 cells" in lines
+    commands = next(line for line in lines if line.startswith("- commands: "))
+    assert "(t0, 7 cells)" in commands and commands.count("(t1, 70 cells)") == 1
+    assert "planned" not in "\n".join(lines)
+
+
 def test_the_paired_table_compares_magail_with_its_own_bc_start_too(tmp_path):
     """MAGAIL - MAGAIL's BC start (the adversarial stage's gain) beside MAGAIL - BC, with scipy's t-interval."""
     store = fixture_dir(tmp_path, magail_gain={100: 0.1, 200: 0.0})

@@ -435,7 +435,9 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
     drawn = figure(results, store.root / FIGURE)
     sessions = list({s.get("started"): s for s in store.sessions()}.values())  # a run's last line wins
     done = sum(1 for r in results.records if r.get("status") == "done")
-    planned = max((s.get("cells", 0) for s in sessions), default=len(results.records))
+    # The grid a directory is meant to hold is not recorded (a run may cover part of it, dry runs are not
+    # logged), so the page gives the largest run logged here rather than calling it the plan.
+    largest = max((s.get("cells", 0) for s in sessions), default=len(results.records))
     commits = sorted({r.get("commit", "?") for r in results.records})
     lines = [
         f"# {title or 'Reproduction of the paper: ' + store.root.name}",
@@ -443,9 +445,13 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
         "Generated from the cell records of this directory by `sb3-magail reproduce --report-only --out "
         f"{store.root}`; do not edit by hand.",
         "",
-        f"- cells finished: {done} of {planned} planned; {len(results.failed)} failed"
-        + (" (listed at the end)" if results.failed else ""),
-        "- commands: " + "; ".join(f"`{s.get('command', '?')}` ({s.get('started', '?')})" for s in sessions[-5:]),
+        f"- cells finished: {done}; {len(results.failed)} failed"
+        + (" (listed at the end)" if results.failed else "")
+        + f"; the largest run logged here covered {largest} cells",
+        "- commands: "
+        + "; ".join(
+            f"`{s.get('command', '?')}` ({s.get('started', '?')}, {s.get('cells', '?')} cells)" for s in sessions[-5:]
+        ),
         f"- code: commit(s) {', '.join(commits) or '-'}; machine {(sessions or [{}])[-1].get('machine', '?')}",
         "- normalized score: `(R - R_random) / (R_expert - R_random)`, with the expert and the random policy measured "
         "on each cell's own evaluation seed in the same grid; team score: mean over agents of per-agent episode "
