@@ -106,8 +106,18 @@ def test_single_agent_view_episodes_depend_on_the_seed_only(comm_bc):
 
 
 def test_gail_end_to_end_and_round_trip(comm_bc, tmp_path):
-    gail = GAIL("coop-comm", seed=0, bc=comm_bc, n_envs=2, n_steps=64, demo_batch_size=64).learn(total_timesteps=256)
+    rounds = []
+
+    def after_round(agent, round_index, trainer):  # the true returns of the view's episodes are at hand
+        assert trainer.gen_algo.get_env() is not None and trainer.gen_algo.num_timesteps == 128 * (round_index + 1)
+        rounds.append((agent, round_index, len(trainer.gen_algo.ep_info_buffer)))
+
+    gail = GAIL("coop-comm", seed=0, bc=comm_bc, n_envs=2, n_steps=64, demo_batch_size=64)
+    gail.learn(total_timesteps=256, callback=after_round)
     assert gail.groups == ((0,), (1,)) and gail.num_timesteps == 2 * 256
+    # one call per round (256 steps of 2 x 64) and agent; 2 views x 128 steps hold 2 x 2 whole 50-step episodes
+    assert [(a, r) for a, r, _ in rounds] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert [n for _, _, n in rounds] == [2, 4, 2, 4]
     # each generator started from its agent's BC policy and was then trained
     bc_params = th.nn.utils.parameters_to_vector(comm_bc.agent_policy("listener_0").parameters())
     gail_params = th.nn.utils.parameters_to_vector(gail.agent_policy("listener_0").parameters())

@@ -16,11 +16,19 @@ from sb3_magail.baselines.single_agent import SingleAgentView
 #: environment steps per agent that ``learn()`` takes unless told otherwise
 DEFAULT_GAIL_TIMESTEPS = 100_000
 
+#: ``GAIL.learn``'s ``callback``: ``(agent_index, round_index, trainer) -> None``, after every GAIL round
+RoundCallback = Callable[..., None]
+
 
 def _make_view(game_fn, agent: int, others: Any, env_kwargs: Mapping[str, Any]):
     from stable_baselines3.common.monitor import Monitor
 
     return Monitor(SingleAgentView(game_fn, agent, others, env_kwargs=env_kwargs))
+
+
+def _after_round(callback: RoundCallback, agent: int, trainer: Any, round_index: int) -> None:
+    """imitation calls ``callback(round_index)``; ``GAIL.learn``'s callback also gets the agent and the trainer."""
+    callback(agent, round_index, trainer)
 
 
 class GAIL(MultiAgentBaseline):
@@ -134,11 +142,14 @@ class GAIL(MultiAgentBaseline):
         venv.seed(None if self.seed is None else self.seed + 1000 * (agent + 1))
         return venv
 
-    def learn(self, total_timesteps: int | None = None) -> GAIL:
+    def learn(self, total_timesteps: int | None = None, callback: RoundCallback | None = None) -> GAIL:
         """Train BC (unless given), then each agent's GAIL generator for ``total_timesteps`` of its own view.
 
         :param total_timesteps: environment steps per agent (default: the constructor's, 100000); imitation runs
             whole rounds of ``n_envs * n_steps`` steps, so each agent takes the largest multiple not above it
+        :param callback: called after every GAIL round as ``callback(agent_index, round_index, trainer)``, with
+            ``trainer`` imitation's ``GAIL`` of that agent (its ``gen_algo`` is the PPO generator, whose
+            ``ep_info_buffer`` holds the true returns of the view's last episodes; its ``venv`` is the view)
         :return: this model, with ``num_timesteps`` the environment steps taken over all agents' views
         """
         from stable_baselines3 import PPO
@@ -208,7 +219,8 @@ class GAIL(MultiAgentBaseline):
             )
             if self.verbose >= 1:
                 print(f"GAIL: agent {layout.agent_ids[i]!r}, {total_timesteps} steps")
-            trainer.train(total_timesteps)
+            each_round = None if callback is None else functools.partial(_after_round, callback, i, trainer)
+            trainer.train(total_timesteps, callback=each_round)
             self.num_timesteps += int(gen.num_timesteps)
             policies.append(gen.policy)
             venv.close()
