@@ -1,5 +1,7 @@
 """The imitation-based baselines: BC and per-agent GAIL, their single-agent view, checkpoints and errors."""
 
+import os
+import subprocess
 import sys
 import zipfile
 
@@ -154,3 +156,21 @@ def test_missing_imitation_names_the_extra_and_the_no_deps_step(monkeypatch):
     monkeypatch.setitem(sys.modules, "imitation.algorithms.bc", None)
     with pytest.raises(ImportError, match=r"sb3-magail\[baselines\].*--no-deps imitation==1\.0\.1"):
         BC("coop-comm", n_batches=1).learn()
+
+
+def test_imitation_loggers_share_one_temporary_folder_that_is_removed_at_exit(tmp_path):
+    """imitation's logger needs a folder but BC and GAIL write no file there: no empty folder per model is left."""
+    script = (
+        "import os, tempfile\n"
+        "from sb3_magail.baselines.bc import imitation_logger\n"
+        "folders = {imitation_logger(v).default_logger.get_dir() for v in (0, 1, 0)}\n"
+        "assert len(folders) == 1, folders\n"
+        "folder = folders.pop()\n"
+        "assert os.path.isdir(folder) and os.path.dirname(folder) == tempfile.gettempdir()\n"
+        "print(folder)\n"
+    )
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+    folder = out.stdout.strip().splitlines()[-1]
+    assert folder.startswith(str(tmp_path)) and not os.path.exists(folder)
+    assert list(tmp_path.iterdir()) == []

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import atexit
+import functools
+import shutil
 import tempfile
 from collections.abc import Sequence
 from typing import Any
@@ -17,9 +20,20 @@ DEFAULT_BC_BATCHES = 10000
 
 
 def imitation_logger(verbose: int) -> Any:
-    """imitation's logger: its training logs on stdout at ``verbose >= 1``, nothing otherwise."""
+    """imitation's logger: its training logs on stdout at ``verbose >= 1``, nothing otherwise.
+
+    It writes no file, but imitation's logger wants a folder (and makes empty subfolders in it): all of them
+    share one temporary folder per process, removed when the process exits.
+    """
     logger = require_imitation("imitation.util.logger")
-    return logger.configure(tempfile.mkdtemp(prefix="sb3-magail-imitation-"), ["stdout"] if verbose >= 1 else [])
+    return logger.configure(_log_folder(), ["stdout"] if verbose >= 1 else [])
+
+
+@functools.cache
+def _log_folder() -> str:
+    folder = tempfile.mkdtemp(prefix="sb3-magail-imitation-")
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return folder
 
 
 def group_transitions(demos, agents: Sequence[str]) -> Any:
