@@ -1,13 +1,14 @@
 """How the per-agent GAIL baseline moves away from its BC start: each agent's true return, round by round.
 
 The grid's ``gail`` cell (``sb3-magail reproduce``: the keywords of the grid's method table, the GAIL class's
-documented defaults; the task's bundled demonstrations, one seed), with the BC it starts from trained first and scored on its own, then
-GAIL from that BC. After every GAIL round it reads the true returns of the episodes the agent's view finished in
-that round (the views' ``Monitor`` records the environment's reward, which the generator never sees). At the end
-it scores BC and GAIL as the grid does (100 episodes on the evaluation seed, batched backend), normalized with the
-expert and the random policy on the same episodes::
+documented defaults; the task's bundled demonstrations, one seed), with the BC it starts from trained first and
+scored on its own, then GAIL from that BC. After every GAIL round it reads the true returns of the episodes the
+agent's view finished in that round (the views' ``Monitor`` records the environment's reward, which the
+generator never sees). At the end it scores BC and GAIL as the grid does (100 episodes on the evaluation seed,
+batched backend), normalized with the expert and the random policy on the same episodes::
 
     python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0
+    python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0 --verbose | grep disc_acc   # the discriminator
 
 Torch, BLAS and OpenMP use one thread. The numbers are in docs/reproduction.md ("Why numbers differ").
 """
@@ -39,6 +40,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=100, help="evaluation episodes of BC and GAIL")
     parser.add_argument("--every", type=int, default=8, help="print every k-th round")
+    parser.add_argument("--verbose", action="store_true", help="imitation's training log (discriminator accuracy, ...)")
     parser.add_argument("--out", help="also write the rounds and scores as JSON to this file (must not exist)")
     args = parser.parse_args(argv)
     if args.out and os.path.exists(args.out):
@@ -60,7 +62,7 @@ def main(argv: list[str] | None = None) -> None:
         seen[agent] = len(returns)
         rounds.append({"agent": agent, "round": round_index, "episodes": len(new), "true_return": float(np.mean(new))})
 
-    gail = GAIL(args.task, demos, seed=args.seed, bc=bc, **hp)
+    gail = GAIL(args.task, demos, seed=args.seed, bc=bc, verbose=int(args.verbose), **hp)
     gail.learn(None if budget is None else int(float(budget)), callback=after_round)
     seconds = time.perf_counter() - start
     kw = {"n_episodes": args.episodes, "seed": EVAL_SEED_OFFSET + args.seed, "backend": "batched"}
