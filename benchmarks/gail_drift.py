@@ -9,6 +9,11 @@ batched backend), normalized with the expert and the random policy on the same e
 
     python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0
     python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0 --verbose | grep disc_acc   # the discriminator
+    python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0 --control zero-reward
+
+``--control zero-reward`` is the control: the same run with the generator's reward replaced by 0 (imitation's
+``RewardNetFromDiscriminatorLogit.forward``, which only the generator's reward goes through; the discriminator
+still trains on its logits), so what is left is PPO moving a BC actor with no signal at all.
 
 Torch, BLAS and OpenMP use one thread. The numbers are in docs/reproduction.md ("Why numbers differ").
 """
@@ -40,12 +45,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=100, help="evaluation episodes of BC and GAIL")
     parser.add_argument("--every", type=int, default=8, help="print every k-th round")
+    parser.add_argument("--control", choices=["none", "zero-reward"], default="none", help="see the docstring")
     parser.add_argument("--verbose", action="store_true", help="imitation's training log (discriminator accuracy, ...)")
     parser.add_argument("--out", help="also write the rounds and scores as JSON to this file (must not exist)")
     args = parser.parse_args(argv)
     if args.out and os.path.exists(args.out):
         raise SystemExit(f"{args.out} exists; pass another --out (nothing is overwritten)")
     th.set_num_threads(1)
+    if args.control == "zero-reward":
+        from imitation.algorithms.adversarial import gail as imitation_gail
+
+        def zero(self, state, action, next_state, done):
+            return th.zeros(len(state), device=state.device)
+
+        imitation_gail.RewardNetFromDiscriminatorLogit.forward = zero
     hp = method_hyperparams(METHODS["gail"], args.task, quick=False)
     budget = hp.pop("n_timesteps", None)  # the gail entries give total_timesteps, the constructor's keyword
     for key in ("policy", "backend", "n_envs", "env_kwargs"):
@@ -74,7 +87,8 @@ def main(argv: list[str] | None = None) -> None:
     normalized = {name: (scores[name] - scores["random"]) / span for name in ("bc", "gail")}
 
     steps = gail.total_timesteps if budget is None else budget
-    print(f"{args.task}, {args.demos} demonstrations, seed {args.seed}: GAIL {steps} steps per agent, {seconds:.0f} s")
+    control = "" if args.control == "none" else f" (control: {args.control})"
+    print(f"{args.task}, {args.demos} demos, seed {args.seed}{control}: GAIL {steps} steps per agent, {seconds:.0f} s")
     print("true return per agent, mean over the episodes its view finished in the round:")
     last = max(int(r["round"]) for r in rounds)
     shown = [r for r in rounds if int(r["round"]) % args.every == 0 or int(r["round"]) == last]
