@@ -10,6 +10,7 @@ batched backend), normalized with the expert and the random policy on the same e
     python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0
     python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0 --verbose | grep disc_acc   # the discriminator
     python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0 --control zero-reward
+    python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0 --reward logd   # GAIL(reward="logd")
 
 ``--control zero-reward`` is the control: the same run with the generator's reward replaced by 0 (imitation's
 ``RewardNetFromDiscriminatorLogit.forward``, which only the generator's reward goes through; the discriminator
@@ -32,6 +33,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_magail.baselines import BC, GAIL  # noqa: E402
+from sb3_magail.baselines.gail import GAIL_REWARDS  # noqa: E402
 from sb3_magail.evaluation import evaluate  # noqa: E402
 from sb3_magail.experiments.cells import demonstrations  # noqa: E402
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, METHODS, method_hyperparams  # noqa: E402
@@ -46,6 +48,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=100, help="evaluation episodes of BC and GAIL")
     parser.add_argument("--every", type=int, default=8, help="print every k-th round")
     parser.add_argument("--control", choices=["none", "zero-reward"], default="none", help="see the docstring")
+    parser.add_argument("--reward", choices=sorted(GAIL_REWARDS), default="gail", help="GAIL's reward= keyword")
     parser.add_argument("--verbose", action="store_true", help="imitation's training log (discriminator accuracy, ...)")
     parser.add_argument("--out", help="also write the rounds and scores as JSON to this file (must not exist)")
     args = parser.parse_args(argv)
@@ -75,7 +78,7 @@ def main(argv: list[str] | None = None) -> None:
         seen[agent] = len(returns)
         rounds.append({"agent": agent, "round": round_index, "episodes": len(new), "true_return": float(np.mean(new))})
 
-    gail = GAIL(args.task, demos, seed=args.seed, bc=bc, verbose=int(args.verbose), **hp)
+    gail = GAIL(args.task, demos, seed=args.seed, bc=bc, reward=args.reward, verbose=int(args.verbose), **hp)
     gail.learn(None if budget is None else int(float(budget)), callback=after_round)
     seconds = time.perf_counter() - start
     kw = {"n_episodes": args.episodes, "seed": EVAL_SEED_OFFSET + args.seed, "backend": "batched"}
@@ -88,6 +91,7 @@ def main(argv: list[str] | None = None) -> None:
 
     steps = gail.total_timesteps if budget is None else budget
     control = "" if args.control == "none" else f" (control: {args.control})"
+    control += "" if args.reward == "gail" else f" (reward: {args.reward})"
     print(f"{args.task}, {args.demos} demos, seed {args.seed}{control}: GAIL {steps} steps per agent, {seconds:.0f} s")
     print("true return per agent, mean over the episodes its view finished in the round:")
     last = max(int(r["round"]) for r in rounds)

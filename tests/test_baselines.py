@@ -133,6 +133,37 @@ def test_gail_end_to_end_and_round_trip(comm_bc, tmp_path):
     assert loaded.n_steps == 64
 
 
+def test_gail_reward_logd_pays_the_generator_log_d_and_trains_the_same_discriminator(comm_bc, tmp_path):
+    """reward="logd": the generator's environment pays log sigmoid(logit) <= 0; imitation's default pays
+    -log(1 - sigmoid(logit)) >= 0 from the same discriminator logits."""
+    import torch.nn.functional as F
+
+    seen = {}
+
+    def after_round(agent, round_index, trainer):
+        obs = th.as_tensor(trainer.venv.reset(), dtype=th.float32)
+        acts = th.as_tensor([trainer.venv.action_space.sample() for _ in range(len(obs))])
+        state, action, next_state, done = trainer.reward_train.preprocess(obs, acts, obs, np.zeros(len(obs), bool))
+        trainer.reward_train.eval()  # in training mode each call would move the input normalization's statistics
+        logits = trainer._reward_net(state, action, next_state, done)
+        paid = trainer.reward_train(state, action, next_state, done)
+        # the environment the generator trains in pays that same reward
+        assert trainer.venv_wrapped.reward_fn == trainer.reward_train.predict_processed
+        seen[trainer.__class__.__name__] = (logits.detach(), paid.detach())
+
+    for reward in ("logd", "gail"):
+        gail = GAIL("coop-comm", seed=0, bc=comm_bc, n_envs=2, n_steps=64, demo_batch_size=64, reward=reward)
+        gail.learn(total_timesteps=128, callback=after_round)
+    (logd_logits, logd_paid), (gail_logits, gail_paid) = seen["LogDGAIL"], seen["GAIL"]
+    th.testing.assert_close(logd_paid, F.logsigmoid(logd_logits))
+    th.testing.assert_close(gail_paid, -F.logsigmoid(-gail_logits))
+    assert (logd_paid <= 0).all() and (gail_paid >= 0).all()
+    gail.reward = "logd"
+    assert GAIL.load(gail.save(tmp_path / "g.zip")).reward == "logd"
+    with pytest.raises(ValueError, match=r"unknown reward 'airl'.*'gail', 'logd'"):
+        GAIL("coop-comm", bc=comm_bc, reward="airl")
+
+
 def test_gail_trains_its_own_bc_when_none_is_given():
     gail = GAIL("keep-away", seed=1, bc_kwargs={"n_batches": 5}, n_envs=1, n_steps=64, demo_batch_size=32)
     gail.learn(total_timesteps=64)

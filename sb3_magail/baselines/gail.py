@@ -16,6 +16,12 @@ from sb3_magail.baselines.single_agent import SingleAgentView
 #: environment steps per agent that ``learn()`` takes unless told otherwise
 DEFAULT_GAIL_TIMESTEPS = 100_000
 
+#: the generator's reward as a function of the discriminator's ``D`` (the probability that a sample is the expert's)
+GAIL_REWARDS = {
+    "gail": "-log(1 - D): imitation's GAIL as it ships, unbounded above",
+    "logd": "log D: bounded above by 0, MAGAIL's default transform",
+}
+
 #: ``GAIL.learn``'s ``callback``: ``(agent_index, round_index, trainer) -> None``, after every GAIL round
 RoundCallback = Callable[..., None]
 
@@ -24,6 +30,41 @@ def _make_view(game_fn, agent: int, others: Any, env_kwargs: Mapping[str, Any]):
     from stable_baselines3.common.monitor import Monitor
 
     return Monitor(SingleAgentView(game_fn, agent, others, env_kwargs=env_kwargs))
+
+
+def _trainer_class(reward: str) -> Any:
+    """imitation's ``GAIL`` for ``reward="gail"``; for ``"logd"`` a subclass whose generator reward is ``log D``.
+
+    imitation's discriminator training is untouched: only the reward the generator's environment pays goes
+    through ``reward_train``, which the subclass replaces (before imitation wraps the environment with it).
+    """
+    gail_module = require_imitation("imitation.algorithms.adversarial.gail")
+    if reward == "gail":
+        return gail_module.GAIL
+    reward_nets = require_imitation("imitation.rewards.reward_nets")
+
+    class LogDReward(reward_nets.RewardNet):
+        """``log D = log sigmoid(logit)`` of a discriminator that outputs the expert's logit."""
+
+        def __init__(self, base: Any) -> None:
+            super().__init__(base.observation_space, base.action_space, normalize_images=base.normalize_images)
+            self.base = base
+
+        def forward(self, state: th.Tensor, action: th.Tensor, next_state: th.Tensor, done: th.Tensor) -> th.Tensor:
+            return th.nn.functional.logsigmoid(self.base(state, action, next_state, done))
+
+    class LogDGAIL(gail_module.GAIL):
+        @property
+        def reward_train(self) -> Any:
+            if "_logd_reward" not in self.__dict__:
+                self._logd_reward = LogDReward(self._reward_net)
+            return self._logd_reward
+
+        @property
+        def reward_test(self) -> Any:
+            return self.reward_train
+
+    return LogDGAIL
 
 
 def _after_round(callback: RoundCallback, agent: int, trainer: Any, round_index: int) -> None:
@@ -60,6 +101,9 @@ class GAIL(MultiAgentBaseline):
     :param ppo_kwargs: further PPO keywords (defaults: ``n_epochs=5``, ``batch_size=256``, ``gamma=0.99``,
         ``ent_coef=0``, ``learning_rate=3e-4``; ``batch_size`` at most one round)
     :param init_from_bc: start each generator from its agent's BC policy
+    :param reward: the generator's reward (:data:`GAIL_REWARDS`): ``"gail"``, imitation's ``-log(1 - D)``
+        (the default, the baseline as imitation ships it), or ``"logd"``, ``log D``, bounded above by 0: on
+        coop-nav the unbounded one leads the agents away from the expert (docs/reproduction.md)
     :param game_fn: a callable building the PettingZoo game, needed only for a game that is not a registered task
     :param net_arch: hidden sizes of the generator policies (and of the BC trained here)
     :param verbose: 0 silent, 1 imitation's and PPO's training logs
@@ -78,6 +122,7 @@ class GAIL(MultiAgentBaseline):
         "disc_learning_rate",
         "ppo_kwargs",
         "init_from_bc",
+        "reward",
         "net_arch",
     )
 
@@ -97,6 +142,7 @@ class GAIL(MultiAgentBaseline):
         disc_learning_rate: float = 3e-4,
         ppo_kwargs: dict[str, Any] | None = None,
         init_from_bc: bool = True,
+        reward: str = "gail",
         game_fn: Callable[..., Any] | None = None,
         net_arch: Sequence[int] = DEFAULT_NET_ARCH,
         verbose: int = 0,
@@ -108,6 +154,8 @@ class GAIL(MultiAgentBaseline):
                 raise ValueError(f"{name} must be >= 1, got {value}")
         if int(demo_batch_size) < 1 or int(n_disc_updates_per_round) < 1:
             raise ValueError("demo_batch_size and n_disc_updates_per_round must be >= 1")
+        if reward not in GAIL_REWARDS:
+            raise ValueError(f"unknown reward {reward!r}; expected one of {sorted(GAIL_REWARDS)} ({GAIL_REWARDS})")
         if bc is not None:
             if not isinstance(bc, BC):
                 raise TypeError(f"bc must be a trained sb3_magail.baselines.BC, got {type(bc).__name__}")
@@ -129,6 +177,7 @@ class GAIL(MultiAgentBaseline):
         self.disc_learning_rate = float(disc_learning_rate)
         self.ppo_kwargs = dict(ppo_kwargs or {})
         self.init_from_bc = bool(init_from_bc)
+        self.reward = reward
         self.game_fn = game_fn
         self.num_timesteps = 0
         self.groups = tuple((i,) for i in range(self.agent_layout.n_agents))
@@ -154,7 +203,7 @@ class GAIL(MultiAgentBaseline):
         """
         from stable_baselines3 import PPO
 
-        gail_module = require_imitation("imitation.algorithms.adversarial.gail")
+        trainer_class = _trainer_class(self.reward)
         reward_nets = require_imitation("imitation.rewards.reward_nets")
         networks = require_imitation("imitation.util.networks")
         from sb3_magail.data import to_imitation_trajectories
@@ -206,7 +255,7 @@ class GAIL(MultiAgentBaseline):
                 hid_sizes=self.disc_hidden,
                 normalize_input_layer=networks.RunningNorm,
             )
-            trainer = gail_module.GAIL(
+            trainer = trainer_class(
                 demonstrations=to_imitation_trajectories(demos, i),
                 demo_batch_size=self.demo_batch_size,
                 venv=venv,
@@ -232,4 +281,4 @@ class GAIL(MultiAgentBaseline):
         return self.env if self.env is not None else self.task_id  # type: ignore[return-value]
 
 
-__all__ = ["DEFAULT_GAIL_TIMESTEPS", "GAIL"]
+__all__ = ["DEFAULT_GAIL_TIMESTEPS", "GAIL", "GAIL_REWARDS"]
