@@ -34,10 +34,11 @@ import torch as th  # noqa: E402
 
 from sb3_magail.baselines import BC, GAIL  # noqa: E402
 from sb3_magail.baselines.gail import GAIL_REWARDS  # noqa: E402
-from sb3_magail.evaluation import evaluate  # noqa: E402
+from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experiments.cells import demonstrations  # noqa: E402
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, METHODS, method_hyperparams  # noqa: E402
 from sb3_magail.experts import expert_spec, make_expert  # noqa: E402
+from sb3_magail.training import _ENV_KEYS  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -54,6 +55,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.out and os.path.exists(args.out):
         raise SystemExit(f"{args.out} exists; pass another --out (nothing is overwritten)")
+    if args.control == "zero-reward" and args.reward != "gail":
+        parser.error("--control zero-reward replaces imitation's reward (--reward gail) only")
     th.set_num_threads(1)
     if args.control == "zero-reward":
         from imitation.algorithms.adversarial import gail as imitation_gail
@@ -63,9 +66,8 @@ def main(argv: list[str] | None = None) -> None:
 
         imitation_gail.RewardNetFromDiscriminatorLogit.forward = zero
     hp = method_hyperparams(METHODS["gail"], args.task, quick=False)
-    budget = hp.pop("n_timesteps", None)  # the gail entries give total_timesteps, the constructor's keyword
-    for key in ("policy", "backend", "n_envs", "env_kwargs"):
-        hp.pop(key, None)
+    budget = hp.get("n_timesteps")  # the gail entries give total_timesteps, the constructor's keyword
+    hp = {k: v for k, v in hp.items() if k not in _ENV_KEYS}
     demos = demonstrations(args.task, expert_spec(args.task).kind, args.demos)
     start = time.perf_counter()
     bc = BC(args.task, demos, seed=args.seed, **hp.pop("bc_kwargs", {})).learn()
@@ -86,8 +88,7 @@ def main(argv: list[str] | None = None) -> None:
         name: float(evaluate(policy, args.task, **kw).team_mean)
         for name, policy in (("expert", make_expert(args.task)), ("random", "random"), ("bc", bc), ("gail", gail))
     }
-    span = scores["expert"] - scores["random"]
-    normalized = {name: (scores[name] - scores["random"]) / span for name in ("bc", "gail")}
+    normalized = {name: normalized_score(scores[name], scores["random"], scores["expert"]) for name in ("bc", "gail")}
 
     steps = gail.total_timesteps if budget is None else budget
     control = "" if args.control == "none" else f" (control: {args.control})"
