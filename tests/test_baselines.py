@@ -138,7 +138,7 @@ def test_gail_reward_logd_pays_the_generator_log_d_and_trains_the_same_discrimin
     -log(1 - sigmoid(logit)) >= 0 from the same discriminator logits."""
     import torch.nn.functional as F
 
-    seen = {}
+    seen, models = {}, {}
 
     def after_round(agent, round_index, trainer):
         obs = th.as_tensor(trainer.venv.reset(), dtype=th.float32)
@@ -152,14 +152,13 @@ def test_gail_reward_logd_pays_the_generator_log_d_and_trains_the_same_discrimin
         seen[trainer.__class__.__name__] = (logits.detach(), paid.detach())
 
     for reward in ("logd", "gail"):
-        gail = GAIL("coop-comm", seed=0, bc=comm_bc, n_envs=2, n_steps=64, demo_batch_size=64, reward=reward)
-        gail.learn(total_timesteps=128, callback=after_round)
+        models[reward] = GAIL("coop-comm", seed=0, bc=comm_bc, n_envs=2, n_steps=64, demo_batch_size=64, reward=reward)
+        models[reward].learn(total_timesteps=128, callback=after_round)
     (logd_logits, logd_paid), (gail_logits, gail_paid) = seen["LogDGAIL"], seen["GAIL"]
     th.testing.assert_close(logd_paid, F.logsigmoid(logd_logits))
     th.testing.assert_close(gail_paid, -F.logsigmoid(-gail_logits))
     assert (logd_paid <= 0).all() and (gail_paid >= 0).all()
-    gail.reward = "logd"
-    assert GAIL.load(gail.save(tmp_path / "g.zip")).reward == "logd"
+    assert GAIL.load(models["logd"].save(tmp_path / "g.zip")).reward == "logd"
     with pytest.raises(ValueError, match=r"unknown reward 'airl'.*'gail', 'logd'"):
         GAIL("coop-comm", bc=comm_bc, reward="airl")
 
