@@ -19,8 +19,9 @@ Methods and the choices that make them comparable:
 - ``A2C``: SB3's A2C, one ``MlpPolicy`` shared by every slot (each agent slot is an SB3 env, the critic sees only
   the agent's own observation), SB3 defaults except ``n_steps=25``: one update then sees
   ``25 x 3G`` agent samples, exactly MACK's batch (``25 x G`` joint samples x 3 agents).
-- ``MACK-Tf5``: MACK as above with K-FAC's eigendecompositions every 5 updates instead of every update (the
-  class default, the authors' setting): what amortizing them gains in speed and costs in score.
+- ``MACK-Tf5``: MACK as above with K-FAC's eigendecompositions every 5 updates (``Tf=5``). The class default,
+  like the authors' MACK (``kfac_update=1``), decomposes at every update. This row measures what amortizing
+  the decompositions gains in speed and costs in score.
 - ``A2C-wide``: A2C as above with MACK's widths (actor 128-128, critic 256-256), the like-for-like speed
   reference for MACK.
 - ``PPO``: SB3's PPO, the same sharing, SB3 defaults except ``n_steps=25`` (the same 4,800-sample rollout at
