@@ -11,6 +11,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -573,6 +574,19 @@ def test_report_from_a_fixture_directory(tmp_path):
     assert "| 23.56 |" in play and "| 28.73 |" in play and "above" in play
     assert "expert vs expert" in text and "random vs random" in text
     assert write_report(tmp_path).read_text().startswith("# Reproduction")
+
+
+def test_a_panel_without_finished_cells_is_marked_not_given_an_empty_legend(tmp_path):
+    """The figure is every protocol by every task: a pair with no training cell yet (here coop-comm under the mack
+    protocol) is drawn as an empty panel saying so, without matplotlib's empty-legend warning."""
+    store = fixture_dir(tmp_path, magail_gain={100: 0.1, 200: 0.0})
+    write_done_record(store, Cell("train", "coop-nav", "mack", 0, 100, "bc"), {"score": {"team_mean": -50.0}})
+    write_done_record(store, Cell("train", "coop-comm", "analytic", 0, 100, "bc"), {"score": {"team_mean": -50.0}})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        render(store)
+    assert not [w for w in caught if "legend" in str(w.message)]
+    assert (tmp_path / "figure2.png").stat().st_size > 10_000
 
 
 def test_the_page_counts_finished_cells_and_names_the_largest_logged_run_not_a_plan(tmp_path):
