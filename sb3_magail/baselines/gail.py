@@ -12,6 +12,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_magail.baselines.bc import BC, imitation_logger
 from sb3_magail.baselines.common import DEFAULT_NET_ARCH, MultiAgentBaseline, require_imitation
 from sb3_magail.baselines.single_agent import SingleAgentView
+from sb3_magail.magail.discriminators import reward_from_logits
 
 #: environment steps per agent that ``learn()`` takes unless told otherwise
 DEFAULT_GAIL_TIMESTEPS = 100_000
@@ -32,8 +33,11 @@ def _make_view(game_fn, agent: int, others: Any, env_kwargs: Mapping[str, Any]):
     return Monitor(SingleAgentView(game_fn, agent, others, env_kwargs=env_kwargs))
 
 
+@functools.cache
 def _trainer_class(reward: str) -> Any:
-    """imitation's ``GAIL`` for ``reward="gail"``; for ``"logd"`` a subclass whose generator reward is ``log D``.
+    """imitation's ``GAIL`` for ``reward="gail"``; for ``"logd"`` a subclass whose generator reward is ``log D``
+    (MAGAIL's :func:`~sb3_magail.magail.discriminators.reward_from_logits`). Built once per process: imitation
+    is an optional import, so the subclass cannot be defined at module level.
 
     imitation's discriminator training is untouched: only the reward the generator's environment pays goes
     through ``reward_train``, which the subclass replaces (before imitation wraps the environment with it).
@@ -51,7 +55,7 @@ def _trainer_class(reward: str) -> Any:
             self.base = base
 
         def forward(self, state: th.Tensor, action: th.Tensor, next_state: th.Tensor, done: th.Tensor) -> th.Tensor:
-            return th.nn.functional.logsigmoid(self.base(state, action, next_state, done))
+            return reward_from_logits(self.base(state, action, next_state, done), "logd")
 
     class LogDGAIL(gail_module.GAIL):
         @property
