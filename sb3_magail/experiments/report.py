@@ -171,7 +171,6 @@ def figure(results: Results, path: Path) -> bool:
         for c, task in enumerate(tasks):
             ax = axes[r][c]
             methods = sorted({k[3] for k in results.train if k[0] == task and k[1] == expert}, key=_rank)
-            drawn = False
             for method in methods:
                 xs, ys, es = [], [], []
                 for key in sorted(k for k in results.train if k[:2] == (task, expert) and k[3] == method):
@@ -182,7 +181,6 @@ def figure(results: Results, path: Path) -> bool:
                         es.append(np.std(norms, ddof=1) if len(norms) > 1 else 0.0)
                 if xs:
                     ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3, color=colors.get(method), label=_label(method))
-                    drawn = True
                 ref = paper.NORMALIZED.get(task, {}).get(method)
                 if ref:
                     px = sorted(ref)
@@ -191,10 +189,10 @@ def figure(results: Results, path: Path) -> bool:
             ax.set_xlabel("demonstrations")
             ax.set_ylabel("normalized score")
             ax.grid(alpha=0.3)
-            if drawn:
+            if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=7, loc="lower right")
-            else:  # the panel grid is every protocol by every task; this pair has no finished training cell yet
-                ax.text(0.5, 0.5, "no finished cells yet", ha="center", va="center", transform=ax.transAxes)
+            else:  # the panel grid is every protocol by every task; this pair has no scored training cell yet
+                ax.text(0.5, 0.5, "no scores yet", ha="center", va="center", transform=ax.transAxes)
     fig.suptitle("Figure 2: ours solid (mean +- std over seeds),\nthe paper dashed", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
