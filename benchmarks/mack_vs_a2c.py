@@ -73,6 +73,7 @@ from stable_baselines3 import A2C, PPO  # noqa: E402
 from stable_baselines3.common.base_class import BaseAlgorithm  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
+from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.mack import MACK  # noqa: E402
@@ -89,6 +90,14 @@ WIDE_NET_ARCH = {"pi": [128, 128], "vf": [256, 256]}
 #: issue 3 targets
 SCORE_TARGET = "MACK team score >= A2C team score"
 SPEED_TARGET = 0.8  # MACK env-steps/s >= 0.8 x A2C's
+#: paired per-seed differences of the normalized score printed on the page (first minus second)
+PAIRED = (
+    ("MACK", "A2C"),
+    ("MACK", "PPO"),
+    ("MACK", "A2C-wide"),
+    ("MACK-small", "A2C"),
+    ("MACK-Tf5", "MACK"),
+)
 #: steps per game between updates for every method (the zoo's MACK value; A2C and PPO are matched to it)
 N_STEPS = 25
 #: PPO minibatches per epoch
@@ -224,6 +233,20 @@ def summary(runs: list[Run], methods: list[str]) -> dict[str, dict[str, float]]:
     return out
 
 
+def per_seed(runs: list[Run], method: str, field: str) -> dict[int, float]:
+    """``field`` of every run of ``method``, by seed."""
+    return {r.seed: getattr(r, field) for r in runs if r.method == method}
+
+
+def paired(runs: list[Run], first: str, second: str, field: str = "normalized"):
+    """``first - second`` on the seeds both ran (:func:`paired_difference`), or None without a common seed."""
+    a, b = per_seed(runs, first, field), per_seed(runs, second, field)
+    seeds = sorted(set(a) & set(b))
+    if not seeds:
+        return None
+    return paired_difference([a[s] for s in seeds], [b[s] for s in seeds])
+
+
 def report(runs: list[Run], methods: list[str], refs: tuple[float, float], header: list[str], n_episodes: int) -> str:
     stats = summary(runs, methods)
     seeds = sorted({r.seed for r in runs})
@@ -256,9 +279,27 @@ def report(runs: list[Run], methods: list[str], refs: tuple[float, float], heade
             f"| {r.method} | {r.seed} | {r.joint_steps:,} | {r.learn_seconds:.1f} | {r.steps_per_second:,.0f} | "
             f"{r.team_score:.2f} ± {r.team_std:.2f} | {r.normalized:.3f} |"
         )
+    rows = [(a, b, paired(runs, a, b)) for a, b in PAIRED if a in stats and b in stats]
+    if rows:
+        lines += [
+            "",
+            "## Paired differences",
+            "",
+            "Normalized score, first method minus second on each seed, mean with a 95% Student-t interval over the "
+            'seeds (`sb3_magail.common.stats.paired_difference`). "above" or "below" only when the interval '
+            "excludes zero.",
+            "",
+            "| difference | seeds | mean [95% interval] | verdict |",
+            "| --- | ---: | --- | --- |",
+        ]
+        for a, b, diff in rows:
+            lines.append(
+                f"| {a} - {b} | {diff.n} | {diff.mean:+.3f} [{diff.low:+.3f}, {diff.high:+.3f}] | {verdict(diff)} |"
+            )
     if "MACK" in stats and "A2C" in stats:
         mack, a2c = stats["MACK"], stats["A2C"]
-        score_met = mack["score"] >= a2c["score"]
+        score_diff = paired(runs, "MACK", "A2C", field="team_score")
+        score_met = {"above": "yes", "below": "no"}.get(verdict(score_diff), "not shown")
         ppo = f" (PPO: {stats['PPO']['score']:.2f})" if "PPO" in stats else ""
         lines += [
             "",
@@ -271,8 +312,9 @@ def report(runs: list[Run], methods: list[str], refs: tuple[float, float], heade
             "",
             "| target | measured | met |",
             "| --- | --- | --- |",
-            f"| {SCORE_TARGET} | MACK {mack['score']:.2f} vs A2C {a2c['score']:.2f}{ppo} | "
-            f"{'yes' if score_met else 'no'} |",
+            f"| {SCORE_TARGET} (paired over seeds, 95% interval) | MACK {mack['score']:.2f} vs A2C "
+            f"{a2c['score']:.2f}{ppo}; MACK - A2C {score_diff.mean:+.2f} [{score_diff.low:+.2f}, "
+            f"{score_diff.high:+.2f}] | {score_met} |",
         ]
         pairs = [("MACK", "A2C-wide", "authors' widths"), ("MACK-small", "A2C", "SB3's 64-64 widths")]
         for mine, theirs, widths in pairs:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -538,3 +539,52 @@ def test_one_forward_pass_serves_the_sampled_fisher_and_the_loss(monkeypatch):
     separate, separate_calls = trained(separate=True)
     assert shared_calls == [8 * 2 * 10] and separate_calls == [8 * 2 * 10] * 2  # one group of 2 agents x 80 rows
     assert all(th.equal(a, b) for a, b in zip(shared, separate))
+
+
+def _mack_vs_a2c_benchmark(monkeypatch):
+    """benchmarks/mack_vs_a2c.py as a module; the thread variables it sets at import are restored afterwards."""
+    import importlib.util
+    from pathlib import Path
+
+    bench_dir = Path(__file__).resolve().parents[1] / "benchmarks"
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+        monkeypatch.setenv(var, os.environ.get(var, ""))
+    monkeypatch.syspath_prepend(str(bench_dir))
+    spec = importlib.util.spec_from_file_location("mack_vs_a2c_benchmark", bench_dir / "mack_vs_a2c.py")
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, module)  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_mack_vs_a2c_page_calls_the_score_target_met_only_when_the_paired_interval_says_so(monkeypatch):
+    bench = _mack_vs_a2c_benchmark(monkeypatch)
+
+    def runs(mack_scores, a2c_scores):
+        out = []
+        for seed, (m, a) in enumerate(zip(mack_scores, a2c_scores)):
+            for method, score in (("MACK", m), ("A2C", a)):
+                out.append(bench.Run(method, seed, 1000, 1.0, 0.5, score, 1.0, (score + 60.0) / 50.0))
+        return out
+
+    def page(r):
+        return bench.report(r, ["MACK", "A2C"], (-60.0, -10.0), ["# header"], n_episodes=10)
+
+    # MACK's mean is higher, but one seed of three is far below A2C's: the interval holds zero
+    noisy = page(runs([-20.0, -21.0, -45.0], [-30.0, -30.0, -30.0]))
+    target = next(line for line in noisy.splitlines() if line.startswith(f"| {bench.SCORE_TARGET}"))
+    assert target.endswith("| not shown |"), target
+    diff_line = next(line for line in noisy.splitlines() if line.startswith("| MACK - A2C |"))
+    # mean of the normalized per-seed differences (10, 9, -15) / 50 = 0.0267, computed here by hand
+    assert "+0.027 [" in diff_line and diff_line.endswith("| not shown |"), diff_line
+
+    # every seed above A2C with a small spread: shown
+    clear = page(runs([-20.0, -21.0, -19.0], [-30.0, -31.0, -30.5]))
+    target = next(line for line in clear.splitlines() if line.startswith(f"| {bench.SCORE_TARGET}"))
+    assert target.endswith("| yes |"), target
+    assert next(line for line in clear.splitlines() if line.startswith("| MACK - A2C |")).endswith("| above |")
+
+    # every seed below: "no"
+    worse = page(runs([-35.0, -36.0, -34.0], [-30.0, -31.0, -30.5]))
+    target = next(line for line in worse.splitlines() if line.startswith(f"| {bench.SCORE_TARGET}"))
+    assert target.endswith("| no |"), target
