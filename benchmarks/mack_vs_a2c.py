@@ -280,6 +280,7 @@ def report(runs: list[Run], methods: list[str], refs: tuple[float, float], heade
             f"{r.team_score:.2f} ± {r.team_std:.2f} | {r.normalized:.3f} |"
         )
     rows = [(a, b, paired(runs, a, b)) for a, b in PAIRED if a in stats and b in stats]
+    rows = [(a, b, diff) for a, b, diff in rows if diff is not None]
     if rows:
         lines += [
             "",
@@ -299,7 +300,11 @@ def report(runs: list[Run], methods: list[str], refs: tuple[float, float], heade
     if "MACK" in stats and "A2C" in stats:
         mack, a2c = stats["MACK"], stats["A2C"]
         score_diff = paired(runs, "MACK", "A2C", field="team_score")
-        score_met = {"above": "yes", "below": "no"}.get(verdict(score_diff), "not shown")
+        if score_diff is None:
+            paired_text, score_met = "no seed that both ran", "not shown"
+        else:
+            paired_text = f"MACK - A2C {score_diff.mean:+.2f} [{score_diff.low:+.2f}, {score_diff.high:+.2f}]"
+            score_met = {"above": "yes", "below": "no"}.get(verdict(score_diff), "not shown")
         ppo = f" (PPO: {stats['PPO']['score']:.2f})" if "PPO" in stats else ""
         lines += [
             "",
@@ -313,8 +318,7 @@ def report(runs: list[Run], methods: list[str], refs: tuple[float, float], heade
             "| target | measured | met |",
             "| --- | --- | --- |",
             f"| {SCORE_TARGET} (paired over seeds, 95% interval) | MACK {mack['score']:.2f} vs A2C "
-            f"{a2c['score']:.2f}{ppo}; MACK - A2C {score_diff.mean:+.2f} [{score_diff.low:+.2f}, "
-            f"{score_diff.high:+.2f}] | {score_met} |",
+            f"{a2c['score']:.2f}{ppo}; {paired_text} | {score_met} |",
         ]
         pairs = [("MACK", "A2C-wide", "authors' widths"), ("MACK-small", "A2C", "SB3's 64-64 widths")]
         for mine, theirs, widths in pairs:

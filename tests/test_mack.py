@@ -588,3 +588,11 @@ def test_mack_vs_a2c_page_calls_the_score_target_met_only_when_the_paired_interv
     worse = page(runs([-35.0, -36.0, -34.0], [-30.0, -31.0, -30.5]))
     target = next(line for line in worse.splitlines() if line.startswith(f"| {bench.SCORE_TARGET}"))
     assert target.endswith("| no |"), target
+
+    # runs on different seeds cannot be paired: no verdict, and no paired row
+    apart = [
+        bench.Run("MACK", 0, 1000, 1.0, 0.5, -20.0, 1.0, 0.8),
+        bench.Run("A2C", 1, 1000, 1.0, 0.5, -30.0, 1.0, 0.6),
+    ]
+    text = page(apart)
+    assert "no seed that both ran | not shown |" in text and "| MACK - A2C |" not in text
