@@ -304,7 +304,7 @@ def report(runs: list[Run], methods: list[str], refs: tuple[float, float], heade
             paired_text, score_met = "no seed that both ran", "not shown"
         else:
             paired_text = f"MACK - A2C {score_diff.mean:+.2f} [{score_diff.low:+.2f}, {score_diff.high:+.2f}]"
-            score_met = {"above": "yes", "below": "no"}.get(verdict(score_diff), "not shown")
+            score_met = verdict(score_diff, passed="yes", failed="no")
         ppo = f" (PPO: {stats['PPO']['score']:.2f})" if "PPO" in stats else ""
         lines += [
             "",

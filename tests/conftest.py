@@ -33,3 +33,23 @@ def write_done_record(store, cell, result: dict, wall_seconds: float = 10.0, env
             "commit": "abc1234",
         }
     )
+
+
+def load_benchmark(name: str, monkeypatch):
+    """``benchmarks/<name>.py`` as a module (the benchmarks are scripts, not a package). Its directory is put on
+    ``sys.path`` for its sibling imports, the module is registered in ``sys.modules`` (dataclasses look it up there)
+    and the thread variables a benchmark sets at import are restored after the test."""
+    import importlib.util
+    import os
+    import sys
+    from pathlib import Path
+
+    bench_dir = Path(__file__).resolve().parents[1] / "benchmarks"
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+        monkeypatch.setenv(var, os.environ.get(var, ""))
+    monkeypatch.syspath_prepend(str(bench_dir))
+    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", bench_dir / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, module)
+    spec.loader.exec_module(module)
+    return module

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import load_benchmark
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
@@ -101,20 +102,8 @@ def test_registered_task_uses_the_registry_sides_and_references():
     assert again.agent_return == pytest.approx(cell.random_return)
 
 
-def _competitive_benchmark():
-    """benchmarks/competitive.py as a module (the benchmarks are scripts, not a package)."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "competitive.py"
-    spec = importlib.util.spec_from_file_location("competitive_benchmark", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_competitive_orderings_hold_only_when_the_interval_says_so():
-    bench = _competitive_benchmark()
+def test_competitive_orderings_hold_only_when_the_interval_says_so(monkeypatch):
+    bench = load_benchmark("competitive", monkeypatch)
     rng = np.random.default_rng(0)
     cells = {}
     for s in ("0", "1", "2"):

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import csv
 import os
-import sys
 
 import numpy as np
 import pytest
 import torch as th
+from conftest import load_benchmark
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -541,24 +541,8 @@ def test_one_forward_pass_serves_the_sampled_fisher_and_the_loss(monkeypatch):
     assert all(th.equal(a, b) for a, b in zip(shared, separate))
 
 
-def _mack_vs_a2c_benchmark(monkeypatch):
-    """benchmarks/mack_vs_a2c.py as a module; the thread variables it sets at import are restored afterwards."""
-    import importlib.util
-    from pathlib import Path
-
-    bench_dir = Path(__file__).resolve().parents[1] / "benchmarks"
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
-        monkeypatch.setenv(var, os.environ.get(var, ""))
-    monkeypatch.syspath_prepend(str(bench_dir))
-    spec = importlib.util.spec_from_file_location("mack_vs_a2c_benchmark", bench_dir / "mack_vs_a2c.py")
-    module = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, module)  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_mack_vs_a2c_page_calls_the_score_target_met_only_when_the_paired_interval_says_so(monkeypatch):
-    bench = _mack_vs_a2c_benchmark(monkeypatch)
+    bench = load_benchmark("mack_vs_a2c", monkeypatch)
 
     def runs(mack_scores, a2c_scores):
         out = []
