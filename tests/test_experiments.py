@@ -24,7 +24,7 @@ from sb3_magail.experiments import build_grid, reproduce, write_report
 from sb3_magail.experiments.backends import LocalBackend, ray_runtime_env, run_cells
 from sb3_magail.experiments.cells import train_magail
 from sb3_magail.experiments.grid import METHODS, Cell, Method
-from sb3_magail.experiments.report import Results, paired, render
+from sb3_magail.experiments.report import Results, paired, render, timing_table
 from sb3_magail.experiments.store import ConfigMismatchError, ResultsDir
 
 MARKER = "SB3_MAGAIL_TEST_MARKER"
@@ -587,6 +587,21 @@ def test_a_panel_without_finished_cells_is_marked_not_given_an_empty_legend(tmp_
         render(store)
     assert not [w for w in caught if "legend" in str(w.message)]
     assert (tmp_path / "figure2.png").stat().st_size > 10_000
+
+
+def test_the_time_table_splits_protocols_and_gives_each_groups_range(tmp_path):
+    """The same task and method under two expert protocols are two rows, each with its mean and its min - max."""
+    store = ResultsDir(tmp_path)
+    for seed, wall in ((0, 100.0), (1, 300.0)):
+        cell = Cell("train", "coop-nav", "analytic", seed, 100, "bc")
+        write_done_record(store, cell, {"score": {"team_mean": -50.0}}, wall_seconds=wall)
+    write_done_record(
+        store, Cell("train", "coop-nav", "mack", 0, 100, "bc"), {"score": {"team_mean": -50.0}}, wall_seconds=40.0
+    )
+    lines = timing_table(Results(store))
+    assert lines[0].startswith("| task | expert | method | cells | wall time per cell | min - max |")
+    assert "| coop-nav | analytic | BC | 2 | 200 s | 100 - 300 s | 100 | - |" in lines
+    assert "| coop-nav | mack | BC | 1 | 40 s | 40 - 40 s | 100 | - |" in lines
 
 
 def test_the_page_counts_finished_cells_and_names_the_largest_logged_run_not_a_plan(tmp_path):

@@ -411,21 +411,26 @@ def recovery_table(results: Results) -> list[str]:
 
 
 def timing_table(results: Results) -> list[str]:
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    """Wall time per training cell by task, expert protocol and method: mean and range over the cells."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for record in results.records:
         if record.get("status") == "done" and record["config"]["kind"] == "train":
-            groups[(record["config"]["task"], record["config"]["method"])].append(record)
+            c = record["config"]
+            groups[(c["task"], c["expert"], c["method"])].append(record)
     if not groups:
         return []
     lines = [
-        "| task | method | cells | wall time per cell | env steps per cell | env steps/s (training) |",
-        "| --- | --- | ---: | ---: | ---: | ---: |",
+        "| task | expert | method | cells | wall time per cell | min - max | env steps per cell | "
+        "env steps/s (training) |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |",
     ]
-    for (task, method), recs in sorted(groups.items()):
+    for (task, expert, method), recs in sorted(groups.items()):
+        wall = [r["wall_seconds"] for r in recs]
         sps = [r["result"].get("steps_per_second") for r in recs if r["result"].get("steps_per_second")]
         lines.append(
-            f"| {task} | {_label(method)} | {len(recs)} | {np.mean([r['wall_seconds'] for r in recs]):.0f} s | "
-            f"{np.mean([r.get('env_steps', 0) for r in recs]):,.0f} | {f'{np.mean(sps):,.0f}' if sps else '-'} |"
+            f"| {task} | {expert} | {_label(method)} | {len(recs)} | {np.mean(wall):.0f} s | "
+            f"{min(wall):.0f} - {max(wall):.0f} s | {np.mean([r.get('env_steps', 0) for r in recs]):,.0f} | "
+            f"{f'{np.mean(sps):,.0f}' if sps else '-'} |"
         )
     return lines
 
