@@ -24,7 +24,7 @@ from sb3_magail.experiments import build_grid, reproduce, write_report
 from sb3_magail.experiments.backends import LocalBackend, ray_runtime_env, run_cells
 from sb3_magail.experiments.cells import train_magail
 from sb3_magail.experiments.grid import METHODS, Cell, Method
-from sb3_magail.experiments.report import Results, paired, render, timing_table
+from sb3_magail.experiments.report import Results, cells_by_command, paired, render, timing_table
 from sb3_magail.experiments.store import ConfigMismatchError, ResultsDir
 
 MARKER = "SB3_MAGAIL_TEST_MARKER"
@@ -613,9 +613,42 @@ def test_the_page_counts_finished_cells_and_names_the_largest_logged_run_not_a_p
     store.log_session({"command": "sb3-magail reproduce", "started": "t1", "cells": 70, "status": "finished"})
     lines = render(store).splitlines()
     assert f"- cells finished: {done}; 0 failed; the largest run logged here covered 70 cells" in lines
-    commands = next(line for line in lines if line.startswith("- commands: "))
-    assert "(t0, 7 cells)" in commands and commands.count("(t1, 70 cells)") == 1
+    assert "- last run logged: `sb3-magail reproduce` (t1, 70 cells, finished)" in lines
     assert "planned" not in "\n".join(lines)
+
+
+def test_the_page_credits_every_finished_cell_to_the_run_that_started_before_it(tmp_path):
+    """Each finished cell counts for the latest run logged at or before its start, over every run (not only the
+    last few); a cell older than every logged run is counted apart, and failed cells are not credited."""
+    store = ResultsDir(tmp_path)
+    first, second = "sb3-magail reproduce --demos 100", "sb3-magail reproduce --demos 200"
+    store.log_session({"command": first, "started": "2026-12-15 14:30 UTC", "cells": 3, "status": "running"})
+    store.log_session({"command": second, "started": "2026-12-16 09:00 UTC", "cells": 1, "status": "running"})
+    store.log_session({"command": first, "started": "2026-12-17 10:00 UTC", "cells": 3, "status": "finished"})
+    starts = {0: "2026-12-15 14:30:05 UTC", 1: "2026-12-17 10:00:00 UTC", 2: "2026-12-14 23:59:59 UTC"}
+    for seed, started in starts.items():
+        cell = Cell("train", "coop-nav", "analytic", seed, 100, "bc")
+        write_done_record(store, cell, {"score": {"team_mean": -50.0}})
+        store.write({**store.record(cell.key), "started": started})
+    cell = Cell("train", "coop-nav", "analytic", 0, 200, "bc")
+    write_done_record(store, cell, {"score": {"team_mean": -50.0}})
+    store.write({**store.record(cell.key), "started": "2026-12-16 09:01:00 UTC"})
+    failed = Cell("train", "coop-nav", "analytic", 1, 200, "bc")
+    write_done_record(store, failed, {})
+    store.write({**store.record(failed.key), "status": "failed", "started": "2026-12-16 09:02:00 UTC"})
+    groups, orphans = cells_by_command(store.sessions(), Results(store).records)
+    assert orphans == 1
+    assert groups == [
+        {"command": first, "cells": 2, "first": "2026-12-15 14:30", "last": "2026-12-17 10:00"},
+        {"command": second, "cells": 1, "first": "2026-12-16 09:01", "last": "2026-12-16 09:01"},
+    ]
+    lines = render(store).splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("- cells finished by each command"))
+    assert lines[at + 1 : at + 4] == [
+        f"  - `{first}`: 2 cells, 2026-12-15 to 2026-12-17",
+        f"  - `{second}`: 1 cell, 2026-12-16",
+        "  - no logged run before them: 1 cell",
+    ]
 
 
 def test_the_paired_table_compares_magail_with_its_own_bc_start_too(tmp_path):

@@ -16,6 +16,7 @@ less often than BC) is "met" only when the interval lies below zero ("not met" w
 
 from __future__ import annotations
 
+import bisect
 import datetime
 import os
 from collections import defaultdict
@@ -436,6 +437,69 @@ def timing_table(results: Results) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------------------------------
+# the commands behind the records
+def _minute(stamp: Any) -> str | None:
+    """``YYYY-MM-DD HH:MM`` of a logged UTC time stamp (runs log minutes, cells seconds), or ``None``."""
+    try:
+        return datetime.datetime.strptime(str(stamp)[:16], "%Y-%m-%d %H:%M").strftime("%Y-%m-%d %H:%M")
+    except ValueError:
+        return None
+
+
+def cells_by_command(sessions: Sequence[dict], records: Sequence[dict]) -> tuple[list[dict[str, Any]], int]:
+    """Which logged command finished each finished cell: the latest run that started at or before the cell did.
+    Returns one entry per distinct command (``command``, ``cells``, ``first`` and ``last`` day of its cells), in
+    the order of their first cell, and the number of finished cells no logged run precedes."""
+    runs = sorted((m, s.get("command", "?")) for s in sessions if (m := _minute(s.get("started"))))
+    starts = [m for m, _ in runs]
+    groups: dict[str, dict[str, Any]] = {}
+    orphans = 0
+    for record in records:
+        if record.get("status") != "done":
+            continue
+        minute = _minute(record.get("started"))
+        at = bisect.bisect_right(starts, minute) - 1 if minute else -1
+        if at < 0:
+            orphans += 1
+            continue
+        group = groups.setdefault(runs[at][1], {"command": runs[at][1], "cells": 0, "first": minute, "last": minute})
+        group["cells"] += 1
+        group["first"], group["last"] = min(group["first"], minute), max(group["last"], minute)
+    return sorted(groups.values(), key=lambda g: g["first"]), orphans
+
+
+def _cells(n: int) -> str:
+    return f"{n} cell" if n == 1 else f"{n} cells"
+
+
+def command_lines(sessions: Sequence[dict], records: Sequence[dict]) -> list[str]:
+    """The page's lines on the commands behind its records: every command that finished cells here, with how many
+    and on which days, and the last run logged."""
+    groups, orphans = cells_by_command(sessions, records)
+
+    def days(group: dict[str, Any]) -> str:
+        first, last = group["first"][:10], group["last"][:10]
+        return first if first == last else f"{first} to {last}"
+
+    lines = []
+    if groups:
+        lines.append(
+            "- cells finished by each command (a cell counts for the latest run logged before it started), "
+            "earliest first:"
+        )
+        lines += [f"  - `{g['command']}`: {_cells(g['cells'])}, {days(g)}" for g in groups]
+        if orphans:
+            lines.append(f"  - no logged run before them: {_cells(orphans)}")
+    if sessions:
+        last = sessions[-1]
+        lines.append(
+            f"- last run logged: `{last.get('command', '?')}` ({last.get('started', '?')}, "
+            f"{last.get('cells', '?')} cells, {last.get('status', '?')})"
+        )
+    return lines
+
+
+# ---------------------------------------------------------------------------------------------------------
 # the page
 def render(store: ResultsDir, figure_link: str | None = None, title: str | None = None) -> str:
     """The markdown report of a results directory (the figure is written next to the records)."""
@@ -456,10 +520,7 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
         f"- cells finished: {done}; {len(results.failed)} failed"
         + (" (listed at the end)" if results.failed else "")
         + f"; the largest run logged here covered {largest} cells",
-        "- commands: "
-        + "; ".join(
-            f"`{s.get('command', '?')}` ({s.get('started', '?')}, {s.get('cells', '?')} cells)" for s in sessions[-5:]
-        ),
+        *command_lines(sessions, results.records),
         f"- code: commit(s) {', '.join(commits) or '-'}; machine {(sessions or [{}])[-1].get('machine', '?')}",
         "- normalized score: `(R - R_random) / (R_expert - R_random)`, with the expert and the random policy measured "
         "on each cell's own evaluation seed in the same grid; team score: mean over agents of per-agent episode "
