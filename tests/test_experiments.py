@@ -590,18 +590,25 @@ def test_a_panel_without_finished_cells_is_marked_not_given_an_empty_legend(tmp_
 
 
 def test_the_time_table_splits_protocols_and_gives_each_groups_range(tmp_path):
-    """The same task and method under two expert protocols are two rows, each with its mean and its min - max."""
+    """The same task and method under two expert protocols are two rows, each with its mean, its min - max and
+    its mean on each UTC day its cells started."""
     store = ResultsDir(tmp_path)
-    for seed, wall in ((0, 100.0), (1, 300.0)):
+    starts = ("2026-12-17 23:59:59 UTC", "2026-12-21 00:00:00 UTC", "2026-12-21 10:00:00 UTC")
+    for seed, wall, started in zip(range(3), (100.0, 300.0, 500.0), starts):
         cell = Cell("train", "coop-nav", "analytic", seed, 100, "bc")
         write_done_record(store, cell, {"score": {"team_mean": -50.0}}, wall_seconds=wall)
+        store.write({**store.record(cell.key), "started": started})
     write_done_record(
         store, Cell("train", "coop-nav", "mack", 0, 100, "bc"), {"score": {"team_mean": -50.0}}, wall_seconds=40.0
     )
     lines = timing_table(Results(store))
     assert lines[0].startswith("| task | expert | method | cells | wall time per cell | min - max |")
-    assert "| coop-nav | analytic | BC | 2 | 200 s | 100 - 300 s | 100 | - |" in lines
-    assert "| coop-nav | mack | BC | 1 | 40 s | 40 - 40 s | 100 | - |" in lines
+    assert lines[0].endswith("| mean by start day (cells) |")
+    assert (
+        "| coop-nav | analytic | BC | 3 | 300 s | 100 - 500 s | 100 | - | "
+        "2026-12-17: 100 s (1); 2026-12-21: 400 s (2) |" in lines
+    )
+    assert "| coop-nav | mack | BC | 1 | 40 s | 40 - 40 s | 100 | - | - |" in lines  # no start time recorded
 
 
 def test_the_page_counts_finished_cells_and_names_the_largest_logged_run_not_a_plan(tmp_path):

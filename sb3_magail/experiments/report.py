@@ -412,7 +412,8 @@ def recovery_table(results: Results) -> list[str]:
 
 
 def timing_table(results: Results) -> list[str]:
-    """Wall time per training cell by task, expert protocol and method: mean and range over the cells."""
+    """Wall time per training cell by task, expert protocol and method: mean and range over the cells, and the
+    mean on each day the cells started (UTC), since a shared machine's speed differs from day to day."""
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for record in results.records:
         if record.get("status") == "done" and record["config"]["kind"] == "train":
@@ -422,8 +423,8 @@ def timing_table(results: Results) -> list[str]:
         return []
     lines = [
         "| task | expert | method | cells | wall time per cell | min - max | env steps per cell | "
-        "env steps/s (training) |",
-        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |",
+        "env steps/s (training) | mean by start day (cells) |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     for (task, expert, method), recs in sorted(groups.items()):
         wall = [r["wall_seconds"] for r in recs]
@@ -431,9 +432,18 @@ def timing_table(results: Results) -> list[str]:
         lines.append(
             f"| {task} | {expert} | {_label(method)} | {len(recs)} | {np.mean(wall):.0f} s | "
             f"{min(wall):.0f} - {max(wall):.0f} s | {np.mean([r.get('env_steps', 0) for r in recs]):,.0f} | "
-            f"{f'{np.mean(sps):,.0f}' if sps else '-'} |"
+            f"{f'{np.mean(sps):,.0f}' if sps else '-'} | {_by_day(recs)} |"
         )
     return lines
+
+
+def _by_day(records: Sequence[dict[str, Any]]) -> str:
+    """``2026-12-17: 1226 s (3); 2026-12-21: 690 s (9)``: the mean wall time of the cells started on each day."""
+    days: dict[str, list[float]] = defaultdict(list)
+    for record in records:
+        if minute := _minute(record.get("started")):
+            days[minute[:10]].append(record["wall_seconds"])
+    return "; ".join(f"{day}: {np.mean(wall):.0f} s ({len(wall)})" for day, wall in sorted(days.items())) or "-"
 
 
 # ---------------------------------------------------------------------------------------------------------
