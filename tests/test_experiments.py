@@ -24,7 +24,7 @@ from sb3_magail.experiments import build_grid, reproduce, write_report
 from sb3_magail.experiments.backends import LocalBackend, ray_runtime_env, run_cells
 from sb3_magail.experiments.cells import train_magail
 from sb3_magail.experiments.grid import METHODS, Cell, Method
-from sb3_magail.experiments.report import Results, cells_by_command, paired, render, timing_table
+from sb3_magail.experiments.report import Results, cells_by_command, paired, render, timing_table, unique_runs
 from sb3_magail.experiments.store import ConfigMismatchError, ResultsDir
 
 MARKER = "SB3_MAGAIL_TEST_MARKER"
@@ -658,6 +658,32 @@ def test_the_page_credits_every_finished_cell_to_the_run_that_started_before_it(
     ]
 
 
+def test_cells_keep_the_id_of_their_run_so_two_runs_in_one_minute_are_told_apart(tmp_path):
+    """A run logs an id on both its lines and stamps it on every record it writes; the page credits cells by that id,
+    so two runs started in the same minute (two processes on one directory) keep their own cells and stay two runs."""
+    out = tmp_path / "grid"
+    run(out, ["bc"], jobs=1)
+    logged = ResultsDir(out).sessions()
+    assert [s["status"] for s in logged] == ["running", "finished"] and logged[0]["run"] == logged[1]["run"]
+    stamped = {r.get("run") for r in records(out).values()}
+    assert stamped == {logged[0]["run"]}
+    # two runs in one minute: by time alone every cell would count for the later one
+    store = ResultsDir(tmp_path / "two")
+    first, second = "sb3-magail reproduce --seeds 0", "sb3-magail reproduce --seeds 1"
+    for command, ident in ((first, "a"), (second, "b")):
+        for status in ("running", "finished"):
+            store.log_session({"command": command, "started": "2026-12-21 23:30 UTC", "run": ident, "status": status})
+    for seed, ident in ((0, "a"), (0, "b"), (1, "b")):
+        cell = Cell("train", "coop-nav", "analytic", seed, 100 if ident == "a" else 200, "bc")
+        write_done_record(store, cell, {"score": {"team_mean": -50.0}})
+        store.write({**store.record(cell.key), "started": "2026-12-21 23:31:00 UTC", "run": ident})
+    groups, orphans = cells_by_command(store.sessions(), Results(store).records)
+    assert orphans == 0
+    assert [(g["command"], g["cells"]) for g in groups] == [(first, 1), (second, 2)]
+    assert [s["command"] for s in unique_runs(store.sessions())] == [first, second]
+    assert "- last run logged: `sb3-magail reproduce --seeds 1` (2026-12-21 23:30 UTC, ?" in render(store)
+
+
 def test_the_paired_table_compares_magail_with_its_own_bc_start_too(tmp_path):
     """MAGAIL - MAGAIL's BC start (the adversarial stage's gain) beside MAGAIL - BC, with scipy's t-interval."""
     store = fixture_dir(tmp_path, magail_gain={100: 0.1, 200: 0.0})
@@ -702,7 +728,7 @@ def test_command_line(tmp_path, capsys):
 
 
 def test_expected_time_scales_the_measured_rates_by_the_budgets(tmp_path):
-    from sb3_magail.experiments import estimator
+    from sb3_magail.experiments import estimator, time_finished
     from sb3_magail.experiments.backends import expected_seconds
 
     store = ResultsDir(tmp_path)
@@ -732,3 +758,18 @@ def test_expected_time_scales_the_measured_rates_by_the_budgets(tmp_path):
     # two such cells on two workers run side by side; three take two rounds
     assert expected_seconds([bigger] * 2, estimate, jobs=2) == pytest.approx(35.0)
     assert expected_seconds([bigger] * 3, estimate, jobs=2) == pytest.approx(70.0)
+    # a protocol with no finished cell of its own takes the other protocol's rates; once it has some, its own
+    other = Cell("train", "coop-comm", "mack", 1, 100, "centralized", dict(bigger.config))
+    assert estimate(other) == pytest.approx(35.0)
+    slow = Cell("train", "coop-comm", "mack", 0, 100, "centralized", {"hyperparams": hp})
+    slow_record = {**store.record(done.key), "key": slow.key, "config": slow.full_config()}
+    slow_record.update(config_hash=slow.config_hash(), result={"learn_seconds": 30.0, "bc_seconds": 5.0})
+    store.write({**slow_record, "wall_seconds": 40.0, "started": "2026-12-21 10:00:00 UTC"})
+    estimate = estimator(store)
+    assert estimate(other) == pytest.approx(5.0 + 2 * 30.0 + 2 * 5.0)
+    assert estimate(bigger) == pytest.approx(35.0)
+    # the dry run's account of what is finished, by protocol
+    assert time_finished([done, slow, bigger, other], store) == [
+        "  finished, analytic experts: 1 cell, 0.0 h of one worker",
+        "  finished, mack experts: 1 cell, 0.0 h of one worker (2026-12-21)",
+    ]

@@ -22,6 +22,7 @@ import argparse
 import os
 import platform
 import shlex
+import socket
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -102,7 +103,8 @@ def _kind(cell: Cell) -> str:
 
 def estimator(store: ResultsDir):
     """``estimate(cell) -> seconds``: the cell's budgets times the rates measured on the finished cells of the same
-    kind, task and method in ``store`` when there are some, else :data:`DEFAULT_RATES`. A cell that starts from
+    kind, task, expert protocol and method in ``store``, or of the same kind, task and method under any protocol when
+    its own has none, else :data:`DEFAULT_RATES`. The rates pool the days the cells ran on. A cell that starts from
     another's BC (``Cell.bc_from``) is charged no BC steps, and the BC rate is measured on the cells that ran their
     own."""
     measured: dict[tuple, list[dict[str, float | None]]] = {}
@@ -118,9 +120,13 @@ def estimator(store: ResultsDir):
             learn, bc_seconds = 0.0, learn
         overhead = max(0.0, float(record.get("wall_seconds", 0.0)) - learn - bc_seconds)
         own_bc = bc and not result.get("bc_reused_from")
-        measured.setdefault((c["kind"], c["task"], c.get("method")), []).append(
-            {"step": learn / steps if steps else 0.0, "bc": bc_seconds / bc if own_bc else None, "overhead": overhead}
-        )
+        rate = {
+            "step": learn / steps if steps else 0.0,
+            "bc": bc_seconds / bc if own_bc else None,
+            "overhead": overhead,
+        }
+        measured.setdefault((c["kind"], c["task"], c.get("method")), []).append(rate)
+        measured.setdefault((c["kind"], c["task"], c.get("method"), c["expert"]), []).append(rate)
 
     def mean(past: list[dict[str, float | None]], name: str, default: float) -> float:
         values = [p[name] for p in past if p[name] is not None]
@@ -128,7 +134,9 @@ def estimator(store: ResultsDir):
 
     def estimate(cell: Cell) -> float:
         defaults = {**DEFAULT_RATES, **DEFAULT_TASK_RATES.get(cell.task, {})}[_kind(cell)]
-        past = measured.get((cell.kind, cell.task, cell.method))
+        past = measured.get((cell.kind, cell.task, cell.method, cell.expert)) or measured.get(
+            (cell.kind, cell.task, cell.method)
+        )
         rates = {k: mean(past, k, defaults[k]) for k in ("step", "bc", "overhead")} if past else defaults
         steps, bc = budgets(cell)
         if cell.bc_from is not None:  # it starts from its donor's actors (when the donor left them)
@@ -148,6 +156,24 @@ def time_by_method(cells: Sequence[Cell], estimate) -> list[str]:
         f"  {task} {expert} {name}: {len(times)} cells, {sum(times) / 3600:.1f} h of one worker"
         for (task, expert, name), times in rows
     ]
+
+
+def time_finished(cells: Sequence[Cell], store: ResultsDir) -> list[str]:
+    """What the finished cells of ``cells`` took, by expert protocol: how many, the sum of their wall times in hours
+    of one worker, and the days they started on."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for cell in cells:
+        record = store.record(cell.key)
+        if record is not None and record.get("status") == "done":
+            groups.setdefault(cell.expert, []).append(record)
+    lines = []
+    for expert, records in sorted(groups.items()):
+        days = sorted(str(r["started"])[:10] for r in records if r.get("started"))
+        span = "" if not days else f" ({days[0]})" if days[0] == days[-1] else f" ({days[0]} to {days[-1]})"
+        hours = sum(float(r.get("wall_seconds", 0.0)) for r in records) / 3600
+        cells_ = f"{len(records)} cell" + ("" if len(records) == 1 else "s")
+        lines.append(f"  finished, {expert} experts: {cells_}, {hours:.1f} h of one worker{span}")
+    return lines
 
 
 def machine() -> str:
@@ -216,12 +242,14 @@ def reproduce(
     )
     summary: dict[str, Any] = {"expected_seconds": expected, "done": 0, "failed": 0, "skipped": len(cells) - len(todo)}
     if dry_run:
-        for line in time_by_method(todo, estimate):
+        for line in time_finished(cells, store) + time_by_method(todo, estimate):
             print(line)
         return summary
+    now = time.time()
     session = {
         "command": command or "sb3_magail.experiments.reproduce(...)",
-        "started": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "started": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(now)),
+        "run": f"{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime(now))}-{socket.gethostname()}-{os.getpid()}",
         "cells": len(cells),
         "backend": backend,
         "jobs": n_jobs,
@@ -233,7 +261,7 @@ def reproduce(
     store.log_session({**session, "status": "running"})  # so that a report drawn mid-run names its command
     start = time.perf_counter()
     try:
-        runner = make_backend(backend, store, jobs, address, registry)
+        runner = make_backend(backend, store, jobs, address, registry, session["run"])
         counts = run_cells(cells, store, runner, max_retries=max_retries, estimate=estimate, progress=progress)
         summary.update(counts)
     finally:

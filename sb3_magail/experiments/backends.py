@@ -54,7 +54,7 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
-def _local_worker(conn, root: str, registry: Mapping[str, Method] | None, parent: int) -> None:
+def _local_worker(conn, root: str, registry: Mapping[str, Method] | None, parent: int, run: str | None) -> None:
     """A pool process: runs the cells it receives, writes their records, and reports each key back."""
     _exit_with_parent(parent)
     store = ResultsDir(root)
@@ -62,7 +62,7 @@ def _local_worker(conn, root: str, registry: Mapping[str, Method] | None, parent
         cell = conn.recv()
         if cell is None:
             return
-        record, artifacts = execute(cell, store.inputs(cell), dict(registry) if registry else None)
+        record, artifacts = execute(cell, store.inputs(cell), dict(registry) if registry else None, run)
         store.write(record, artifacts)
         conn.send(cell.key)
 
@@ -74,14 +74,18 @@ class LocalBackend:
     :param store: the results directory (the workers write their records there)
     :param jobs: processes
     :param registry: the methods (pickled by reference into the workers)
+    :param run: the run id the records keep (``"run"``), or ``None``
     """
 
     name = "local"
 
-    def __init__(self, store: ResultsDir, jobs: int, registry: Mapping[str, Method] | None = None):
+    def __init__(
+        self, store: ResultsDir, jobs: int, registry: Mapping[str, Method] | None = None, run: str | None = None
+    ):
         self.store = store
         self.jobs = jobs
         self.registry = registry
+        self.run = run
         self._context = multiprocessing.get_context("spawn")
         self._idle: list[tuple[Any, Any]] = []
         self._busy: dict[Any, tuple[Any, Cell]] = {}  # connection -> (process, cell)
@@ -99,7 +103,9 @@ class LocalBackend:
         else:
             conn, child = self._context.Pipe()
             process = self._context.Process(
-                target=_local_worker, args=(child, str(self.store.root), self.registry, os.getpid()), daemon=True
+                target=_local_worker,
+                args=(child, str(self.store.root), self.registry, os.getpid(), self.run),
+                daemon=True,
             )
             process.start()
             child.close()
@@ -161,10 +167,10 @@ def ray_runtime_env(address: str | None = None) -> dict[str, Any]:
     return {"env_vars": env_vars, "py_modules": [str(package)]}
 
 
-def _ray_execute(cell: Cell, inputs: dict[str, bytes], registry: Mapping[str, Method] | None):
+def _ray_execute(cell: Cell, inputs: dict[str, bytes], registry: Mapping[str, Method] | None, run: str | None):
     for key, value in WORKER_ENV.items():
         os.environ.setdefault(key, value)
-    return execute(cell, inputs, dict(registry) if registry else None)
+    return execute(cell, inputs, dict(registry) if registry else None, run)
 
 
 class RayBackend:
@@ -174,6 +180,7 @@ class RayBackend:
     :param jobs: tasks in flight at once (default: the cluster's CPUs)
     :param address: a Ray cluster's address; ``None`` starts a local cluster of ``jobs`` CPUs
     :param registry: the methods
+    :param run: the run id the records keep (``"run"``), or ``None``
     """
 
     name = "ray"
@@ -184,12 +191,14 @@ class RayBackend:
         jobs: int | None = None,
         address: str | None = None,
         registry: Mapping[str, Method] | None = None,
+        run: str | None = None,
     ):
         from sb3_magail.common.optional import require
 
         self.ray = require("ray", "ray", "--backend ray")
         self.store = store
         self.registry = registry
+        self.run = run
         self._started = False
         if not self.ray.is_initialized():
             kwargs: dict[str, Any] = {"runtime_env": ray_runtime_env(address), "include_dashboard": False}
@@ -205,7 +214,7 @@ class RayBackend:
         return self.jobs - len(self._running)
 
     def submit(self, cell: Cell) -> None:
-        ref = self._remote.remote(cell, self.store.inputs(cell), self.registry)
+        ref = self._remote.remote(cell, self.store.inputs(cell), self.registry, self.run)
         self._running[ref] = cell
 
     def wait(self, timeout: float):
@@ -238,20 +247,21 @@ def make_backend(
     jobs: int | None = None,
     address: str | None = None,
     registry: Mapping[str, Method] | None = None,
+    run: str | None = None,
 ):
     if name == "local":
         if address is not None:
             raise ValueError("--address is for --backend ray")
-        return LocalBackend(store, jobs or default_jobs(), registry)
+        return LocalBackend(store, jobs or default_jobs(), registry, run)
     if name == "ray":
-        return RayBackend(store, jobs, address, registry)
+        return RayBackend(store, jobs, address, registry, run)
     raise ValueError(f"unknown backend {name!r}; expected one of {BACKENDS}")
 
 
 # ---------------------------------------------------------------------------------------------------------
 # the scheduler
-def _failed_record(cell: Cell, reason: str) -> dict[str, Any]:
-    return {
+def _failed_record(cell: Cell, reason: str, run: str | None) -> dict[str, Any]:
+    record = {
         "key": cell.key,
         "config": cell.full_config(),
         "config_hash": cell.config_hash(),
@@ -261,6 +271,9 @@ def _failed_record(cell: Cell, reason: str) -> dict[str, Any]:
         "error": reason,
         "wall_seconds": 0.0,
     }
+    if run is not None:
+        record["run"] = run
+    return record
 
 
 def run_cells(
@@ -318,6 +331,7 @@ def run_cells(
             on_finish(cell, record)
 
     running: set[str] = set()
+    run = getattr(backend, "run", None)
     try:
         while pending or running:
             waiting = {c.key for c in pending} | running
@@ -333,7 +347,7 @@ def run_cells(
                     running.add(cell.key)
                 elif any(s == "failed" or (s is None and d not in waiting) for s, d in zip(dep_status, cell.deps)):
                     pending.remove(cell)
-                    record = _failed_record(cell, f"a cell it needs did not finish: {list(cell.deps)}")
+                    record = _failed_record(cell, f"a cell it needs did not finish: {list(cell.deps)}", run)
                     store.write(record)
                     finish(cell, record)
             for cell, written, _, reason in backend.wait(timeout=1.0):
@@ -343,7 +357,7 @@ def run_cells(
                     if attempts[cell.key] <= max_retries:
                         pending.insert(0, cell)
                         continue
-                    record = _failed_record(cell, f"{reason}; gave up after {attempts[cell.key]} attempt(s)")
+                    record = _failed_record(cell, f"{reason}; gave up after {attempts[cell.key]} attempt(s)", run)
                     store.write(record)
                 else:
                     record = store.record(cell.key) or {}

@@ -26,12 +26,19 @@ from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, MAGAIL_BC, METHODS, RE
 _ENV_KEYS = ("backend", "n_envs", "n_timesteps", "policy", "env_kwargs")
 
 
-def execute(cell: Cell, inputs: dict[str, bytes] | None = None, registry: dict[str, Method] | None = None):
+def execute(
+    cell: Cell,
+    inputs: dict[str, bytes] | None = None,
+    registry: dict[str, Method] | None = None,
+    run: str | None = None,
+):
     """Run a cell and return ``(record, artifacts)``.
 
     :param cell: the cell
     :param inputs: the artifacts of the cell's dependencies (cross-play: the two models' zip files, by key)
     :param registry: the methods (default :data:`~sb3_magail.experiments.grid.METHODS`)
+    :param run: the id of the ``reproduce`` run that started the cell (its line in ``sessions.jsonl``), kept in the
+        record so that the report credits the cell to its command without comparing clocks
     :return: the JSON record and ``{name: bytes}`` files to store next to it (a trained model)
     """
     import torch as th
@@ -49,6 +56,8 @@ def execute(cell: Cell, inputs: dict[str, bytes] | None = None, registry: dict[s
         "pid": os.getpid(),
         "started": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
     }
+    if run is not None:
+        record["run"] = run
     artifacts: dict[str, bytes] = {}
     try:
         if cell.kind == "reference":

@@ -456,23 +456,39 @@ def _minute(stamp: Any) -> str | None:
         return None
 
 
+def unique_runs(lines: Sequence[dict]) -> list[dict]:
+    """One entry per run of ``sessions.jsonl`` (a run logs a line when it starts and one when it ends; the last wins,
+    in the order the runs started). Runs are told apart by their id, or by start minute and command when they have
+    none, so two runs started in the same minute stay two."""
+    runs: dict[Any, dict] = {}
+    for line in lines:
+        runs[line.get("run") or (line.get("started"), line.get("command"))] = line
+    return list(runs.values())
+
+
 def cells_by_command(sessions: Sequence[dict], records: Sequence[dict]) -> tuple[list[dict[str, Any]], int]:
-    """Which logged command finished each finished cell: the latest run that started at or before the cell did.
+    """Which logged command finished each finished cell: the run whose id the cell's record keeps (``"run"``), or for
+    records without one (written before runs had ids) the latest run that started at or before the cell did.
     Returns one entry per distinct command (``command``, ``cells``, ``first`` and ``last`` day of its cells), in
     the order of their first cell, and the number of finished cells no logged run precedes."""
     runs = sorted((m, s.get("command", "?")) for s in sessions if (m := _minute(s.get("started"))))
     starts = [m for m, _ in runs]
+    by_id = {s["run"]: s.get("command", "?") for s in sessions if s.get("run")}
     groups: dict[str, dict[str, Any]] = {}
     orphans = 0
     for record in records:
         if record.get("status") != "done":
             continue
-        minute = _minute(record.get("started"))
-        at = bisect.bisect_right(starts, minute) - 1 if minute else -1
-        if at < 0:
-            orphans += 1
-            continue
-        group = groups.setdefault(runs[at][1], {"command": runs[at][1], "cells": 0, "first": minute, "last": minute})
+        minute = _minute(record.get("started")) or "?"
+        if record.get("run") in by_id:
+            command = by_id[record["run"]]
+        else:
+            at = bisect.bisect_right(starts, minute) - 1 if minute != "?" else -1
+            if at < 0:
+                orphans += 1
+                continue
+            command = runs[at][1]
+        group = groups.setdefault(command, {"command": command, "cells": 0, "first": minute, "last": minute})
         group["cells"] += 1
         group["first"], group["last"] = min(group["first"], minute), max(group["last"], minute)
     return sorted(groups.values(), key=lambda g: g["first"]), orphans
@@ -515,7 +531,7 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
     """The markdown report of a results directory (the figure is written next to the records)."""
     results = Results(store)
     drawn = figure(results, store.root / FIGURE)
-    sessions = list({s.get("started"): s for s in store.sessions()}.values())  # a run's last line wins
+    sessions = list(unique_runs(store.sessions()))
     done = sum(1 for r in results.records if r.get("status") == "done")
     # The grid a directory is meant to hold is not recorded (a run may cover part of it, dry runs are not
     # logged), so the page gives the largest run logged here rather than calling it the plan.
