@@ -8,7 +8,9 @@ Layout of ``DIR``::
     models/<cell key>.bc-actors.npz                                    a MAGAIL cell's actors right after BC,
                                                                        for the cells that share its BC
                                                                        (``Cell.bc_from``; git-ignored)
-    sessions.jsonl                                                     one line per run of the command
+    sessions.jsonl                                                     a line when a run of the command starts
+                                                                       and one when it ends, with its ``run`` id
+                                                                       (which the records it wrote keep)
     report.md, figure2.png                                             regenerated after every run
 
 A record is written once, complete (a temporary file renamed over the target), so a killed cell leaves no
