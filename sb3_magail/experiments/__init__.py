@@ -45,7 +45,7 @@ from sb3_magail.experiments.grid import (
     Method,
     build_grid,
 )
-from sb3_magail.experiments.report import update_doc, write_report
+from sb3_magail.experiments.report import cell_count, day_span, update_doc, write_report
 from sb3_magail.experiments.store import ResultsDir
 
 #: seconds per unit of budget when no finished cell of the same (task, method) says better: per environment step of
@@ -168,11 +168,10 @@ def time_finished(cells: Sequence[Cell], store: ResultsDir) -> list[str]:
             groups.setdefault(cell.expert, []).append(record)
     lines = []
     for expert, records in sorted(groups.items()):
-        days = sorted(str(r["started"])[:10] for r in records if r.get("started"))
-        span = "" if not days else f" ({days[0]})" if days[0] == days[-1] else f" ({days[0]} to {days[-1]})"
+        stamps = [r["started"] for r in records if r.get("started")]
+        span = f" ({day_span(stamps)})" if stamps else ""
         hours = sum(float(r.get("wall_seconds", 0.0)) for r in records) / 3600
-        cells_ = f"{len(records)} cell" + ("" if len(records) == 1 else "s")
-        lines.append(f"  finished, {expert} experts: {cells_}, {hours:.1f} h of one worker{span}")
+        lines.append(f"  finished, {expert} experts: {cell_count(len(records))}, {hours:.1f} h of one worker{span}")
     return lines
 
 

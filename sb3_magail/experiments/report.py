@@ -479,23 +479,27 @@ def cells_by_command(sessions: Sequence[dict], records: Sequence[dict]) -> tuple
     for record in records:
         if record.get("status") != "done":
             continue
-        minute = _minute(record.get("started")) or "?"
-        if record.get("run") in by_id:
-            command = by_id[record["run"]]
-        else:
-            at = bisect.bisect_right(starts, minute) - 1 if minute != "?" else -1
-            if at < 0:
-                orphans += 1
-                continue
-            command = runs[at][1]
+        minute = _minute(record.get("started"))
+        at = bisect.bisect_right(starts, minute) - 1 if minute else -1
+        command = by_id.get(record.get("run")) or (runs[at][1] if at >= 0 else None)
+        if command is None or minute is None:
+            orphans += 1
+            continue
         group = groups.setdefault(command, {"command": command, "cells": 0, "first": minute, "last": minute})
         group["cells"] += 1
         group["first"], group["last"] = min(group["first"], minute), max(group["last"], minute)
     return sorted(groups.values(), key=lambda g: g["first"]), orphans
 
 
-def _cells(n: int) -> str:
+def cell_count(n: int) -> str:
+    """``1 cell``, ``2 cells``."""
     return f"{n} cell" if n == 1 else f"{n} cells"
+
+
+def day_span(stamps: Sequence[str]) -> str:
+    """``2026-12-15`` or ``2026-12-15 to 2026-12-21``: the first and last day of logged UTC time stamps."""
+    days = sorted(str(stamp)[:10] for stamp in stamps)
+    return days[0] if days[0] == days[-1] else f"{days[0]} to {days[-1]}"
 
 
 def command_lines(sessions: Sequence[dict], records: Sequence[dict]) -> list[str]:
@@ -503,19 +507,17 @@ def command_lines(sessions: Sequence[dict], records: Sequence[dict]) -> list[str
     and on which days, and the last run logged."""
     groups, orphans = cells_by_command(sessions, records)
 
-    def days(group: dict[str, Any]) -> str:
-        first, last = group["first"][:10], group["last"][:10]
-        return first if first == last else f"{first} to {last}"
-
     lines = []
     if groups:
         lines.append(
             "- cells finished by each command (a cell counts for the latest run logged before it started), "
             "earliest first:"
         )
-        lines += [f"  - `{g['command']}`: {_cells(g['cells'])}, {days(g)}" for g in groups]
+        lines += [
+            f"  - `{g['command']}`: {cell_count(g['cells'])}, {day_span([g['first'], g['last']])}" for g in groups
+        ]
         if orphans:
-            lines.append(f"  - no logged run before them: {_cells(orphans)}")
+            lines.append(f"  - no logged run before them: {cell_count(orphans)}")
     if sessions:
         last = sessions[-1]
         lines.append(
@@ -531,7 +533,7 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
     """The markdown report of a results directory (the figure is written next to the records)."""
     results = Results(store)
     drawn = figure(results, store.root / FIGURE)
-    sessions = list(unique_runs(store.sessions()))
+    sessions = unique_runs(store.sessions())
     done = sum(1 for r in results.records if r.get("status") == "done")
     # The grid a directory is meant to hold is not recorded (a run may cover part of it, dry runs are not
     # logged), so the page gives the largest run logged here rather than calling it the plan.
