@@ -184,6 +184,9 @@ def test_failing_cell_is_recorded_and_the_grid_goes_on(tmp_path):
     assert play_bc["status"] == "done"
     assert "a cell it needs did not finish" in recs["crossplay/keep-away/mack/100-demos/boom/seed-0"]["error"]
     assert summary["failed"] == 3 and summary["done"] == len(recs) - 3  # 2 trainings + 1 cross-play
+    # every record names the run that wrote it, the one the scheduler failed for a missing dependency too
+    run_id = ResultsDir(out).sessions()[-1]["run"]
+    assert {r.get("run") for r in recs.values()} == {run_id}
     report = (out / "report.md").read_text()
     assert "## Failed cells" in report and "boom: this method always fails" in report
     # a rerun retries the failed cells only (still failing) and keeps the finished ones
@@ -371,6 +374,7 @@ def test_a_separate_ray_cluster_at_an_address_gives_the_local_results(tmp_path):
         assert remote[key]["pid"] != os.getpid()  # run by the cluster's workers, not the driver
     session = json.loads((tmp_path / "ray" / "sessions.jsonl").read_text().splitlines()[-1])
     assert session["backend"] == "ray"
+    assert {r.get("run") for r in remote.values()} == {session["run"]}
 
 
 def _timing(result: dict) -> dict:
@@ -768,8 +772,12 @@ def test_expected_time_scales_the_measured_rates_by_the_budgets(tmp_path):
     estimate = estimator(store)
     assert estimate(other) == pytest.approx(5.0 + 2 * 30.0 + 2 * 5.0)
     assert estimate(bigger) == pytest.approx(35.0)
-    # the dry run's account of what is finished, by protocol
-    assert time_finished([done, slow, bigger, other], store) == [
+    # the dry run's account of what is finished, by protocol (unfinished cells count for nothing)
+    store.write({**slow_record, "wall_seconds": 5400.0, "started": "2026-12-21 10:00:00 UTC"})
+    later = Cell("train", "coop-comm", "mack", 2, 100, "centralized", {"hyperparams": hp})
+    later_record = {**slow_record, "key": later.key, "config": later.full_config(), "config_hash": later.config_hash()}
+    store.write({**later_record, "wall_seconds": 1800.0, "started": "2026-12-22 01:00:00 UTC"})
+    assert time_finished([done, slow, later, bigger, other], store) == [
         "  finished, analytic experts: 1 cell, 0.0 h of one worker",
-        "  finished, mack experts: 1 cell, 0.0 h of one worker (2026-12-21)",
+        "  finished, mack experts: 2 cells, 2.0 h of one worker (2026-12-21 to 2026-12-22)",
     ]
