@@ -510,8 +510,8 @@ def command_lines(sessions: Sequence[dict], records: Sequence[dict]) -> list[str
     lines = []
     if groups:
         lines.append(
-            "- cells finished by each command (a cell counts for the latest run logged before it started), "
-            "earliest first:"
+            "- cells finished by each command (a cell counts for the run whose id its record keeps; a record "
+            "without one, for the latest run logged before it started), earliest first:"
         )
         lines += [
             f"  - `{g['command']}`: {cell_count(g['cells'])}, {day_span([g['first'], g['last']])}" for g in groups
