@@ -515,6 +515,46 @@ def test_a_cell_that_reuses_a_bc_waits_for_it_and_runs_when_it_failed(tmp_path):
     assert recs[runs_anyway.key]["status"] == "done" and recs[failing.key]["status"] == "failed"
 
 
+class InstantBackend:
+    """One worker whose cells end at once, recorded as having taken ``wall[i]`` seconds (the i-th cell submitted)."""
+
+    jobs, run = 1, None
+
+    def __init__(self, store, wall):
+        self.store, self.wall, self.cells = store, list(wall), []
+
+    def free(self):
+        return 1 - len(self.cells)
+
+    def submit(self, cell):
+        self.cells.append(cell)
+
+    def wait(self, timeout):
+        ended = []
+        for cell in self.cells:
+            write_done_record(self.store, cell, {"score": {"team_mean": 0.0}}, wall_seconds=self.wall.pop(0))
+            ended.append((cell, {"written": True}, {}, ""))
+        self.cells = []
+        return ended
+
+    def close(self):
+        pass
+
+
+def test_the_remaining_time_follows_the_pace_of_the_run(tmp_path, capsys):
+    """Expected 600 s per cell. The first cell takes 1200 s (2x its estimate), so the other two show 40 min, not
+    20; the second takes 600 s (pace 1.50x over both: 15 min for the last), the third 600 s (1.33x)."""
+    store = ResultsDir(tmp_path)
+    cells = [Cell("train", "coop-nav", "analytic", seed, 100, "bc") for seed in range(3)]
+    run_cells(cells, store, InstantBackend(store, [1200.0, 600.0, 600.0]), estimate=lambda cell: 600.0)
+    lines = [line for line in capsys.readouterr().out.splitlines() if "left (expected" in line]
+    assert [line.split("; ")[-1] for line in lines] == [
+        "~40 min left (expected, at this run's 2.00x pace)",
+        "~15 min left (expected, at this run's 1.50x pace)",
+        "~0 min left (expected, at this run's 1.33x pace)",
+    ]
+
+
 # ---------------------------------------------------------------------------------------------------------
 # the report, from a fixture results directory with known numbers
 

@@ -291,7 +291,9 @@ def run_cells(
     :param store: the results directory
     :param backend: a :class:`LocalBackend` or :class:`RayBackend`
     :param max_retries: reruns of a cell whose worker died
-    :param estimate: expected seconds of a cell, for the remaining-time display
+    :param estimate: expected seconds of a cell, for the remaining-time display. Once cells of this run have
+        finished, the display scales what is left by their pace: the wall seconds they took over the seconds they
+        were expected to take (so a slower day than the one the rates were measured on shows in the estimate)
     :param progress: show a progress bar over cells
     :param on_finish: called with each cell and its stored record
     :return: counts ``{"done", "failed", "skipped"}``
@@ -311,12 +313,20 @@ def run_cells(
         except ImportError:  # tqdm comes with the baselines extra; without it, one line per cell
             pass
     n_total, start = len(pending), time.monotonic()
+    took = {"wall": 0.0, "expected": 0.0}  # over this run's finished cells
 
     def finish(cell: Cell, record: dict[str, Any]) -> None:
         nonlocal left_seconds
         counts["done" if record.get("status") == "done" else "failed"] += 1
-        left_seconds = max(0.0, left_seconds - estimate(cell))
+        expected = estimate(cell)
+        left_seconds = max(0.0, left_seconds - expected)
+        if record.get("status") == "done" and expected > 0:
+            took["wall"] += float(record.get("wall_seconds", 0.0))
+            took["expected"] += expected
         left = f"~{left_seconds / 60 / backend.jobs:.0f} min left (expected)"
+        if took["wall"] > 0:
+            pace = took["wall"] / took["expected"]
+            left = f"~{left_seconds * pace / 60 / backend.jobs:.0f} min left (expected, at this run's {pace:.2f}x pace)"
         if bar is not None:
             bar.set_postfix_str(f"{record.get('status')} {cell.key}; {left}")
             bar.update(1)
