@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+import warnings
 import zipfile
 
 import numpy as np
@@ -30,6 +31,15 @@ def test_bc_beats_random_on_coop_comm(comm_bc):
     assert score > 0.6, (bc, random)
     # one imitation BC per policy group, and each fits its own demonstrated actions
     assert len(comm_bc.policies) == 2 and all(loss < 1.0 for loss in comm_bc.final_loss)
+
+
+def test_bc_training_does_not_pass_on_imitations_logging_warning():
+    """imitation 1.0.1 logs its loss terms with ``float()`` of tensors that require grad, which torch warns about on
+    every log line; the warning says nothing about the user's run, so BC keeps it out of their output."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        BC("coop-comm", seed=0, n_batches=2).learn()
+    assert not [w for w in caught if "requires_grad=True to a scalar" in str(w.message)]
 
 
 def test_bc_groups_follow_the_task_sharing():

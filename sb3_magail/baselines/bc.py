@@ -6,6 +6,7 @@ import atexit
 import functools
 import shutil
 import tempfile
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -175,7 +176,10 @@ class BC(MultiAgentBaseline):
                 device=self.device,
                 custom_logger=imitation_logger(self.verbose),
             )
-            trainer.train(n_batches=n_batches, progress_bar=progress_bar, log_interval=max(1, n_batches // 10))
+            with warnings.catch_warnings():
+                # imitation 1.0.1 logs its loss terms with float() of tensors that require grad; torch warns on each
+                warnings.filterwarnings("ignore", message="Converting a tensor with requires_grad=True to a scalar")
+                trainer.train(n_batches=n_batches, progress_bar=progress_bar, log_interval=max(1, n_batches // 10))
             self.policies[g] = trainer.policy
             self.final_loss.append(self._nll(g, demos, members))
         self.trained = True
