@@ -10,7 +10,7 @@ import zipfile
 import numpy as np
 import pytest
 import torch as th
-from conftest import record_discriminator_actions
+from conftest import load_benchmark, record_discriminator_actions
 from stable_baselines3 import PPO
 from stable_baselines3.common.logger import configure
 
@@ -442,6 +442,42 @@ def test_bc_pretraining_imitates(toy_demos):
     nll = model.pretrain_bc(300)
     assert max(nll) < 0.2 and model.bc_done
     assert action_probs(model, make_vec_env(toy_factory, n_envs=16)) > 0.8
+
+
+def test_the_release_style_bc_of_the_benchmark_takes_kl_clipped_kfac_steps_on_the_actors_only(monkeypatch):
+    """``benchmarks/bc_steps.py --release-steps``: the release's cloning, K-FAC on the actors at 0.1 over the group's
+    size (coop-nav: one group of 3), 1000 demonstrated rows per member, every preconditioned step within the KL
+    clip of 0.001; the critic is not touched and the NLL falls."""
+    from sb3_magail.common.kfac import KFAC
+
+    bench = load_benchmark("bc_steps", monkeypatch)
+    demos = load_demonstrations("coop-nav", n_episodes=20)
+    model = MAGAIL("MlpPolicy", make_vec_env("coop-nav", n_envs=2, seed=0, backend="batched"), demonstrations=demos)
+    nets = model.policy.group_nets[0]
+    critic = [p.detach().clone() for p in nets.critic.parameters()]
+    every = model._resolve_demonstrations()
+    before = float(model._expert_nll(0, nets, every).detach())
+    steps, rows, original, nll_of = [], [], KFAC.step, model._expert_nll
+
+    def step(self, closure=None):
+        out = original(self, closure)
+        steps.append((self.param_groups[0]["lr"], self.last_kl, self.last_scale))
+        return out
+
+    def expert_nll(group, group_nets, batch):
+        rows.append(len(batch))
+        return nll_of(group, group_nets, batch)
+
+    monkeypatch.setattr(KFAC, "step", step)
+    monkeypatch.setattr(model, "_expert_nll", expert_nll)
+    nll = bench.release_clone(model, 30)
+    assert set(rows) == {3 * 1000}  # joint samples of 3 agents
+    assert len(steps) == 30 and all(lr == pytest.approx(0.1 / 3) for lr, *_ in steps)
+    kfac_steps = [(kl, scale) for _, kl, scale in steps if np.isfinite(kl)]  # NaN: the 10 cold SGD steps
+    assert len(kfac_steps) == 20 and all(kl * scale**2 <= 0.001 * (1 + 1e-6) for kl, scale in kfac_steps)
+    assert any(scale < 1.0 for _, scale in kfac_steps)  # the clip binds, so the bound is not met by accident
+    assert all(th.equal(a, b) for a, b in zip(critic, nets.critic.parameters()))
+    assert nll[0] < before and float(model._expert_nll(0, nets, every).detach()) < before and model.bc_done
 
 
 @pytest.mark.parametrize("decay", ["constant", "linear"])
