@@ -11,6 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import load_benchmark
 from gymnasium import spaces
 
 from sb3_magail import cli
@@ -467,3 +468,18 @@ def test_collect_command_skips_a_task_without_its_expert(monkeypatch, tmp_path, 
     assert cli.main(["collect", "keep-away", "--episodes", "2", "--out", str(tmp_path / "k.npz")]) == 1
     assert "sb3-magail train-expert keep-away" in capsys.readouterr().err
     assert not (tmp_path / "k.npz").exists()
+
+
+def test_the_bundled_mack_speaker_says_nothing_about_the_goal_where_the_analytic_one_names_it(monkeypatch):
+    """``benchmarks/speaker_information.py`` (docs/experts.md): the analytic coop-comm speaker's message is the goal
+    (I = ln 3 up to the goals' frequencies), the bundled MACK expert's is independent of it (I about 0), so that
+    expert's listener cannot know the goal; the plug-in estimate on known tables first."""
+    bench = load_benchmark("speaker_information", monkeypatch)
+    assert bench.information(np.eye(3) * 10) == pytest.approx((np.log(3), 0.0))
+    assert bench.information(np.ones((3, 3))) == pytest.approx((0.0, np.log(3)))
+    analytic = bench.information(bench.goal_message_table(load_demonstrations("coop-comm")))
+    mack = bench.information(bench.goal_message_table(load_demonstrations("coop-comm", expert="mack")))
+    assert analytic[0] > 0.99 * np.log(3) and analytic[1] == pytest.approx(0.0, abs=1e-9)
+    assert mack[0] < 0.01 and mack[1] > 0.99 * np.log(3)
+    with pytest.raises(SystemExit, match="no 'speaker_0'"):
+        bench.goal_message_table(load_demonstrations("coop-nav", n_episodes=1))
