@@ -2,6 +2,7 @@
 
     python benchmarks/speaker_information.py                       # the bundled sets of both experts
     python benchmarks/speaker_information.py --demos path/to/set.npz
+    python benchmarks/speaker_information.py --model runs/mack-coop-comm.zip     # a trained MACK or MAGAIL speaker
 
 The speaker of ``simple_speaker_listener`` observes only the goal landmark's colour (a one-hot of 3) and sends one
 of 3 messages; the listener sees the message, not the goal. A speaker that communicates has I(goal; message) near
@@ -9,6 +10,8 @@ ln 3 = 1.099 nats (the analytic expert names the goal), one that does not has I 
 know which landmark to go to. For each set: the empirical message distribution given the goal over every
 demonstrated step, the mutual information of that table (plug-in estimate, nats), and the speaker's conditional
 entropy H(message | goal), which bounds from below the negative log-likelihood any BC of the speaker can reach.
+For a model (``--model``), the table is its speaker's action probabilities for each of the 3 goals, with the
+goals equally likely: the information its stochastic policy carries, exactly.
 """
 
 from __future__ import annotations
@@ -33,6 +36,20 @@ def goal_message_table(demos) -> np.ndarray:
     return table
 
 
+def policy_table(model) -> np.ndarray:
+    """``[goal, message]`` weights of a trained model's speaker: its action probabilities given each goal, times 1/3."""
+    import torch as th
+
+    layout = model.agent_layout
+    if SPEAKER not in layout.agent_ids:
+        raise SystemExit(f"this model has no {SPEAKER!r} (agents {list(layout.agent_ids)}): not coop-comm")
+    speaker = layout.agent_ids.index(SPEAKER)
+    group = next(g for g, members in enumerate(model.policy.groups) if speaker in members)
+    with th.no_grad():
+        probs = model.policy.group_nets[group].distribution(th.eye(3)).distribution.probs
+    return probs.cpu().numpy() / 3.0
+
+
 def information(table: np.ndarray) -> tuple[float, float]:
     """``(I(goal; message), H(message | goal))`` in nats of a count table."""
     p = table / table.sum()
@@ -46,7 +63,18 @@ def information(table: np.ndarray) -> tuple[float, float]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--demos", nargs="*", default=None, help=".npz demonstration files (default: the bundled sets)")
+    parser.add_argument("--model", nargs="*", default=None, help="MACK or MAGAIL .zip files: their speakers' policies")
     args = parser.parse_args(argv)
+    if args.model:
+        from sb3_magail.cli import load_model
+
+        print(f"ln 3 = {np.log(3):.4f} nats")
+        for path in args.model:
+            table = policy_table(load_model(path))
+            mutual, conditional = information(table)
+            print(f"\n{path}: I(goal; message) = {mutual:.4f} nats, H(message | goal) = {conditional:.4f} nats")
+            _print_table(table)
+        return
     if args.demos:
         sets = [(path, load_demonstrations(path)) for path in args.demos]
     else:
@@ -60,10 +88,15 @@ def main(argv: list[str] | None = None) -> None:
         mutual, conditional = information(table)
         print(f"\n{name}: {len(demos)} episodes, {int(table.sum())} speaker steps")
         print(f"I(goal; message) = {mutual:.4f} nats, H(message | goal) = {conditional:.4f} nats")
-        print("| goal | message 0 | message 1 | message 2 |")
-        print("| ---: | ---: | ---: | ---: |")
-        for g, row in enumerate(table / table.sum(axis=1, keepdims=True)):
-            print(f"| {g} | " + " | ".join(f"{x:.3f}" for x in row) + " |")
+        _print_table(table)
+
+
+def _print_table(table: np.ndarray) -> None:
+    """The message distribution given each goal."""
+    print("| goal | message 0 | message 1 | message 2 |")
+    print("| ---: | ---: | ---: | ---: |")
+    for g, row in enumerate(table / table.sum(axis=1, keepdims=True)):
+        print(f"| {g} | " + " | ".join(f"{x:.3f}" for x in row) + " |")
 
 
 if __name__ == "__main__":
