@@ -10,8 +10,9 @@ ln 3 = 1.099 nats (the analytic expert names the goal), one that does not has I 
 know which landmark to go to. For each set: the empirical message distribution given the goal over every
 demonstrated step, the mutual information of that table (plug-in estimate, nats), and the speaker's conditional
 entropy H(message | goal), which bounds from below the negative log-likelihood any BC of the speaker can reach.
-For a model (``--model``), the table is its speaker's action probabilities for each of the 3 goals, with the
-goals equally likely: the information its stochastic policy carries, exactly.
+For a model (``--model``), the table is its speaker's action probabilities for each of the 3 goals (the
+speaker's observations of them as the game gives them, e.g. ``[0.65, 0.15, 0.15]``), with the goals equally
+likely: the information its stochastic policy carries, exactly.
 """
 
 from __future__ import annotations
@@ -46,8 +47,22 @@ def policy_table(model) -> np.ndarray:
     speaker = layout.agent_ids.index(SPEAKER)
     group = next(g for g, members in enumerate(model.policy.groups) if speaker in members)
     with th.no_grad():
-        probs = model.policy.group_nets[group].distribution(th.eye(3)).distribution.probs
+        probs = model.policy.group_nets[group].distribution(th.as_tensor(goal_observations())).distribution.probs
     return probs.cpu().numpy() / 3.0
+
+
+def goal_observations(n_games: int = 64) -> np.ndarray:
+    """The speaker's observation of each goal, row ``g`` for goal ``g``, read off the first observations of
+    ``n_games`` batched games."""
+    from sb3_magail.envs import make_vec_env
+
+    venv = make_vec_env("coop-comm", n_envs=n_games, seed=0, backend="batched")
+    speaker = venv.agent_layout.agent_ids.index(SPEAKER)
+    seen = np.unique(venv.reset()[speaker :: venv.agent_layout.n_agents, :3], axis=0)
+    venv.close()
+    if len(seen) != 3 or sorted(seen.argmax(axis=1)) != [0, 1, 2]:
+        raise RuntimeError(f"expected the 3 goal colours among the speaker's first observations, got {seen.tolist()}")
+    return seen[np.argsort(seen.argmax(axis=1))].astype(np.float32)
 
 
 def information(table: np.ndarray) -> tuple[float, float]:
