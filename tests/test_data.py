@@ -483,7 +483,8 @@ def test_the_bundled_mack_speaker_says_nothing_about_the_goal_where_the_analytic
     assert mack[0] < 0.01 and mack[1] > 0.99 * np.log(3)
     with pytest.raises(SystemExit, match="no 'speaker_0'"):
         bench.goal_message_table(load_demonstrations("coop-nav", n_episodes=1))
-    # the bundled MACK checkpoint's own stochastic speaker, exactly: the same
+    # the bundled MACK checkpoint's own stochastic speaker, exactly, on the goal colours the game shows it: the same
+    np.testing.assert_allclose(bench.goal_observations(), 0.15 + 0.5 * np.eye(3), rtol=1e-6)
     from sb3_magail.experts import CHECKPOINT_DIR
 
     policy = bench.policy_table(cli.load_model(str(CHECKPOINT_DIR / "coop-comm-mack.zip")))
