@@ -669,7 +669,7 @@ def _train_expert_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--timesteps", type=_steps, default=None, help="override the zoo budget (joint env steps)")
     p.add_argument("--out", default=None, help="checkpoint (default: mack-<task>.zip in the current folder)")
-    p.add_argument("--curve", default=None, help="learning-curve CSV (default: mack-<task>.csv next to --out)")
+    p.add_argument("--curve", default=None, help="learning-curve CSV (default: --out with .csv for .zip)")
     p.add_argument(
         "--hyperparams",
         default=None,
@@ -682,12 +682,12 @@ def _train_expert_args(p: argparse.ArgumentParser) -> None:
 @command("train-expert", _train_expert_args, "sb3-magail train-expert keep-away --timesteps 3e6 --out keep-away.zip")
 def train_expert_cmd(args: argparse.Namespace) -> int:
     """Train MACK on a task's true reward (zoo_configs/mack.yml) and save an expert checkpoint where you run it."""
-    from sb3_magail.experts import checkpoint_path
+    from sb3_magail.experts import checkpoint_path, expert_spec
     from sb3_magail.training import load_hyperparams, train_mack
 
     task = args.task
     out = args.out or f"mack-{task}.zip"
-    curve_path = args.curve or os.path.join(os.path.dirname(out), f"mack-{task}.csv")
+    curve_path = args.curve or f"{out[:-4] if out.endswith('.zip') else out}.csv"  # runs/x-0.zip: runs/x-0.csv
     for path in (out, curve_path):
         if os.path.exists(path) and not args.overwrite:
             raise FileExistsError(f"{path} exists; pass --overwrite to replace it")
@@ -704,11 +704,23 @@ def train_expert_cmd(args: argparse.Namespace) -> int:
     curve.write_csv(curve_path)
     last = curve.rows[-1] if curve.rows else {}
     print(f"saved {out} after {model.num_timesteps} joint steps; learning curve {curve_path}; last row: {last}")
-    print(
-        f"to make it the bundled {task} expert, copy it to {checkpoint_path(task)} (in a checkout: "
-        f"sb3_magail/experts/checkpoints/{task}.zip), then rerun `sb3-magail experts-table`; or use it directly "
-        f"with make_expert({task!r}, checkpoint={out!r})"
-    )
+    try:
+        spec = expert_spec(task, "mack")  # the task's default expert, or the cooperative tasks' MACK alternative
+    except KeyError:
+        spec = None
+    if spec is not None and spec.checkpoint is not None and spec.file_stem:  # coop-nav, coop-comm: not the default
+        print(
+            f"to make it the bundled MACK expert of {task} (make_expert({task!r}, expert='mack'), the paper's "
+            f"protocol), copy it to {spec.checkpoint} (in a checkout: sb3_magail/experts/checkpoints/"
+            f"{spec.checkpoint.name}); `python benchmarks/mack_experts.py` retrains it and regenerates its bundled "
+            f"demonstrations; or use it directly with make_expert({task!r}, expert='mack', checkpoint={out!r})"
+        )
+    else:
+        print(
+            f"to make it the bundled {task} expert, copy it to {checkpoint_path(task)} (in a checkout: "
+            f"sb3_magail/experts/checkpoints/{task}.zip), then rerun `sb3-magail experts-table`; or use it directly "
+            f"with make_expert({task!r}, checkpoint={out!r})"
+        )
     return 0
 
 

@@ -204,14 +204,28 @@ def test_demo_writes_curves_and_gif_and_says_where(capsys, in_tmp):
 
 
 def test_train_expert_writes_here_and_says_how_to_bundle(capsys, in_tmp):
+    """coop-comm's default expert is analytic, so its MACK checkpoint is the `expert="mack"` one, and the printed
+    `make_expert` call is one that loads it; the curve is named after the checkpoint, so seeds do not collide."""
+    from sb3_magail.experts import make_expert
+
     before = sorted(p.name for p in CHECKPOINT_DIR.iterdir())
     (in_tmp / "tiny.yml").write_text(TINY_MACK)
     code, out, _ = run(capsys, "train-expert", "coop-comm", "--timesteps", "200", "--hyperparams", "tiny.yml")
     assert code == 0
     assert (in_tmp / "mack-coop-comm.zip").exists() and (in_tmp / "mack-coop-comm.csv").exists()
     assert sorted(p.name for p in CHECKPOINT_DIR.iterdir()) == before
-    assert "to make it the bundled coop-comm expert, copy it to" in out
-    assert str(CHECKPOINT_DIR / "coop-comm.zip") in out
+    assert "to make it the bundled MACK expert of coop-comm (make_expert('coop-comm', expert='mack')" in out
+    assert str(CHECKPOINT_DIR / "coop-comm-mack.zip") in out
+    call = "make_expert('coop-comm', expert='mack', checkpoint='mack-coop-comm.zip')"
+    assert call in out and make_expert("coop-comm", expert="mack", checkpoint="mack-coop-comm.zip") is not None
+    for seed in ("0", "1"):
+        argv = ["train-expert", "coop-comm", "--timesteps", "200", "--hyperparams", "tiny.yml", "--seed", seed]
+        code, _, _ = run(capsys, *argv, "--out", f"runs/s-{seed}.zip")
+        assert code == 0 and (in_tmp / "runs" / f"s-{seed}.csv").exists()
+    # a task whose default expert is MACK: the default checkpoint
+    (in_tmp / "tiny-keep-away.yml").write_text(TINY_MACK.replace("coop-comm:", "keep-away:"))
+    code, out, _ = run(capsys, "train-expert", "keep-away", "--timesteps", "200", "--hyperparams", "tiny-keep-away.yml")
+    assert code == 0 and str(CHECKPOINT_DIR / "keep-away.zip") in out and "make_expert('keep-away', checkpoint=" in out
 
 
 # ------------------------------------------------------------------------------------------------------
