@@ -86,6 +86,8 @@ def main(argv: list[str] | None = None) -> None:
     settings = [("Adam", s) for s in args.steps] + [("release K-FAC", s) for s in args.release_steps]
     if not settings:
         parser.error("give --steps or --release-steps")
+    if any(steps < 1 for _, steps in settings):
+        parser.error(f"BC steps must be >= 1, got --steps {args.steps} --release-steps {args.release_steps}")
     th.set_num_threads(1)
     expert_kind = None if args.expert == "default" else args.expert
 
