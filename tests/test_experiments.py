@@ -772,7 +772,7 @@ def test_command_line(tmp_path, capsys):
 
 
 def test_expected_time_scales_the_measured_rates_by_the_budgets(tmp_path):
-    from sb3_magail.experiments import estimator, time_finished
+    from sb3_magail.experiments import estimator, time_by_method, time_finished
     from sb3_magail.experiments.backends import expected_seconds
 
     store = ResultsDir(tmp_path)
@@ -820,4 +820,9 @@ def test_expected_time_scales_the_measured_rates_by_the_budgets(tmp_path):
     assert time_finished([done, slow, later, bigger, other], store) == [
         "  finished, analytic experts: 1 cell, 0.0 h of one worker",
         "  finished, mack experts: 2 cells, 2.0 h of one worker (2026-12-21 to 2026-12-22)",
+    ]
+    # and where the expected time goes, by task, protocol and method, longest first (one cell is "1 cell")
+    assert time_by_method([other, other, bigger], estimator(store)) == [
+        "  coop-comm mack centralized: 2 cells, 2.0 h of one worker",
+        "  coop-comm analytic centralized: 1 cell, 0.0 h of one worker",
     ]

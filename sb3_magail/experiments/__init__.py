@@ -153,7 +153,7 @@ def time_by_method(cells: Sequence[Cell], estimate) -> list[str]:
         groups.setdefault((cell.task, cell.expert, cell.method or cell.kind), []).append(estimate(cell))
     rows = sorted(groups.items(), key=lambda item: -sum(item[1]))
     return [
-        f"  {task} {expert} {name}: {len(times)} cells, {sum(times) / 3600:.1f} h of one worker"
+        f"  {task} {expert} {name}: {cell_count(len(times))}, {sum(times) / 3600:.1f} h of one worker"
         for (task, expert, name), times in rows
     ]
 
