@@ -98,7 +98,10 @@ def main(argv: list[str] | None = None) -> None:
 
     random, expert = score("random"), score(make_expert(args.task, backend="batched", expert=expert_kind))
     print(f"random {random:.2f}, expert ({args.expert}) {expert:.2f}")
-    print("| demonstrations | BC | steps | seed | NLL per policy group | team score | normalized | normalized (deterministic) |")
+    print(
+        "| demonstrations | BC | steps | seed | NLL per policy group | team score | normalized "
+        "| normalized (deterministic) |"
+    )
     print("| ---: | --- | ---: | ---: | --- | ---: | ---: | ---: |")
     scores: dict[tuple, list[float]] = {}
     for demos_n in args.demos:
