@@ -37,17 +37,19 @@ def goal_message_table(demos) -> np.ndarray:
     return table
 
 
-def policy_table(model) -> np.ndarray:
-    """``[goal, message]`` weights of a trained model's speaker: its action probabilities given each goal, times 1/3."""
+def policy_table(model, goals: np.ndarray | None = None) -> np.ndarray:
+    """``[goal, message]`` weights of a trained model's speaker: its action probabilities given each goal, times 1/3.
+
+    :param goals: the speaker's observation of each goal (:func:`goal_observations`, read off new games when not given)
+    """
     import torch as th
 
     layout = model.agent_layout
     if SPEAKER not in layout.agent_ids:
         raise SystemExit(f"this model has no {SPEAKER!r} (agents {list(layout.agent_ids)}): not coop-comm")
-    speaker = layout.agent_ids.index(SPEAKER)
-    group = next(g for g, members in enumerate(model.policy.groups) if speaker in members)
+    goals = goal_observations() if goals is None else goals
     with th.no_grad():
-        probs = model.policy.group_nets[group].distribution(th.as_tensor(goal_observations())).distribution.probs
+        probs = model.policy.group_networks(SPEAKER).distribution(th.as_tensor(goals)).distribution.probs
     return probs.cpu().numpy() / 3.0
 
 
@@ -84,8 +86,9 @@ def main(argv: list[str] | None = None) -> None:
         from sb3_magail.cli import load_model
 
         print(f"ln 3 = {np.log(3):.4f} nats")
+        goals = goal_observations()
         for path in args.model:
-            table = policy_table(load_model(path))
+            table = policy_table(load_model(path), goals)
             mutual, conditional = information(table)
             print(f"\n{path}: I(goal; message) = {mutual:.4f} nats, H(message | goal) = {conditional:.4f} nats")
             _print_table(table)
