@@ -508,7 +508,7 @@ def test_a_cell_that_reuses_a_bc_waits_for_it_and_runs_when_it_failed(tmp_path):
     waits, runs_anyway = train("bc", slow.key), train("bc", failing.key, seed=1)
     # two workers: without the soft dependency, `waits` would start at once beside `slow`
     summary = run_cells([slow, waits, failing, runs_anyway], store, LocalBackend(store, 2, TOY), progress=False)
-    assert summary == {"done": 3, "failed": 1, "skipped": 0}
+    assert summary == {"done": 3, "failed": 1, "skipped": 0, "deferred": 0}
     recs = records(tmp_path)
     started = {k: time.mktime(time.strptime(r["started"], "%Y-%m-%d %H:%M:%S UTC")) for k, r in recs.items()}
     assert started[waits.key] >= started[slow.key] + 2
@@ -553,6 +553,65 @@ def test_the_remaining_time_follows_the_pace_of_the_run(tmp_path, capsys):
         "~15 min left (expected, at this run's 1.50x pace)",
         "~0 min left (expected, at this run's 1.33x pace)",
     ]
+
+
+def test_the_pace_waits_for_enough_finished_work(tmp_path, capsys):
+    """A first cell expected at 2 s that takes 6 s (process start-up) must not triple the hours left: the pace is
+    applied once the finished cells were expected to take five minutes, here after the 600 s cell."""
+    store = ResultsDir(tmp_path)
+    cells = [Cell("train", "coop-nav", "analytic", seed, 100, "bc") for seed in range(3)]
+    expected = {0: 2.0, 1: 600.0, 2: 600.0}
+    run_cells(cells, store, InstantBackend(store, [6.0, 900.0, 600.0]), estimate=lambda c: expected[c.seed])
+    lines = [line for line in capsys.readouterr().out.splitlines() if "left (expected" in line]
+    assert [line.split("; ")[-1] for line in lines] == [
+        "~20 min left (expected)",
+        "~15 min left (expected, at this run's 1.50x pace)",
+        "~0 min left (expected, at this run's 1.25x pace)",
+    ]
+
+
+class ClockedBackend(InstantBackend):
+    """An :class:`InstantBackend` whose clock advances by each cell's wall seconds as it ends."""
+
+    def __init__(self, store, wall):
+        super().__init__(store, wall)
+        self.now = 0.0
+
+    def clock(self):
+        return self.now
+
+    def wait(self, timeout):
+        self.now += sum(self.wall[: len(self.cells)])
+        return super().wait(timeout)
+
+
+def test_a_time_limit_starts_only_the_cells_that_fit_and_leaves_the_rest_for_a_rerun(tmp_path):
+    """One worker, 600 s expected per cell, a 25-minute limit. The reference and the first BC fit (0 + 600 and
+    600 + 600 <= 1500 s); the next would end at 1800 s, so it, the last BC and the cross-play cell that needs a
+    deferred one are left unrecorded, not failed; a rerun without the limit does them and keeps the rest."""
+    store = ResultsDir(tmp_path)
+    ref = Cell("reference", "coop-nav", "analytic", 0)
+    bcs = [Cell("train", "coop-nav", "analytic", seed, 100, "bc") for seed in range(3)]
+    play = Cell("crossplay", "coop-nav", "analytic", 0, 100, "bc", deps=(bcs[2].key,))
+    cells = [ref, *bcs, play]
+    backend = ClockedBackend(store, [600.0] * 5)
+    counts = run_cells(cells, store, backend, estimate=lambda c: 600.0, time_limit=1500.0, clock=backend.clock)
+    assert counts == {"done": 2, "failed": 0, "skipped": 0, "deferred": 3}
+    assert [store.status(c.key) for c in cells] == ["done", "done", None, None, None]
+    # at a 2x pace (known after the first 600 s cell), a 600 s cell must have 1200 s to go
+    store2 = ResultsDir(tmp_path / "slow")
+    slow = ClockedBackend(store2, [1200.0] * 5)
+    counts = run_cells(cells[1:4], store2, slow, estimate=lambda c: 600.0, time_limit=2399.0, clock=slow.clock)
+    assert counts["done"] == 1 and counts["deferred"] == 2
+    again = run_cells(cells, store, InstantBackend(store, [600.0] * 3), estimate=lambda c: 600.0, progress=False)
+    assert again == {"done": 3, "failed": 0, "skipped": 2, "deferred": 0}
+    # through reproduce and its session log: a limit no cell fits records nothing and logs what it left
+    out = tmp_path / "grid"
+    summary = run(out, ["bc"], time_limit=1e-3)
+    assert summary["done"] == summary["failed"] == 0 and summary["deferred"] == 2 and not records(out)
+    assert ResultsDir(out).sessions()[-1]["deferred"] == 2
+    with pytest.raises(ValueError, match="time_limit must be > 0 seconds"):
+        run(out, ["bc"], time_limit=0.0)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -769,6 +828,8 @@ def test_command_line(tmp_path, capsys):
     assert "holds no results" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # argparse's choices reject an unknown method
         main(["reproduce", "--methods", "dagger"])
+    assert main(["reproduce", "--time-limit", "0", "--out", str(out)]) == 2
+    assert "--time-limit must be > 0 minutes, got 0.0" in capsys.readouterr().err
 
 
 def test_expected_time_scales_the_measured_rates_by_the_budgets(tmp_path):

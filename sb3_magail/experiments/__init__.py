@@ -203,13 +203,16 @@ def reproduce(
     progress: bool = True,
     command: str | None = None,
     dry_run: bool = False,
+    time_limit: float | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) a grid into ``out`` and regenerate its report.
 
     Arguments left ``None`` take the full grid's values, or the quick grid's with ``quick``; ``demos=None`` gives each
-    task its own default counts (the particle tasks 100-400, multiwalker the paper's 10).
+    task its own default counts (the particle tasks 100-400, multiwalker the paper's 10). With ``time_limit``
+    (seconds), only the cells expected to end within it are started; the rest are left for a rerun (see
+    :func:`~sb3_magail.experiments.backends.run_cells`).
 
-    :return: ``{"done", "failed", "skipped", "expected_seconds", "report"}``
+    :return: ``{"done", "failed", "skipped", "deferred", "expected_seconds", "report"}``
     """
     registry = dict(METHODS if registry is None else registry)
     if quick:
@@ -239,7 +242,15 @@ def reproduce(
         f"the other {len(todo)}: {expected / 3600:.1f} h ({expected / 60:.0f} min) on {n_jobs} worker(s)",
         flush=True,
     )
-    summary: dict[str, Any] = {"expected_seconds": expected, "done": 0, "failed": 0, "skipped": len(cells) - len(todo)}
+    if time_limit is not None and time_limit <= 0:
+        raise ValueError(f"time_limit must be > 0 seconds, got {time_limit}")
+    summary: dict[str, Any] = {
+        "expected_seconds": expected,
+        "done": 0,
+        "failed": 0,
+        "skipped": len(cells) - len(todo),
+        "deferred": 0,
+    }
     if dry_run:
         for line in time_finished(cells, store) + time_by_method(todo, estimate):
             print(line)
@@ -261,11 +272,13 @@ def reproduce(
     start = time.perf_counter()
     try:
         runner = make_backend(backend, store, jobs, address, registry, session["run"])
-        counts = run_cells(cells, store, runner, max_retries=max_retries, estimate=estimate, progress=progress)
+        counts = run_cells(
+            cells, store, runner, max_retries=max_retries, estimate=estimate, progress=progress, time_limit=time_limit
+        )
         summary.update(counts)
     finally:
         session["seconds"] = round(time.perf_counter() - start, 1)
-        session.update({k: summary.get(k) for k in ("done", "failed")}, status="finished")
+        session.update({k: summary.get(k) for k in ("done", "failed", "deferred")}, status="finished")
         store.log_session(session)
         summary["report"] = str(write_report(store.root))
     return summary
@@ -314,6 +327,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--address", default=None, help="Ray cluster address (--backend ray; default: a local cluster)")
     p.add_argument("--jobs", type=int, default=None, help="cells at once (default: the CPUs available)")
     p.add_argument("--max-retries", type=int, default=2, help="reruns of a cell whose worker died")
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="MINUTES",
+        help="start only the cells expected to end within this many minutes; a rerun does the rest",
+    )
     p.add_argument("--dry-run", action="store_true", help="print the grid's size and expected time, run nothing")
     p.add_argument("--report-only", action="store_true", help="only regenerate report.md and figure2.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -325,6 +345,8 @@ def run_command(args: argparse.Namespace, argv: Sequence[str] | None = None) -> 
     out = args.out or ("reproduce-quick" if args.quick else "reproduce-results")
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.time_limit is not None and args.time_limit <= 0:
+        raise ValueError(f"--time-limit must be > 0 minutes, got {args.time_limit}")
     if args.report_only:
         if not (Path(out) / "cells").exists():
             raise FileNotFoundError(f"--report-only: {out} holds no results (no cells/ folder)")
@@ -348,13 +370,15 @@ def run_command(args: argparse.Namespace, argv: Sequence[str] | None = None) -> 
         progress=not args.no_progress,
         command="sb3-magail " + " ".join(shlex.quote(a) for a in argv),
         dry_run=args.dry_run,
+        time_limit=None if args.time_limit is None else args.time_limit * 60,
     )
     if args.doc and not args.dry_run:
         update_doc(args.doc, out)
     if not args.dry_run:
         print(
-            f"reproduce: {summary['done']} cells done, {summary['failed']} failed, {summary['skipped']} skipped; "
-            f"report {summary['report']}"
+            f"reproduce: {summary['done']} cells done, {summary['failed']} failed, {summary['skipped']} skipped"
+            + (f", {summary['deferred']} left for a rerun (--time-limit)" if summary.get("deferred") else "")
+            + f"; report {summary['report']}"
         )
     return 1 if summary.get("failed") else 0
 

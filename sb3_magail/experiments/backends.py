@@ -276,6 +276,10 @@ def _failed_record(cell: Cell, reason: str, run: str | None) -> dict[str, Any]:
     return record
 
 
+#: expected seconds of finished cells before the remaining-time display scales by the run's pace
+PACE_AFTER_SECONDS = 300.0
+
+
 def run_cells(
     cells: Sequence[Cell],
     store: ResultsDir,
@@ -284,6 +288,8 @@ def run_cells(
     estimate: Callable[[Cell], float] | None = None,
     progress: bool = True,
     on_finish: Callable[[Cell, dict[str, Any]], None] | None = None,
+    time_limit: float | None = None,
+    clock: Callable[[], float] = time.monotonic,
 ) -> dict[str, int]:
     """Run every cell of ``cells`` not finished in ``store`` (failed ones again), dependencies first.
 
@@ -293,14 +299,21 @@ def run_cells(
     :param max_retries: reruns of a cell whose worker died
     :param estimate: expected seconds of a cell, for the remaining-time display. Once cells of this run have
         finished, the display scales what is left by their pace: the wall seconds they took over the seconds they
-        were expected to take (so a slower day than the one the rates were measured on shows in the estimate)
+        were expected to take (so a slower day than the one the rates were measured on shows in the estimate).
+        The pace is applied only once the finished cells were expected to take :data:`PACE_AFTER_SECONDS` in all:
+        a cell of a few seconds is mostly process start-up, and its ratio says nothing about the hours left
     :param progress: show a progress bar over cells
     :param on_finish: called with each cell and its stored record
-    :return: counts ``{"done", "failed", "skipped"}``
+    :param time_limit: seconds from the start after which no cell should still be running. A cell is started only
+        if it is expected to end by then (its estimate, scaled by the run's pace once that is known); the others,
+        and the cells that need them, are left unstarted and unrecorded, for a later run to pick up. Running cells
+        are never stopped, so an estimate that is too low can overrun the limit by part of a cell
+    :param clock: seconds, for the time limit and the display (a fake in tests)
+    :return: counts ``{"done", "failed", "skipped", "deferred"}`` (deferred: left for a later run by ``time_limit``)
     """
     store.check(cells)
     pending = [c for c in cells if store.status(c.key) != "done"]
-    counts = {"done": 0, "failed": 0, "skipped": len(cells) - len(pending)}
+    counts = {"done": 0, "failed": 0, "skipped": len(cells) - len(pending), "deferred": 0}
     attempts: dict[str, int] = {}
     estimate = estimate or (lambda cell: 1.0)
     left_seconds = sum(estimate(c) for c in pending)
@@ -312,8 +325,21 @@ def run_cells(
             bar = tqdm(total=len(pending), unit="cell", desc="reproduce", dynamic_ncols=True)
         except ImportError:  # tqdm comes with the baselines extra; without it, one line per cell
             pass
-    n_total, start = len(pending), time.monotonic()
+    n_total, start = len(pending), clock()
     took = {"wall": 0.0, "expected": 0.0}  # over this run's finished cells
+    deferred: set[str] = set()
+
+    def pace() -> float | None:
+        """Wall over expected seconds of this run's finished cells, once there is enough of them to say."""
+        if took["wall"] > 0 and took["expected"] >= PACE_AFTER_SECONDS:
+            return took["wall"] / took["expected"]
+        return None
+
+    def fits(cell: Cell) -> bool:
+        """Whether ``cell``, started now, is expected to end within the time limit."""
+        if time_limit is None:
+            return True
+        return clock() - start + estimate(cell) * (pace() or 1.0) <= time_limit
 
     def finish(cell: Cell, record: dict[str, Any]) -> None:
         nonlocal left_seconds
@@ -324,16 +350,16 @@ def run_cells(
             took["wall"] += float(record.get("wall_seconds", 0.0))
             took["expected"] += expected
         left = f"~{left_seconds / 60 / backend.jobs:.0f} min left (expected)"
-        if took["wall"] > 0:
-            pace = took["wall"] / took["expected"]
-            left = f"~{left_seconds * pace / 60 / backend.jobs:.0f} min left (expected, at this run's {pace:.2f}x pace)"
+        if (ratio := pace()) is not None:
+            minutes = left_seconds * ratio / 60 / backend.jobs
+            left = f"~{minutes:.0f} min left (expected, at this run's {ratio:.2f}x pace)"
         if bar is not None:
             bar.set_postfix_str(f"{record.get('status')} {cell.key}; {left}")
             bar.update(1)
         elif progress:
             n = counts["done"] + counts["failed"]
             print(
-                f"[{(time.monotonic() - start) / 60:6.1f} min] {n}/{n_total} {record.get('status')} {cell.key} "
+                f"[{(clock() - start) / 60:6.1f} min] {n}/{n_total} {record.get('status')} {cell.key} "
                 f"({record.get('wall_seconds', 0):.0f} s); {left}",
                 flush=True,
             )
@@ -351,7 +377,12 @@ def run_cells(
                 if cell.bc_from is not None and cell.bc_from in waiting:
                     continue  # a soft dependency: run after the cell whose BC it reuses, whatever that one's fate
                 dep_status = [store.status(d) for d in cell.deps]
-                if all(s == "done" for s in dep_status):
+                if any(d in deferred for d in cell.deps) or (all(s == "done" for s in dep_status) and not fits(cell)):
+                    pending.remove(cell)  # left for a later run: it would not end within the time limit
+                    deferred.add(cell.key)
+                    counts["deferred"] += 1
+                    left_seconds = max(0.0, left_seconds - estimate(cell))
+                elif all(s == "done" for s in dep_status):
                     pending.remove(cell)
                     backend.submit(cell)
                     running.add(cell.key)
