@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import os
 import time
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -158,6 +159,7 @@ def train_mack(
     verbose: int = 0,
     curve_every: int | None = None,
     curve_path: str | os.PathLike | None = None,
+    wrap_env: Callable[[Any], Any] | None = None,
 ):
     """Train MACK on a task's true reward with its zoo hyperparameters.
 
@@ -169,6 +171,8 @@ def train_mack(
     :param verbose: MACK verbosity
     :param curve_every: record a learning curve every this many steps (default: budget / 50)
     :param curve_path: CSV the curve is written to as it grows
+    :param wrap_env: applied to the task's VecEnv before MACK sees it (an SB3 ``VecEnvWrapper``, e.g. one that
+        changes the reward for a study); ``None``: the true reward
     :return: ``(model, curve)``
     """
     from sb3_magail.mack import MACK
@@ -186,6 +190,8 @@ def train_mack(
         backend=env_hp.get("backend", "pettingzoo"),
         **env_hp.get("env_kwargs", {}),
     )
+    if wrap_env is not None:
+        venv = wrap_env(venv)
     model = MACK(env_hp.get("policy", "MlpPolicy"), venv, seed=seed, verbose=verbose, **hp)
     curve = CurveRecorder(curve_every or max(budget // 50, 1), path=curve_path)
     model.learn(budget, callback=curve)

@@ -489,3 +489,69 @@ def test_the_bundled_mack_speaker_says_nothing_about_the_goal_where_the_analytic
 
     policy = bench.policy_table(cli.load_model(str(CHECKPOINT_DIR / "coop-comm-mack.zip")))
     assert policy.sum() == pytest.approx(1.0) and bench.information(policy)[0] < 0.01
+
+
+def test_the_fork_scoring_reads_the_goal_distance_the_game_has(monkeypatch):
+    """``benchmarks/fork_scoring.py`` (docs/reproduction.md, "Why numbers differ"): the listener's distance to the
+    goal read off the observations is the one mpe2's world holds, step by step; the fork's return stops at the
+    first step within 0.035; a cut episode ends there, as a terminal episode."""
+    from types import SimpleNamespace
+
+    from mpe2 import simple_speaker_listener_v4
+
+    bench = load_benchmark("fork_scoring", monkeypatch)
+    env = simple_speaker_listener_v4.parallel_env(max_cycles=50)
+    rng, goals = np.random.default_rng(0), set()
+    for seed in range(12):
+        obs, _ = env.reset(seed=seed)
+        world = env.unwrapped.world
+        goals.add(world.landmarks.index(world.agents[0].goal_b))
+        seen = {a: [obs[a]] for a in obs}
+        truth = []
+        for _ in range(20):
+            obs, *_ = env.step({a: int(rng.integers(env.action_space(a).n)) for a in env.agents})
+            for a in obs:
+                seen[a].append(obs[a])
+            speaker = world.agents[0]
+            truth.append(np.linalg.norm(speaker.goal_a.state.p_pos - speaker.goal_b.state.p_pos))
+        episode = SimpleNamespace(observations={a: np.array(v) for a, v in seen.items()})
+        np.testing.assert_allclose(bench.goal_distances(episode), truth, rtol=1e-5)
+    assert goals == {0, 1, 2}  # every goal landmark was read
+    assert bench.success_step(np.array([0.5, 0.1, 0.03, 0.01])) == 3
+    assert bench.success_step(np.array([0.5, 0.1, 0.04])) == 3  # never reached: every step
+    demos = load_demonstrations("coop-comm", n_episodes=20)
+    scored = bench.scores(demos)  # raises unless -sum(d**2) is each episode's recorded reward
+    cut = bench.cut_at_success(demos)
+    for full, short, fork in zip(demos, cut, scored["fork"]):
+        d = bench.goal_distances(full)
+        end = bench.success_step(d)
+        assert len(short.actions["listener_0"]) == end and short.terminal == (end < 50)
+        assert fork == pytest.approx(-d[:end].sum())
+    assert bench.scores(cut)["fork"] == pytest.approx(scored["fork"])
+
+
+def test_the_fork_reward_wrapper_pays_minus_the_distance_and_train_mack_trains_on_it(monkeypatch):
+    """``benchmarks/mack_coop_comm_code.py --reward fork``: the reward MACK learns from is ``-d`` where the game
+    pays ``-d**2`` (checked against the listener's distance read off the observations), and ``train_mack``'s
+    ``wrap_env`` puts the wrapper between the game and MACK."""
+    from sb3_magail.training import train_mack
+
+    bench = load_benchmark("mack_coop_comm_code", monkeypatch)
+    venv = bench.ForkReward(make_vec_env("coop-comm", n_envs=2, seed=0, backend="batched"))
+    venv.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        obs, rewards, _, _ = venv.step(rng.integers(0, 3, size=venv.num_envs))
+        listener = obs[1::2]  # game-major slots: speaker, listener
+        speaker_goal = obs[0::2, :3].argmax(axis=1)
+        d = np.array([np.linalg.norm(row[2 + 2 * g : 4 + 2 * g]) for row, g in zip(listener, speaker_goal)])
+        np.testing.assert_allclose(rewards.reshape(-1, 2), np.stack([-d, -d], axis=1), rtol=1e-4)
+    venv.close()
+    seen = []
+
+    def wrap(v):
+        seen.append(v)
+        return bench.ForkReward(v)
+
+    model, _ = train_mack("coop-comm", n_timesteps=400, hyperparams={"backend": "batched", "n_envs": 4}, wrap_env=wrap)
+    assert len(seen) == 1 and isinstance(model.get_env(), bench.ForkReward)
