@@ -610,8 +610,13 @@ def test_a_time_limit_starts_only_the_cells_that_fit_and_leaves_the_rest_for_a_r
     summary = run(out, ["bc"], time_limit=1e-3)
     assert summary["done"] == summary["failed"] == 0 and summary["deferred"] == 2 and not records(out)
     assert ResultsDir(out).sessions()[-1]["deferred"] == 2
+    logged = ResultsDir(out).sessions()
     with pytest.raises(ValueError, match="time_limit must be > 0 seconds"):
         run(out, ["bc"], time_limit=0.0)
+    assert ResultsDir(out).sessions() == logged  # refused before a session was logged
+    with pytest.raises(ValueError, match="time_limit must be > 0 seconds"):
+        run(tmp_path / "never", ["bc"], time_limit=-1.0)
+    assert not (tmp_path / "never").exists()
 
 
 # ---------------------------------------------------------------------------------------------------------

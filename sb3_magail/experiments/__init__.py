@@ -231,6 +231,8 @@ def reproduce(
     )
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+    if time_limit is not None and time_limit <= 0:
+        raise ValueError(f"time_limit must be > 0 seconds, got {time_limit}")
     store = ResultsDir(out)
     store.check(cells)
     estimate = estimator(store)
@@ -242,8 +244,6 @@ def reproduce(
         f"the other {len(todo)}: {expected / 3600:.1f} h ({expected / 60:.0f} min) on {n_jobs} worker(s)",
         flush=True,
     )
-    if time_limit is not None and time_limit <= 0:
-        raise ValueError(f"time_limit must be > 0 seconds, got {time_limit}")
     summary: dict[str, Any] = {
         "expected_seconds": expected,
         "done": 0,
