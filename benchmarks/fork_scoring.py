@@ -24,7 +24,9 @@ bundled demonstrations (``full``), and on the same episodes cut after the fork's
 then plays ``--episodes`` games on the evaluation seed ``10000 + seed``, as do the expert and a uniform random
 policy on the same games; each set of games is scored both ways and normalized with that scoring's expert and
 random. The summary gives, for each training set and scoring, the mean normalized score with its 95% interval
-over seeds, the paired per-seed difference from the grid's setting (full, mpe2), and the paper's BC value.
+over seeds, the paired per-seed difference that isolates each change (the fork's scoring against mpe2's for BC
+on the full demonstrations; the cut demonstrations against the full ones under the same scoring), and the
+paper's BC value.
 """
 
 from __future__ import annotations
@@ -152,15 +154,23 @@ def main() -> None:
                 flush=True,
             )
     print(f"\nBC normalized, mean [95% interval] over {len(args.seeds)} seeds ({args.expert} experts)")
-    print(f"{'demos':>5} {'trained on':>10} {'scored by':>9} | {'mean':>24} | {'- (full, mpe2)':>26} | paper's BC")
+    print(
+        f"{'demos':>5} {'trained on':>10} {'scored by':>9} | {'mean':>24} | {'paired difference':>26} "
+        f"{'from':>10} | paper's BC"
+    )
     for n in args.demos:
-        base = np.array(rows[n][("full", "mpe2")])
         for s in settings:
             x = np.array(rows[n][s])
-            i, d = mean_interval(x), paired_difference(x, base)
-            diff = "" if s == ("full", "mpe2") else f"{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]"
+            i = mean_interval(x)
             mean = f"{i.mean:.3f} [{i.low:.3f}, {i.high:.3f}]"
-            print(f"{n:>5} {s[0]:>10} {s[1]:>9} | {mean:>24} | {diff:>26} | {PAPER_BC.get(n, '?')}")
+            # the fork's scoring against mpe2's (same policy), and the cut demonstrations against the full ones
+            # (same scoring)
+            base = None if s == ("full", "mpe2") else ("full", "mpe2") if s[0] == "full" else ("full", s[1])
+            diff, of = "", ""
+            if base is not None:
+                d = paired_difference(x, np.array(rows[n][base]))
+                diff, of = f"{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]", " ".join(base)
+            print(f"{n:>5} {s[0]:>10} {s[1]:>9} | {mean:>24} | {diff:>26} {of:>10} | {PAPER_BC.get(n, '?')}")
     print(f"({time.perf_counter() - start:.0f} s)")
 
 
