@@ -21,6 +21,7 @@ from typing import Any
 
 from stable_baselines3.common.save_util import json_to_data
 
+from sb3_magail.envs import get_agent_layout
 from sb3_magail.envs.layout import AgentLayout
 
 #: how to start one algorithm from the other's policy (same game, same ``policy_kwargs``)
@@ -70,6 +71,9 @@ def check_checkpoint(cls: type, path: Any, env: Any = None) -> None:
     """Raise a clear error when ``cls.load(path, env=env)`` cannot work: the zip was saved by another algorithm
     (MACK vs MAGAIL, or not by sb3-magail), or ``env`` is another game than the saved model's.
 
+    What ``cls`` expects is its class attribute ``checkpoint_kind`` (``"MACK"`` or ``"MAGAIL"``), so this module
+    needs no import of the algorithms.
+
     Paths that are not readable zips are left to SB3's ``load`` (which reports a missing file itself).
     """
     read = _read_data(path)
@@ -82,11 +86,8 @@ def check_checkpoint(cls: type, path: Any, env: Any = None) -> None:
             f"{path!r} is not a sb3-magail checkpoint (it has no agent layout; files {names}); {wanted}.load expects "
             f"a zip written by {wanted}.save. A single-agent SB3 model loads with its own class (PPO.load, ...)"
         )
-    from sb3_magail.magail.magail import MAGAIL
-
     saved = "MAGAIL" if "discriminator_kind" in data else "MACK"
-    wants_magail = issubclass(cls, MAGAIL)
-    if wants_magail != (saved == "MAGAIL"):
+    if getattr(cls, "checkpoint_kind", "MACK") != saved:
         what = (
             "a MAGAIL checkpoint (policy and discriminator)"
             if saved == "MAGAIL"
@@ -98,8 +99,6 @@ def check_checkpoint(cls: type, path: Any, env: Any = None) -> None:
         )
     layout = _saved_layout(data)
     if env is not None and layout is not None:
-        from sb3_magail.envs import get_agent_layout
-
         given = get_agent_layout(env)
         if not given.same_game(layout):
             raise ValueError(

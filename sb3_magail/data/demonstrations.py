@@ -271,7 +271,7 @@ class DemonstrationMetadata:
         n_envs: int,
         n_episodes: int,
     ) -> DemonstrationMetadata:
-        import sb3_magail
+        from sb3_magail.version import __version__
 
         return cls(
             task_id=layout.task_id,
@@ -284,7 +284,7 @@ class DemonstrationMetadata:
             expert=expert,
             seed=seed,
             n_envs=n_envs,
-            version=sb3_magail.__version__,
+            version=__version__,
             n_episodes=n_episodes,
         )
 

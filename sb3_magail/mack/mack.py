@@ -128,6 +128,8 @@ class MACK(OnPolicyAlgorithm):
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MACKPolicy}
+    #: what a zip saved by this class holds, read by ``common.checkpoints.check_checkpoint`` ("MACK": no discriminator)
+    checkpoint_kind: ClassVar[str] = "MACK"
     policy: MACKPolicy
 
     def __init__(

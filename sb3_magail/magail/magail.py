@@ -193,6 +193,7 @@ class MAGAIL(MACK):
     """
 
     policy_aliases: ClassVar[dict[str, type[MACKPolicy]]] = {"MlpPolicy": MACKPolicy}  # type: ignore[assignment]
+    checkpoint_kind: ClassVar[str] = "MAGAIL"
     discriminator: MultiAgentDiscriminator
 
     @_task_keywords

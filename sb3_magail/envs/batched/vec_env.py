@@ -11,8 +11,10 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from sb3_magail.envs.batched.core import ParticleState
+from sb3_magail.envs.batched.drawing import draw_particle_frame
 from sb3_magail.envs.batched.scenarios import ParticleScenario, make_scenario
 from sb3_magail.envs.batched.streams import GameStreams
+from sb3_magail.envs.games import layout_of_game
 from sb3_magail.envs.layout import AgentLayout
 from sb3_magail.envs.tasks import TaskSpec, get_task
 
@@ -72,8 +74,6 @@ class BatchedParticleVecEnv(VecEnv):
         env_kwargs: dict[str, Any] | None = None,
         roles: dict[str, str] | None = None,
     ):
-        from sb3_magail.envs import layout_of_game  # the package __init__ imports this module lazily
-
         task = get_task(task) if isinstance(task, str) else task
         if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs is the number of games and must be an integer >= 1, got {n_envs!r}")
@@ -204,9 +204,7 @@ class BatchedParticleVecEnv(VecEnv):
         self.closed = True
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        """Every game drawn from its state in mpe2's style (:func:`sb3_magail.render.draw_particle_frame`)."""
-        from sb3_magail.render import draw_particle_frame
-
+        """Every game drawn from its state in mpe2's style (:func:`.drawing.draw_particle_frame`)."""
         return [draw_particle_frame(self.scenario, self.state, g) for g in range(self.n_games)]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
