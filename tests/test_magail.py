@@ -408,6 +408,57 @@ def test_end_to_end_moves_policy_towards_expert(toy_demos):
     assert before < 0.45 and after > before + 0.3, (before, after)
 
 
+def toy_true_reward(samples: JointSamples, transform: str) -> th.Tensor:
+    """The coordination game's own reward as a function of (obs, actions): 1 for every agent when all agents play
+    the context's action (the context is the argmax of the first 3 observation features)."""
+    n_agents = 2
+    context = samples.obs[:, :3].argmax(dim=1).reshape(-1, n_agents)
+    hit = (samples.actions.reshape(-1, n_agents) == context).all(dim=1).float()
+    return hit.repeat_interleave(n_agents)
+
+
+def test_env_reward_oracle_is_the_same_generator(tmp_path, toy_demos):
+    """reward="env" trains on the environment's reward along MAGAIL's own path: when a discriminator's reward is the
+    environment's reward, the two models hold the same parameters after the same updates; with the learned reward
+    they differ."""
+
+    def run(reward, patched):
+        model = MAGAIL(
+            "MlpPolicy",
+            make_vec_env(toy_factory, n_envs=4, seed=0),
+            demonstrations=toy_demos,
+            reward=reward,
+            bc_pretrain_steps=20,
+            n_steps=5,
+            vf_warmup_updates=2,
+            seed=0,
+        )
+        if patched:
+            model.discriminator.reward = toy_true_reward  # this discriminator's reward *is* the game's reward
+        model.set_logger(configure(str(tmp_path / f"{reward}-{patched}"), ["csv"]))
+        model.learn(4 * 5 * 6)  # 6 updates: 2 critic-only, then 4 with the actors
+        return model
+
+    oracle, same, learned = run("env", False), run("logd", True), run("logd", False)
+    assert oracle.reward_source == "env" and oracle.reward_transform == "logd"
+    for name, tensor in oracle.policy.state_dict().items():
+        th.testing.assert_close(tensor, same.policy.state_dict()[name], msg=name)
+    differs = [
+        not th.allclose(tensor, learned.policy.state_dict()[name])
+        for name, tensor in oracle.policy.state_dict().items()
+    ]
+    assert any(differs)
+    with open(tmp_path / "env-False" / "progress.csv") as f:
+        row = list(csv.DictReader(f))[-1]
+    assert -1.0 <= float(row["train/reward_env_corr"]) <= 1.0  # the learned reward against the game's, logged
+    assert 0.0 <= float(row["train/disc_reward_mean"]) <= 1.0  # the oracle trained on the game's 0/1 reward
+
+
+def test_unknown_reward_names_the_oracle():
+    with pytest.raises(ValueError, match="'env' \\(the environment's own reward"):
+        MAGAIL("MlpPolicy", make_vec_env(toy_factory, n_envs=2), reward="true")
+
+
 def test_bc_coef_pulls_the_actors_to_the_demonstrations(tmp_path, toy_demos):
     """With an untrained discriminator (no discriminator steps) only the BC term can move the actors to the expert."""
 
@@ -546,6 +597,28 @@ def test_save_load_predicts_identically_and_resumes(tmp_path, toy_demos):
     assert loaded.bc_done and isinstance(loaded.env, DiscriminatorRewardWrapper)
     loaded.learn(100, reset_num_timesteps=False)
     assert loaded.num_timesteps == 200
+
+
+def test_in_memory_demonstrations_travel_in_the_zip(tmp_path, toy_demos):
+    """The your-own-game flow: a Demonstrations object, save, load with only env=, learn again."""
+    venv = make_vec_env(toy_factory, n_envs=4, seed=0)
+    model = MAGAIL("MlpPolicy", venv, demonstrations=toy_demos, n_steps=5, seed=0, bc_pretrain_steps=5)
+    model.learn(40)
+    model.save(tmp_path / "magail")  # SB3 adds .zip
+    with zipfile.ZipFile(tmp_path / "magail.zip") as zf:
+        assert "demonstrations.npz" in zf.namelist()
+    loaded = MAGAIL.load(tmp_path / "magail", env=venv)
+    assert loaded.demonstrations.equals(toy_demos)
+    loaded.learn(40, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 80
+    # a set passed to load wins over the saved one; include_demonstrations=False leaves it out
+    fewer = toy_demos[:10]
+    assert len(MAGAIL.load(tmp_path / "magail.zip", env=venv, demonstrations=fewer).demonstrations) == 10
+    model.save(tmp_path / "bare.zip", include_demonstrations=False)
+    bare = MAGAIL.load(tmp_path / "bare.zip", env=venv)
+    assert bare.demonstrations is None
+    with pytest.raises(ValueError, match="MAGAIL needs demonstrations"):
+        bare.learn(40)
 
 
 def test_default_demonstrations_and_budget_for_registered_task():

@@ -13,7 +13,10 @@ import functools
 import inspect
 import logging
 import os
+import tempfile
 import warnings
+import zipfile
+from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -101,6 +104,55 @@ def _refuse_normalization(env: VecEnv) -> None:
         wrapper = wrapper.venv
 
 
+#: the zip entry that holds a model's in-memory demonstration set (see ``MAGAIL.save``)
+DEMONSTRATIONS_ENTRY = "demonstrations.npz"
+
+
+def _add_demonstrations(path, demos) -> None:
+    """Append the set to the zip SB3's ``save`` just wrote (a path, ``.zip`` added as SB3 does, or a file object)."""
+    from sb3_magail.data import save_demonstrations
+
+    if isinstance(path, (str, os.PathLike)):
+        target: Any = Path(path)
+        if target.suffix == "":
+            target = target.with_name(target.name + ".zip")
+    elif all(getattr(path, name, lambda: False)() for name in ("readable", "seekable")):
+        target = path
+        target.seek(0)
+    else:
+        warnings.warn(
+            "MAGAIL.save: the file object is not readable and seekable, so the in-memory demonstrations could not be "
+            "added to it; pass demonstrations= to MAGAIL.load",
+            UserWarning,
+            stacklevel=3,
+        )
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        written = save_demonstrations(Path(tmp) / DEMONSTRATIONS_ENTRY, demos)
+        with zipfile.ZipFile(target, "a") as archive:
+            archive.write(written, DEMONSTRATIONS_ENTRY)
+
+
+def _read_demonstrations(path):
+    """The demonstration set saved in a MAGAIL zip, or ``None`` when it holds none."""
+    from sb3_magail.data import load_demonstrations
+
+    if isinstance(path, (str, os.PathLike)):
+        source: Any = Path(path)
+        if not source.exists():
+            source = source.with_name(source.name + ".zip")
+    else:
+        source = path
+        source.seek(0)
+    with zipfile.ZipFile(source) as archive:
+        if DEMONSTRATIONS_ENTRY not in archive.namelist():
+            return None
+        with tempfile.TemporaryDirectory() as tmp:
+            target = Path(tmp) / DEMONSTRATIONS_ENTRY
+            target.write_bytes(archive.read(DEMONSTRATIONS_ENTRY))
+            return load_demonstrations(target)
+
+
 class MAGAIL(MACK):
     """Multi-agent GAIL with a MACK generator.
 
@@ -128,7 +180,12 @@ class MAGAIL(MACK):
         (default): ``"logd"``, bounded above by 0, for the centralized and decentralized discriminators; ``"2d-1"``
         for zero-sum, whose side 2 is rewarded ``-f(l)``: with ``2d-1`` that is ``2(1 - D) - 1``, the same transform
         of side 2's own probability, so both sides lie in (-1, 1), whereas ``-log D`` would be unbounded above
-        (a warning says so for ``logd`` and ``gail``)
+        (a warning says so for ``logd`` and ``gail``). ``"env"``: the oracle. The generator is trained on the
+        environment's own reward (``info["original_env_rew"]``) along exactly the same path (BC start, critic
+        warm-up, batches, K-FAC, KL bound); the discriminator is still trained (with the default transform) and
+        ``train/reward_env_corr`` logs how its reward correlates with the environment's. An oracle that does not
+        improve on its start says the generator fails; one that does, while the imitation run does not, says the
+        learned reward fails
     :param n_disc_updates: discriminator minibatch steps per iteration
     :param disc_batch_size: joint samples per side (expert / generator) in a discriminator minibatch
     :param disc_learning_rate: discriminator learning rate
@@ -247,12 +304,17 @@ class MAGAIL(MACK):
             raise ValueError(
                 f"unknown discriminator {discriminator!r}; expected 'centralized', 'decentralized' or 'zero-sum'"
             )
-        if reward is None:
+        #: "discriminator" (imitation) or "env": the oracle, the same generator on the environment's own reward
+        self.reward_source = "env" if reward == "env" else "discriminator"
+        if reward is None or reward == "env":
             reward = "2d-1" if discriminator == "zero-sum" else "logd"
         if reward == "airl":
             reward_from_logits(th.zeros(1), reward)  # raises: 'airl' was renamed 'logit'
         if reward not in REWARD_TRANSFORMS:
-            raise ValueError(f"unknown reward transform {reward!r}; expected one of {REWARD_TRANSFORMS}")
+            raise ValueError(
+                f"unknown reward {reward!r}; expected one of {REWARD_TRANSFORMS}, or 'env' (the environment's own "
+                "reward: the oracle that tells a failing reward from a failing generator)"
+            )
         if discriminator == "zero-sum" and reward not in SYMMETRIC_TRANSFORMS:
             warnings.warn(
                 f"reward={reward!r} with the zero-sum discriminator: side 2 is rewarded -{reward}(l), which is not "
@@ -375,24 +437,39 @@ class MAGAIL(MACK):
             "_disc_ep_info",
             "_augment_fn",
             "_applied_cache",
+            "_rollout_env_rewards",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, variables = super()._get_torch_save_params()
         return [*state_dicts, "discriminator", "disc_optimizer"], variables
 
-    def save(self, path, exclude=None, include=None, include_optimizer: bool = True) -> None:  # type: ignore[override]
-        """Save policy, discriminator and all optimizer states. Demonstrations are never pickled into the zip;
-        when they were given as a path or bundled name, that name is kept and resolved again at ``learn()``."""
+    def save(  # type: ignore[override]
+        self, path, exclude=None, include=None, include_optimizer: bool = True, include_demonstrations: bool = True
+    ) -> None:
+        """Save policy, discriminator and all optimizer states, and what ``learn()`` needs to go on.
+
+        Demonstrations given as a path or a bundled name are kept as that name and resolved again at ``learn()``.
+        A :class:`~sb3_magail.data.Demonstrations` object is written into the zip as ``demonstrations.npz`` (the
+        format of :func:`~sb3_magail.data.save_demonstrations`, read back without pickle), so that
+        ``MAGAIL.load(path, env=venv).learn(...)`` goes on with the same set; ``include_demonstrations=False``
+        leaves it out (then pass ``demonstrations=`` to ``load``). Nothing is pickled.
+        """
+        from sb3_magail.data import Demonstrations
+
         demos = self.demonstrations
         self._demonstrations_source = os.fspath(demos) if isinstance(demos, (str, os.PathLike)) else None
         super().save(path, exclude=exclude, include=include, include_optimizer=include_optimizer)
+        if isinstance(demos, Demonstrations) and include_demonstrations:
+            _add_demonstrations(path, demos)
 
     @classmethod
     def load(cls, path, env: GymEnv | None = None, device: th.device | str = "auto", **kwargs: Any):  # type: ignore[override]
+        """SB3's ``load``; the demonstrations are, in order: ``demonstrations=`` if given, the set saved in the zip,
+        or the path or bundled name the model was trained with."""
         model = super().load(path, env=env, device=device, **kwargs)
         if model.demonstrations is None:
-            model.demonstrations = getattr(model, "_demonstrations_source", None)
+            model.demonstrations = _read_demonstrations(path) or getattr(model, "_demonstrations_source", None)
         return model
 
     # -------------------------------------------------------------------------------------------------
@@ -523,8 +600,15 @@ class MAGAIL(MACK):
             )
         return budget
 
+    def collect_rollouts(self, env, callback, rollout_buffer, n_rollout_steps: int) -> bool:
+        self._rollout_env_rewards: list[np.ndarray] = []
+        return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
         super()._update_info_buffer(infos, dones)
+        env_rewards = getattr(self, "_rollout_env_rewards", None)
+        if env_rewards is not None:  # the environment's own reward of each slot (the wrapper keeps it in the info)
+            env_rewards.append(np.array([info.get("original_env_rew", np.nan) for info in infos], dtype=np.float32))
         for info in infos:
             if "episode_wrapped" in info:
                 self._disc_ep_info.append(info["episode_wrapped"]["r"])
@@ -627,9 +711,19 @@ class MAGAIL(MACK):
         return {k: float(np.mean([m[k] for m in metrics_all])) for k in metrics_all[0]}
 
     def _relabel_rewards(self) -> None:
-        """Rewards of the rollout from the updated discriminator, plus the time-limit bootstrap; new returns."""
+        """Rewards of the rollout from the updated discriminator (or, with ``reward="env"``, the environment's own),
+        plus the time-limit bootstrap; new returns. Logs the Pearson correlation of the two per-slot rewards."""
         buf = self.rollout_buffer
-        rewards = self.discriminator.reward(self._generator_samples(), self.reward_transform).cpu().numpy()
+        learned = self.discriminator.reward(self._generator_samples(), self.reward_transform).cpu().numpy()
+        env_rewards = np.stack(self._rollout_env_rewards).reshape(-1)
+        if np.all(np.isfinite(env_rewards)) and learned.std() > 0 and env_rewards.std() > 0:
+            self.logger.record("train/reward_env_corr", float(np.corrcoef(learned, env_rewards)[0, 1]))
+        if getattr(self, "reward_source", "discriminator") == "env":
+            if not np.all(np.isfinite(env_rewards)):
+                raise RuntimeError("reward='env' needs the environment's reward in info['original_env_rew']")
+            rewards = env_rewards
+        else:
+            rewards = learned
         buf.rewards[:] = rewards.reshape(buf.rewards.shape) + self._rollout_bootstrap
         last_values, dones = self._rollout_last
         buf.compute_returns_and_advantage(last_values=last_values, dones=dones)
@@ -688,7 +782,7 @@ class MAGAIL(MACK):
         for key, value in metrics.items():
             self.logger.record(f"train/{key}", value)
         self._relabel_rewards()
-        self.logger.record("train/disc_reward_mean", float(self.rollout_buffer.rewards.mean()))
+        self.logger.record("train/disc_reward_mean", float(self.rollout_buffer.rewards.mean()))  # the reward trained on
         snapshot = None
         if self.max_policy_kl is not None and self._n_updates >= self.vf_warmup_updates:
             obs = self.rollout_samples()[0]

@@ -1,0 +1,289 @@
+"""Does MAGAIL's generator improve the policy it is given? The env-reward oracle, variant by variant.
+
+Each run is ``MAGAIL(..., reward="env")`` (or the discriminator's reward with ``--reward discriminator``) on the
+task's ``zoo_configs/magail.yml`` entry, with a named variant's keywords laid over it, evaluated right after BC and
+every ``--eval-every`` joint steps (``evaluate(model, task, n_episodes, seed=10_000 + seed, backend="batched")``,
+stochastic actions, torch's random state saved and restored around it, so evaluation does not change training).
+The BC start of each (task, demonstrations, seed, BC keywords) is computed once and cached under ``--cache`` (a
+policy state dict, loaded with ``weights_only=True``); every run then reseeds with its seed, so a cached start and a
+fresh one train alike. Torch, BLAS and OpenMP use one thread::
+
+    python benchmarks/generator_oracle.py run --task coop-nav --variants zoo big --seeds 0 1 2 3 4 --budget 3e5
+    python benchmarks/generator_oracle.py table --task coop-nav            # paired intervals against the BC start
+    python benchmarks/generator_oracle.py list                             # the variants and their keywords
+
+One JSON record per (task, demonstrations, reward, variant, seed, budget) under ``--out`` (default
+``docs/generator/``); an existing record is kept and skipped (``--overwrite`` replaces it). ``table`` prints, per
+variant, the BC start, the final score, the lowest score after the critic warm-up, the paired per-seed differences
+(final - BC start, lowest - BC start) with 95% t-intervals, and training joint steps per second.
+Normalized scores: 0 the random policy, 1 the task's analytic expert (deterministic), on the same evaluation seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import numpy as np  # noqa: E402
+import torch as th  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+from stable_baselines3.common.logger import configure  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _common import json_object, run_stamp  # noqa: E402
+
+from sb3_magail import MAGAIL  # noqa: E402
+from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
+from sb3_magail.data import load_demonstrations  # noqa: E402
+from sb3_magail.envs import make_vec_env  # noqa: E402
+from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
+from sb3_magail.experts import make_expert  # noqa: E402
+from sb3_magail.training import load_hyperparams  # noqa: E402
+
+EVAL_SEED_OFFSET = 10_000
+#: zoo keys that build the games rather than the model
+ENV_KEYS = ("n_envs", "backend", "n_timesteps", "policy")
+#: MAGAIL keywords that decide the BC start (the cache key)
+BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
+
+#: named keyword sets laid over the zoo entry; "n_envs" and "backend" go to the VecEnv
+VARIANTS: dict[str, dict] = {
+    # the zoo entry as it is, without the BC term: the generator's RL alone
+    "zoo": {"bc_coef": 0.0},
+    "zoo-bc": {},
+    # one suspect at a time, at the zoo batch of 20 games x 10 steps
+    "lambda95": {"bc_coef": 0.0, "gae_lambda": 0.95},
+    "critic-own": {"bc_coef": 0.0, "critic_kl_clip": 0.1},
+    "ent01": {"bc_coef": 0.0, "ent_coef": 0.01},
+    # bigger batches: 128 games x 25 steps = 3200 joint samples per update (16x), warm-up kept at ~2e4 samples
+    "big": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 7},
+    "big-lambda95": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 7, "gae_lambda": 0.95},
+    "big-critic-own": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 7, "critic_kl_clip": 0.1},
+}
+
+
+def cache_key(task: str, demos: int, seed: int, bc: dict) -> str:
+    blob = json.dumps({"task": task, "demos": demos, "seed": seed, **bc}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+
+class Curve(BaseCallback):
+    """Evaluates at rollout starts once ``every`` more joint steps have passed (the update before is then done)."""
+
+    def __init__(self, every: int, measure) -> None:
+        super().__init__()
+        self.every, self.measure, self.next_at = every, measure, every
+        self.train_seconds, self._since = 0.0, 0.0
+        self.diagnostics: list[dict] = []
+
+    def _on_training_start(self) -> None:
+        self._since = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        values = self.model.logger.name_to_value
+        if "train/entropy_loss" in values:
+            keep = ("entropy_loss", "reward_env_corr", "policy_kl", "kl", "actor_kl", "explained_variance")
+            self.diagnostics.append(
+                {
+                    "steps": int(self.model.num_timesteps),
+                    **{k: float(values[f"train/{k}"]) for k in keep if f"train/{k}" in values},
+                }
+            )
+        if self.model.num_timesteps >= self.next_at:
+            self.train_seconds += time.perf_counter() - self._since
+            self.measure(self.model, self.model.num_timesteps, self.train_seconds)
+            self.next_at += self.every
+            self._since = time.perf_counter()
+
+    def _on_training_end(self) -> None:
+        self.train_seconds += time.perf_counter() - self._since
+
+
+def references(task: str, episodes: int, seed: int, cache: Path) -> tuple[float, float]:
+    """(random, analytic expert) team scores on the evaluation seed, cached."""
+    path = cache / f"references-{task}-{episodes}-{seed}.json"
+    if path.exists():
+        ref = json.loads(path.read_text())
+        return ref["random"], ref["expert"]
+    random_score = evaluate("random", task, n_episodes=episodes, seed=seed, backend="batched").team_mean
+    expert_score = evaluate(
+        make_expert(task), task, n_episodes=episodes, seed=seed, backend="batched", deterministic=True
+    ).team_mean
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"random": random_score, "expert": expert_score}))
+    return random_score, expert_score
+
+
+def run_one(args, variant: str, seed: int, argv: list[str]) -> dict:
+    th.set_num_threads(1)
+    hp = load_hyperparams("magail", args.task)
+    over = {**VARIANTS[variant], **args.kwargs}
+    hp.update(over)
+    env_kw = {k: hp.pop(k) for k in ENV_KEYS if k in hp}
+    hp.pop("demonstrations", None)
+    budget = int(args.budget or float(env_kw.get("n_timesteps", 3e5)))
+    eval_seed = EVAL_SEED_OFFSET + seed
+    random_score, expert_score = references(args.task, args.episodes, eval_seed, args.cache)
+    demos = load_demonstrations(args.task, n_episodes=args.demos)
+    venv = make_vec_env(
+        args.task, n_envs=int(env_kw.get("n_envs", 20)), seed=seed, backend=env_kw.get("backend", "batched")
+    )
+    reward = "env" if args.reward == "env" else None
+    model = MAGAIL("MlpPolicy", venv, demonstrations=demos, reward=reward, seed=seed, **hp)
+    model.set_logger(configure(None, [""]))
+    bc = {k: hp.get(k, getattr(model, k, None)) for k in BC_KEYS}
+    bc_seconds = 0.0
+    if model.bc_pretrain_steps > 0:
+        path = args.cache / f"bc-{args.task}-{args.demos}-s{seed}-{cache_key(args.task, args.demos, seed, bc)}.pt"
+        if path.exists():
+            model.policy.load_state_dict(th.load(path, weights_only=True))
+            model.bc_done = True
+        else:
+            start = time.perf_counter()
+            model.pretrain_bc()
+            bc_seconds = time.perf_counter() - start
+            path.parent.mkdir(parents=True, exist_ok=True)
+            th.save(model.policy.state_dict(), path)
+    model.set_random_seed(seed)  # a cached and a fresh BC start train alike
+    rows: list[dict] = []
+
+    def measure(m, steps: int, seconds: float) -> None:
+        state = th.get_rng_state()
+        result = evaluate(m, args.task, n_episodes=args.episodes, seed=eval_seed, backend="batched")
+        th.set_rng_state(state)
+        norm = normalized_score(result.team_mean, random_score, expert_score)
+        rows.append({"steps": int(steps), "seconds": round(seconds, 2), "team": result.team_mean, "normalized": norm})
+        print(f"  {variant} seed {seed}: {steps:>9,} steps {seconds:7.1f} s  normalized {norm:.3f}", flush=True)
+
+    measure(model, 0, 0.0)
+    curve = Curve(int(args.eval_every), measure)
+    model.learn(budget, callback=curve)
+    if rows[-1]["steps"] != model.num_timesteps:
+        measure(model, model.num_timesteps, curve.train_seconds)
+    warmup_steps = model.vf_warmup_updates * model.n_steps * model.n_games
+    after = [r["normalized"] for r in rows if r["steps"] > warmup_steps]
+    return {
+        "task": args.task,
+        "demos": args.demos,
+        "reward": args.reward,
+        "variant": variant,
+        "keywords": over,
+        "seed": seed,
+        "budget": budget,
+        "games": model.n_games,
+        "n_steps": model.n_steps,
+        "warmup_steps": warmup_steps,
+        "bc_seconds": round(bc_seconds, 1),
+        "train_seconds": round(curve.train_seconds, 1),
+        "steps_per_second": model.num_timesteps / max(curve.train_seconds, 1e-9),
+        "random": random_score,
+        "expert": expert_score,
+        "bc_start": rows[0]["normalized"],
+        "final": rows[-1]["normalized"],
+        "lowest_after_warmup": min(after) if after else rows[-1]["normalized"],
+        "curve": rows,
+        "diagnostics": curve.diagnostics[:: max(1, len(curve.diagnostics) // 50)],
+        "stamp": run_stamp("benchmarks/generator_oracle.py", argv),
+    }
+
+
+def record_path(args, variant: str, seed: int) -> Path:
+    budget = f"{float(args.budget):g}" if args.budget else "zoo"
+    extra = (
+        ""
+        if not args.kwargs
+        else "-" + hashlib.sha256(json.dumps(args.kwargs, sort_keys=True).encode()).hexdigest()[:8]
+    )
+    return args.out / f"{args.task}-{args.demos}-{args.reward}-{variant}{extra}-{budget}-s{seed}.json"
+
+
+def table(args) -> None:
+    records = [json.loads(p.read_text()) for p in sorted(args.out.glob(f"{args.task}-*.json"))]
+    groups: dict[tuple, list[dict]] = {}
+    for r in records:
+        groups.setdefault(
+            (r["demos"], r["reward"], r["variant"], json.dumps(r["keywords"], sort_keys=True), r["budget"]), []
+        ).append(r)
+    print(f"{args.task}: normalized (0 random, 1 analytic expert), paired per-seed differences, 95% t-intervals")
+    print(
+        "| variant | reward | demos | budget | seeds | BC start | final | final - BC start | lowest after warm-up - BC start | joint steps/s |"
+    )
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | --- | --- | ---: |")
+    for (demos, reward, variant, _, budget), rs in sorted(
+        groups.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][4])
+    ):
+        rs = sorted(rs, key=lambda r: r["seed"])
+        start = [r["bc_start"] for r in rs]
+        final = [r["final"] for r in rs]
+        low = [r["lowest_after_warmup"] for r in rs]
+        d_final = paired_difference(final, start)
+        d_low = paired_difference(low, start)
+        print(
+            f"| {variant} | {reward} | {demos} | {budget:.0e} | {len(rs)} | {np.mean(start):.3f} | {np.mean(final):.3f} | "
+            f"{d_final} {verdict(d_final)} | {d_low} {verdict(d_low, margin=0.02, passed='met')} (>= -0.02) | "
+            f"{np.median([r['steps_per_second'] for r in rs]):,.0f} |"
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in ("run", "table", "list"):
+        p = sub.add_parser(name)
+        p.add_argument("--task", default="coop-nav", choices=("coop-nav", "coop-comm"))
+        p.add_argument("--out", type=Path, default=ROOT / "docs" / "generator")
+        if name == "run":
+            p.add_argument("--variants", nargs="+", default=["zoo"])
+            p.add_argument("--seeds", nargs="+", type=int, default=[0])
+            p.add_argument("--demos", type=int, default=200)
+            p.add_argument("--reward", choices=("env", "discriminator"), default="env")
+            p.add_argument("--budget", type=float, default=None, help="joint steps (default: the zoo entry's)")
+            p.add_argument("--eval-every", type=float, default=5e4)
+            p.add_argument("--episodes", type=int, default=100)
+            p.add_argument("--kwargs", type=json_object, default={}, help="JSON keywords over the variant's")
+            p.add_argument("--cache", type=Path, default=ROOT / "runs" / "generator-cache")
+            p.add_argument("--overwrite", action="store_true")
+    args = parser.parse_args(argv)
+    if args.command == "list":
+        for name, kw in VARIANTS.items():
+            print(f"{name}: {json.dumps(kw)}")
+        return 0
+    if args.command == "table":
+        table(args)
+        return 0
+    unknown = sorted(set(args.variants) - set(VARIANTS))
+    if unknown:
+        parser.error(f"unknown variants {unknown}; known: {sorted(VARIANTS)}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    for variant in args.variants:
+        for seed in args.seeds:
+            path = record_path(args, variant, seed)
+            if path.exists() and not args.overwrite:
+                print(f"{path.name} exists; skipped (--overwrite replaces it)")
+                continue
+            record = run_one(args, variant, seed, argv)
+            record["command"] = "python benchmarks/generator_oracle.py " + shlex.join(argv)
+            tmp = path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(record, indent=1) + "\n")
+            tmp.replace(path)
+            print(f"wrote {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
