@@ -145,14 +145,34 @@ def as_policy_fn(policy: PolicyLike, layout: AgentLayout, deterministic: bool = 
     )
 
 
-def _combined_policy(policies: Mapping[str, PolicyLike], layout: AgentLayout, deterministic: bool, seed: int | None):
-    owner = [None] * layout.n_agents
-    for key in policies:
+def _agents_and_roles(layout: AgentLayout) -> str:
+    return (
+        f"agent ids {list(layout.agent_ids)}, roles {list(dict.fromkeys(layout.roles))} ("
+        + ", ".join(f"{a}: {r}" for a, r in zip(layout.agent_ids, layout.roles))
+        + ")"
+    )
+
+
+def policy_owners(layout: AgentLayout, keys: Any) -> tuple[str, ...]:
+    """Which key of a cross-play mapping plays each agent, in agent order: a key is an agent id or a role.
+
+    Predator-prey's agents are ``adversary_0..2`` and ``agent_0`` (PettingZoo's ids) and its roles are
+    ``predator`` and ``prey`` (the registry's); ``{"predator": a, "prey": b}`` and
+    ``{"adversary_0": a, "adversary_1": a, "adversary_2": a, "agent_0": b}`` are the same mapping.
+
+    :param layout: the game's agent layout
+    :param keys: the mapping's keys
+    :raises KeyError: a key is neither an agent id nor a role (the message lists both, with each agent's role)
+    :raises ValueError: an agent is claimed by two keys, or by none
+    """
+    owner: list[str | None] = [None] * layout.n_agents
+    for key in keys:
         members = [i for i, (a, r) in enumerate(zip(layout.agent_ids, layout.roles)) if key in (a, r)]
         if not members:
             raise KeyError(
-                f"{key!r} is neither an agent nor a role of this game (agents {list(layout.agent_ids)}, "
-                f"roles {sorted(set(layout.roles))})"
+                f"{key!r} is neither an agent id nor a role of "
+                f"{f'task {layout.task_id!r}' if layout.task_id is not None else 'this game'}: a policy is given by "
+                f"agent id or by role; it has {_agents_and_roles(layout)}"
             )
         for i in members:
             if owner[i] is not None and owner[i] != key:
@@ -160,7 +180,15 @@ def _combined_policy(policies: Mapping[str, PolicyLike], layout: AgentLayout, de
             owner[i] = key
     missing = [layout.agent_ids[i] for i, o in enumerate(owner) if o is None]
     if missing:
-        raise ValueError(f"no policy given for agents {missing}")
+        raise ValueError(
+            f"no policy given for agents {missing}; give every agent one, by agent id or by role: "
+            f"{_agents_and_roles(layout)}"
+        )
+    return tuple(owner)  # type: ignore[arg-type]
+
+
+def _combined_policy(policies: Mapping[str, PolicyLike], layout: AgentLayout, deterministic: bool, seed: int | None):
+    owner = policy_owners(layout, policies)
     fns = {key: as_policy_fn(p, layout, deterministic, seed) for key, p in policies.items()}
     slot_owner = np.array([owner[i] for i in range(layout.n_agents)] * layout.n_games, dtype=object)
 
@@ -207,7 +235,14 @@ def evaluate(
     :param task_or_venv: what :func:`~sb3_magail.envs.make_vec_env` accepts (a task id or a callable returning a
         PettingZoo ``ParallelEnv``; a fresh VecEnv of ``n_envs`` games is built and closed) or a multi-agent VecEnv
     :param n_episodes: number of episodes (split evenly over the games, as SB3's ``evaluate_policy`` does)
-    :param deterministic: passed to ``predict``
+    :param deterministic: passed to ``predict``. The default, ``False``, samples each model's actions: the
+        convention of every result in this repository (``sb3-magail reproduce`` and the demo score the particle
+        tasks with sampled actions; the multiwalker grid sets ``eval_deterministic`` and scores mean actions).
+        Demonstrations, however, are collected with ``deterministic=True`` (``sb3-magail collect``, the bundled
+        sets of the MACK experts), so a MACK expert scored here with sampled actions is not the expert its
+        demonstrations show, and an imitator can outscore it; pass ``deterministic=True`` to score what the
+        demonstrations recorded. The analytic experts and callables ignore the flag. ``TeamEvalCallback``
+        follows SB3's ``EvalCallback`` instead (``deterministic=True`` by default)
     :param seed: seeds the environment (and the random policy); ``None`` leaves the VecEnv's state alone
     :param n_envs: game copies when a task id or factory is given
     :param backend: simulator when a task id is given
@@ -301,9 +336,14 @@ def _sides_of(layout: AgentLayout, sides: Any) -> tuple[tuple[str, ...], tuple[s
 
         task_sides = get_task(layout.task_id).sides if layout.task_id is not None else None
         if task_sides is None:
+            which = (
+                f"task {layout.task_id!r} declares no sides"
+                if layout.task_id is not None
+                else "this game is not a registered task, so nothing declares its sides"
+            )
             raise ValueError(
-                f"cross-play needs a two-sided game: task {layout.task_id!r} declares no sides; pass "
-                "sides=((adversary roles...), (agent roles...))"
+                f"cross-play needs a two-sided game: {which}; pass sides=((adversary roles or agent ids...), "
+                f"(agent roles or agent ids...)) naming this game's {_agents_and_roles(layout)}"
             )
         sides = task_sides
     if len(sides) != 2:
@@ -312,7 +352,7 @@ def _sides_of(layout: AgentLayout, sides: Any) -> tuple[tuple[str, ...], tuple[s
     roles = set(layout.roles) | set(layout.agent_ids)
     unknown = [r for r in (*adversary, *agent) if r not in roles]
     if unknown:
-        raise ValueError(f"sides name {unknown}, which are neither roles {sorted(set(layout.roles))} nor agents")
+        raise ValueError(f"sides name {unknown}, which are neither roles nor agent ids: {_agents_and_roles(layout)}")
     return adversary, agent
 
 
@@ -342,20 +382,47 @@ def cross_play(
 
     :param agent_model: anything :func:`evaluate` accepts, or ``"expert"`` for the task's expert
     :param adversary_model: the same for the adversary side
-    :param task: a two-sided registered task id (``"keep-away"``, ``"predator-prey"``) or a multi-agent VecEnv
+    :param task: what :func:`evaluate` accepts: a two-sided registered task id (``"keep-away"``,
+        ``"predator-prey"``), a callable returning a PettingZoo ``ParallelEnv`` (your own game: pass ``sides``;
+        one VecEnv of ``n_envs`` games is built and reseeded for every play of the cell), or a multi-agent VecEnv
     :param n_episodes: evaluation episodes
     :param deterministic: passed to the models' ``predict``
     :param seed: environment seed (the same seed plays every cell on the same initial states)
-    :param n_envs: game copies when a task id is given
+    :param n_envs: game copies when a task id or a factory is given
     :param backend: simulator when a task id is given
     :param references: also measure the agent side's return with the expert on both sides and with random
         policies on both sides (same episodes; cached per configuration within the process); skipped for a game
         that is not a registered task
     :param sides: ``(adversary roles, agent roles)``; default the task registry's (the first side is the
         adversary: keep-away's adversary, predator-prey's predators)
-    :param env_kwargs: game keywords when a task id is given
+    :param env_kwargs: ``make_vec_env`` keywords (``roles=``, game keywords) when a task id or a factory is given
     """
-    layout = get_agent_layout(task) if not isinstance(task, str) else _task_layout(task, env_kwargs)
+    if isinstance(task, str):
+        layout = _task_layout(task, env_kwargs)
+    elif isinstance(task, VecEnv):
+        layout = get_agent_layout(task)
+    elif callable(task):
+        # your own game: built once, as evaluate builds it (make_vec_env), and every play of this cell (the
+        # references too) reseeds it, so they all play the same episodes
+        venv = make_vec_env(task, n_envs=min(n_envs, n_episodes), seed=seed, backend=backend, **env_kwargs)
+        try:
+            return cross_play(
+                agent_model,
+                adversary_model,
+                venv,
+                n_episodes=n_episodes,
+                deterministic=deterministic,
+                seed=seed,
+                references=references,
+                sides=sides,
+            )
+        finally:
+            venv.close()
+    else:
+        raise TypeError(
+            "cross_play takes what evaluate takes: a task id, a callable returning a PettingZoo ParallelEnv, or a "
+            f"multi-agent VecEnv; got {type(task).__name__}"
+        )
     adversary, agent = _sides_of(layout, sides)
     agent_idx, adversary_idx = _side_members(layout, agent), _side_members(layout, adversary)
     if set(agent_idx) & set(adversary_idx) or sorted(agent_idx + adversary_idx) != list(range(layout.n_agents)):
@@ -467,7 +534,8 @@ class TeamEvalCallback(EventCallback):
     :param log_path: folder for ``evaluations.npz`` (``timesteps``, ``results`` = team returns, ``agent_results``,
         ``ep_lengths``); ``None`` writes nothing
     :param best_model_save_path: folder for ``best_model.zip``; ``None`` saves nothing
-    :param deterministic: deterministic actions
+    :param deterministic: deterministic actions (SB3's ``EvalCallback`` default; :func:`evaluate` samples by
+        default, see its ``deterministic``)
     :param seed: seeds the evaluation games at every evaluation (the same episodes each time); ``None`` lets them run on
     :param verbose: 1 prints each evaluation
     """
@@ -535,7 +603,11 @@ class TeamEvalCallback(EventCallback):
                 agent_ids=np.array(result.agent_ids),
             )
         if self.verbose >= 1:
-            print(f"Eval num_timesteps={self.num_timesteps}, team score={mean:.2f} +/- {std:.2f} ({result})")
+            agents = ", ".join(f"{a} {m:.2f}" for a, m in result.per_agent_mean.items())
+            print(
+                f"Eval num_timesteps={self.num_timesteps}, team score={mean:.2f} +/- {std:.2f} over "
+                f"{result.n_episodes} episodes (per agent: {agents})"
+            )
         self.logger.record("eval/mean_reward", mean)
         self.logger.record("eval/std_reward", std)
         self.logger.record("eval/mean_ep_length", float(result.episode_lengths.mean()))
@@ -566,5 +638,6 @@ __all__ = [
     "cross_play",
     "evaluate",
     "normalized_score",
+    "policy_owners",
     "predict_game",
 ]

@@ -15,68 +15,17 @@ mpe2 draws ``world.entities``. mpe2's text line for a speaking agent ("speaker_0
 
 from __future__ import annotations
 
-import itertools
+import inspect
 import os
 from typing import Any
 
 import numpy as np
 
-#: mpe2's canvas (``SimpleEnv.width`` / ``height``)
-MPE_CANVAS = 700
+from sb3_magail.common.optional import CORE, require
+from sb3_magail.envs.batched.drawing import draw_particle_frame
+
 #: frames per second of a written video (mpe2's ``render_fps`` is 10)
 DEFAULT_FPS = 10
-
-
-def entity_colors(scenario: Any, state: Any, game: int) -> np.ndarray:
-    """mpe2's colour of every entity (agents, then landmarks) of one game, RGB in [0, 1], (n_entities, 3)."""
-    from sb3_magail.envs.batched.scenarios import SimplePush, SimpleSpeakerListener, SimpleSpread, SimpleTag
-
-    n_agents, n_entities = scenario.n_agents, scenario.world.n_entities
-    colors = np.full((n_entities, 3), 0.25)
-    goal = int(state.goal[game])
-    if isinstance(scenario, SimpleSpread):
-        colors[:n_agents] = [0.35, 0.35, 0.85]  # simple_spread.reset_world; landmarks 0.25 grey
-    elif isinstance(scenario, SimpleSpeakerListener):
-        colors[n_agents:] = scenario.LANDMARK_COLORS
-        colors[1] = scenario.LANDMARK_COLORS[goal] + 0.45  # the listener (goal_a) wears its goal's colour
-    elif isinstance(scenario, SimplePush):
-        colors[n_agents:] = scenario.landmark_colors
-        colors[0] = [0.75, 0.25, 0.25]  # the adversary
-        colors[1] = scenario.agent_colors[goal]
-    elif isinstance(scenario, SimpleTag):
-        n_adv = sum(a.startswith("adversary") for a in scenario.agent_ids)
-        colors[:n_adv] = [0.85, 0.35, 0.35]
-        colors[n_adv:n_agents] = [0.35, 0.85, 0.35]
-    else:
-        raise TypeError(f"no colours known for the batched scenario {type(scenario).__name__}")
-    return colors
-
-
-def draw_particle_frame(scenario: Any, state: Any, game: int = 0, size: int = MPE_CANVAS) -> np.ndarray:
-    """One game of a batched particle world as an RGB frame, (size, size, 3) uint8 (see the module docstring)."""
-    pos = np.asarray(state.pos[game], dtype=np.float64)
-    cam_range = float(np.max(np.abs(pos)))
-    cam_range = cam_range if cam_range > 0 else 1.0
-    scale = size / MPE_CANVAS
-    centres = np.empty_like(pos)
-    centres[:, 0] = pos[:, 0] / cam_range * (size / 2) * 0.9 + size / 2
-    centres[:, 1] = -pos[:, 1] / cam_range * (size / 2) * 0.9 + size / 2
-    radii = scenario.world.size * 350 * scale
-    colors = np.clip(entity_colors(scenario, state, game) * 200, 0, 255)
-    frame = np.full((size, size, 3), 255, dtype=np.uint8)
-    border = max(1.0, scale)
-    for (cx, cy), r, color in zip(centres, radii, colors):
-        # only the circle's bounding box is touched
-        x0, x1 = max(int(cx - r) - 1, 0), min(int(cx + r) + 2, size)
-        y0, y1 = max(int(cy - r) - 1, 0), min(int(cy + r) + 2, size)
-        if x0 >= x1 or y0 >= y1:
-            continue
-        ys, xs = np.mgrid[y0:y1, x0:x1].astype(np.float64) + 0.5
-        dist = np.hypot(xs - cx, ys - cy)
-        box = frame[y0:y1, x0:x1]
-        box[dist <= r] = color.astype(np.uint8)
-        box[(dist <= r) & (dist > r - border)] = 0
-    return frame
 
 
 def _resize(frame: np.ndarray, size: int) -> np.ndarray:
@@ -100,82 +49,159 @@ def _timeline(frame: np.ndarray, t: int, horizon: int) -> np.ndarray:
     return frame
 
 
+def _wants_render_mode(factory: Any) -> bool:
+    """Whether a game factory takes a ``render_mode`` keyword (by name or through ``**kwargs``)."""
+    try:
+        params = inspect.signature(factory).parameters.values()
+    except (TypeError, ValueError):  # a builtin or C callable without a signature: do not guess
+        return False
+    return any(p.name == "render_mode" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+
+
+def _render_vec_env(task: Any, seed: int | None, backend: str | None, env_kwargs: dict[str, Any]):
+    """``(venv, backend, owned)``: a one-game VecEnv whose frames can be drawn, built as :func:`evaluate` builds
+    one (through :func:`~sb3_magail.envs.make_vec_env`), or the caller's own VecEnv."""
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from sb3_magail.envs import BACKENDS, get_task, make_vec_env
+    from sb3_magail.envs.batched.vec_env import BatchedParticleVecEnv
+
+    if backend is not None and backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+    if isinstance(task, VecEnv):
+        if env_kwargs:
+            raise TypeError(
+                f"game keywords {sorted(env_kwargs)} apply when a task id or a factory is given, not a VecEnv"
+            )
+        own = "batched" if isinstance(getattr(task, "unwrapped", task), BatchedParticleVecEnv) else "pettingzoo"
+        if backend is not None and backend != own:
+            raise ValueError(f"backend={backend!r}, but the VecEnv given is a {own!r} one; leave backend unset")
+        if seed is not None:
+            task.seed(seed)
+        return task, own, False
+    if isinstance(task, str):
+        spec = get_task(task)
+        backend = backend or ("batched" if spec.batched else "pettingzoo")
+        if backend == "batched" and not spec.batched:
+            raise ValueError(
+                f"the batched backend draws the particle tasks; render {spec.task_id!r} with backend='pettingzoo'"
+            )
+        source: Any = spec.task_id
+    elif callable(task):
+        if backend == "batched":
+            raise ValueError(
+                "the batched backend simulates the registered particle tasks only; a game factory is rendered by "
+                "its own render(): backend='pettingzoo' (or leave backend unset)"
+            )
+        backend, source = "pettingzoo", task
+        if "render_mode" not in env_kwargs and not _wants_render_mode(task):
+            # a factory without a render_mode keyword builds its game as it likes; checked once the game is built
+            return make_vec_env(source, n_envs=1, seed=seed, backend=backend, **env_kwargs), backend, True
+    else:
+        raise TypeError(
+            "render_episodes takes a task id, a callable returning a PettingZoo ParallelEnv, or a multi-agent VecEnv "
+            f"(what evaluate takes), got {type(task).__name__}"
+        )
+    if backend == "pettingzoo":
+        env_kwargs = {"render_mode": "rgb_array", **env_kwargs}
+    venv = make_vec_env(source, n_envs=1, seed=seed, backend=backend, **env_kwargs)
+    return venv, backend, True
+
+
 def render_episodes(
     policy: Any,
-    task: str,
+    task: Any,
     n_episodes: int = 1,
-    seed: int = 0,
-    backend: str = "batched",
+    seed: int | None = 0,
+    backend: str | None = None,
     deterministic: bool = False,
     size: int = 350,
     progress: Any = None,
+    **env_kwargs: Any,
 ) -> list[np.ndarray]:
     """Frames of ``n_episodes`` episodes of one game, one per step: the state after each reset and after every
     step but the last (the VecEnv resets a game as it ends), so an episode of ``T`` steps gives ``T`` frames.
-    A bar along the bottom of each frame shows the step within the episode.
+    A bar along the bottom of each frame shows the step within the episode (of ``max_cycles`` when the game's
+    keywords give it, else of the episode's own length).
 
     :param policy: anything :func:`sb3_magail.evaluation.evaluate` accepts (a model, ``"random"``, an expert, a
-        ``{role: policy}`` mapping)
-    :param task: a registered task (the batched backend draws the particle tasks; the PettingZoo backend
-        renders any task whose game has an ``rgb_array`` render mode, e.g. multiwalker)
+        ``{role or agent id: policy}`` mapping)
+    :param task: what :func:`~sb3_magail.evaluation.evaluate` accepts: a registered task id, a callable
+        returning a PettingZoo ``ParallelEnv`` (your own game; it is built with ``render_mode="rgb_array"``
+        when it takes a ``render_mode`` keyword, and must otherwise build its game with that render mode), or a
+        multi-agent VecEnv (its first game is drawn; a PettingZoo one needs games built with
+        ``render_mode="rgb_array"``)
     :param n_episodes: episodes to draw
-    :param seed: environment seed (and the random policy's)
-    :param backend: ``"batched"`` (frames drawn from the simulator's state) or ``"pettingzoo"`` (mpe2's own)
+    :param seed: environment seed (and the random policy's); ``None`` leaves a given VecEnv's state alone
+    :param backend: for a task id: ``"batched"`` (frames drawn from the simulator's state, the particle tasks)
+        or ``"pettingzoo"`` (the game's own ``render()``, e.g. mpe2's); default: ``"batched"`` for the particle
+        tasks, ``"pettingzoo"`` otherwise. A factory is always rendered through PettingZoo
     :param deterministic: greedy actions of a model
     :param size: the longer side of a frame in pixels (particle frames are square)
     :param progress: a callable taking the number of frames drawn so far (a progress bar's ``update``)
+    :param env_kwargs: game keywords (``make_vec_env``'s) when a task id or a factory is given
     :return: RGB frames, uint8 (size, size, 3) for the particle tasks
     """
-    from sb3_magail.envs import get_task, make_vec_env
-    from sb3_magail.evaluation import as_policy_fn
+    from sb3_magail.envs import get_agent_layout
+    from sb3_magail.evaluation import _check_same_game, as_policy_fn
 
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     if size < 16:
         raise ValueError(f"size must be at least 16 pixels, got {size}")
-    spec = get_task(task)
-    if backend == "batched" and not spec.batched:
-        raise ValueError(
-            f"the batched backend draws the particle tasks; render {spec.task_id!r} with backend='pettingzoo'"
-        )
-    kwargs = {"render_mode": "rgb_array"} if backend == "pettingzoo" else {}
-    venv = make_vec_env(spec.task_id, n_envs=1, seed=seed, backend=backend, **kwargs)
+    venv, backend, owned = _render_vec_env(task, seed, backend, env_kwargs)
     try:
-        act = as_policy_fn(policy, venv.agent_layout, deterministic=deterministic, seed=seed)
+        layout = get_agent_layout(venv)
+        _check_same_game(policy, layout)
+        if backend == "pettingzoo" and getattr(venv, "render_mode", None) != "rgb_array":
+            raise ValueError(
+                f"the game renders with render_mode={getattr(venv, 'render_mode', None)!r}; frames need "
+                "render_mode='rgb_array': let the factory take a render_mode keyword (render_episodes passes "
+                "'rgb_array') or build the game with render_mode='rgb_array'"
+            )
+        act = as_policy_fn(policy, layout, deterministic=deterministic, seed=seed)
+        batched = backend == "batched"
 
         def frame() -> np.ndarray:
-            if backend == "batched":
-                return draw_particle_frame(venv.scenario, venv.state, 0, size=size)
-            return _resize(np.asarray(venv.get_images()[0]), size)
+            if batched:
+                simulator = venv.unwrapped
+                return draw_particle_frame(simulator.scenario, simulator.state, 0, size=size)
+            image = venv.get_images()[0]
+            if image is None:
+                raise ValueError("the game's render() returned None; it must return an RGB array (rgb_array mode)")
+            return _resize(np.asarray(image), size)
 
-        horizon = int(venv.env_kwargs.get("max_cycles", 500))
+        horizon = getattr(venv, "env_kwargs", {}).get("max_cycles")
         obs = venv.reset()
         frames: list[np.ndarray] = []
         for _ in range(n_episodes):
-            for t in itertools.count():
-                frames.append(_timeline(frame(), t, horizon))
+            episode: list[np.ndarray] = []
+            while True:
+                episode.append(frame())
                 if progress is not None:
                     progress(1)
                 obs, _, dones, _ = venv.step(act(obs))
                 if dones[0]:
                     break
+            length = int(horizon) if horizon else len(episode)
+            frames += [_timeline(f, t, length) for t, f in enumerate(episode)]
     finally:
-        venv.close()
+        if owned:
+            venv.close()
     return frames
 
 
 def write_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = DEFAULT_FPS) -> str:
     """Write frames as a GIF (looping) or an MP4 (H.264 through imageio-ffmpeg), chosen by the file's suffix."""
-    try:
-        import imageio.v2 as imageio
-    except ImportError as exc:
-        raise ImportError("writing videos needs imageio: pip install 'sb3-magail[notebooks]'") from exc
     path = os.fspath(path)
     suffix = os.path.splitext(path)[1].lower()
     if suffix not in (".gif", ".mp4"):
         raise ValueError(f"the video file must end in .gif or .mp4, got {path!r}")
     if not frames:
         raise ValueError("no frames to write")
+    imageio = require("imageio.v2", CORE, "writing videos")
+    if suffix == ".mp4":
+        require("imageio_ffmpeg", "video", "writing .mp4 videos (a .gif needs nothing more)")
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     if suffix == ".gif":
         imageio.mimwrite(path, frames, format="GIF", duration=1000 / fps, loop=0)
@@ -186,10 +212,7 @@ def write_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = DE
 
 def write_strip(frames: list[np.ndarray], path: str | os.PathLike, n_frames: int = 6, gap: int = 4) -> str:
     """Write ``n_frames`` evenly spaced frames (first and last included) side by side as one PNG."""
-    try:
-        import imageio.v2 as imageio
-    except ImportError as exc:
-        raise ImportError("writing images needs imageio: pip install imageio") from exc
+    imageio = require("imageio.v2", CORE, "writing images")
     path = os.fspath(path)
     if os.path.splitext(path)[1].lower() != ".png":
         raise ValueError(f"a frame strip is written as PNG, got {path!r}")

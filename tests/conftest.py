@@ -1,4 +1,9 @@
-"""Test-wide settings: one torch thread (small MLPs; several test processes may share the machine)."""
+"""Test-wide settings: one torch thread (small MLPs; several test processes may share the machine), and
+matplotlib's non-interactive backend (the library never chooses one: that is the user's)."""
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
 
 import torch
 

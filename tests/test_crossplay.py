@@ -74,7 +74,7 @@ def test_each_policy_plays_its_own_side(agent_action, adversary_action):
 
 def test_sides_must_be_known_and_split_the_game():
     venv = make_vec_env(TugGame, n_envs=1)
-    with pytest.raises(ValueError, match="declares no sides"):
+    with pytest.raises(ValueError, match="not a registered task, so nothing declares its sides"):
         cross_play(Constant(0), Constant(0), venv, n_episodes=1)
     with pytest.raises(ValueError, match="neither roles"):
         cross_play(Constant(0), Constant(0), venv, n_episodes=1, sides=(("predator",), ("agent",)))

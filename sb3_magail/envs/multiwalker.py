@@ -41,6 +41,7 @@ def multiwalker_parallel_env(
     :param kwargs: passed to PettingZoo's multiwalker ``raw_env`` (``n_walkers``, ``max_cycles``, ...)
     """
     require("pettingzoo.sisl", "sisl", "the multiwalker tasks")
+    require("Box2D", "sisl", "the multiwalker tasks")  # pettingzoo.sisl imports without it; the game does not
     from pettingzoo.sisl.multiwalker import multiwalker as mw
     from pettingzoo.sisl.multiwalker.multiwalker_base import MultiWalkerEnv
     from pettingzoo.utils import wrappers

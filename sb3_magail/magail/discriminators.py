@@ -371,9 +371,15 @@ def make_discriminator(
         raise ValueError(f"unknown discriminator {kind!r}; expected one of {sorted(DISCRIMINATORS)}")
     if kind == "zero-sum":
         if sides is None:
+            where = (
+                f"the task declares none ({layout.task_id!r} has no sides)"
+                if layout.task_id is not None
+                else "this game is not a registered task, so nothing declares them"
+            )
             raise ValueError(
-                "the zero-sum discriminator needs the game's two sides: the task declares none "
-                f"(task {layout.task_id!r}); pass disc_kwargs=dict(sides=[[...], [...]])"
+                f"the zero-sum discriminator needs the game's two sides, and {where}: pass "
+                'disc_kwargs={"sides": [[...], [...]]}, each side a list of roles, agent ids or agent indices '
+                f"(this game: agents {list(layout.agent_ids)}, roles {list(dict.fromkeys(layout.roles))})"
             )
         return ZeroSumDiscriminator(layout, sides, **kwargs)
     return DISCRIMINATORS[kind](layout, **kwargs)

@@ -31,8 +31,13 @@ from sb3_magail.magail.discriminators import JointSamples, MultiAgentDiscriminat
 RewardFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
-def discriminator_reward_fn(discriminator: MultiAgentDiscriminator, transform: str = "gail", device="cpu") -> RewardFn:
-    """``reward_fn(obs, actions) -> rewards`` over the flat slot batch, from a discriminator."""
+def discriminator_reward_fn(discriminator: MultiAgentDiscriminator, transform: str = "logd", device="cpu") -> RewardFn:
+    """``reward_fn(obs, actions) -> rewards`` over the flat slot batch, from a discriminator.
+
+    :param transform: reward transform of the logits
+        (:func:`~sb3_magail.magail.discriminators.reward_from_logits`); default ``"logd"`` (log D), MAGAIL's
+        default for the centralized and decentralized discriminators
+    """
 
     def reward_fn(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         samples = JointSamples(th.as_tensor(obs, device=device), th.as_tensor(actions, device=device))
@@ -47,9 +52,13 @@ class DiscriminatorRewardWrapper(VecEnvWrapper):
     :param venv: a multi-agent VecEnv (its agent layout is used to check batch shapes)
     :param reward_fn: ``(obs (n_slots, d), actions (n_slots, ...)) -> (n_slots,)`` rewards, or a discriminator
     :param transform: reward transform when ``reward_fn`` is a discriminator
+        (:func:`~sb3_magail.magail.discriminators.reward_from_logits`). Default ``"logd"`` (log D, at most 0),
+        the default of :class:`~sb3_magail.MAGAIL` for the centralized and decentralized discriminators;
+        ``"gail"`` (-log(1 - D), at least 0) scored below it on coop-comm (``docs/reward-transforms.md``); a
+        zero-sum discriminator's MAGAIL default is ``"2d-1"``
     """
 
-    def __init__(self, venv: VecEnv, reward_fn: RewardFn | MultiAgentDiscriminator, transform: str = "gail"):
+    def __init__(self, venv: VecEnv, reward_fn: RewardFn | MultiAgentDiscriminator, transform: str = "logd"):
         super().__init__(venv)
         self.agent_layout = get_agent_layout(venv)
         if isinstance(reward_fn, MultiAgentDiscriminator):
