@@ -66,10 +66,21 @@ VARIANTS: dict[str, dict] = {
     "lambda95": {"bc_coef": 0.0, "gae_lambda": 0.95},
     "critic-own": {"bc_coef": 0.0, "critic_kl_clip": 0.1},
     "ent01": {"bc_coef": 0.0, "ent_coef": 0.01},
-    # bigger batches: 128 games x 25 steps = 3200 joint samples per update (16x), warm-up kept at ~2e4 samples
-    "big": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 7},
-    "big-lambda95": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 7, "gae_lambda": 0.95},
-    "big-critic-own": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 7, "critic_kl_clip": 0.1},
+    # bigger batches: 128 games x 25 steps = 3200 joint samples per update (16x), warm-up past K-FAC's 10 cold SGD steps
+    "big": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12},
+    "big-lambda95": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12, "gae_lambda": 0.95},
+    "big-critic-own": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12, "critic_kl_clip": 0.1},
+    # from scratch: no BC, no BC term, no critic-only warm-up
+    "scratch": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0},
+    "scratch-big": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0, "n_envs": 128, "n_steps": 25},
+    "scratch-big-own": {
+        "bc_coef": 0.0,
+        "bc_pretrain_steps": 0,
+        "vf_warmup_updates": 0,
+        "n_envs": 128,
+        "n_steps": 25,
+        "critic_kl_clip": 0.1,
+    },
 }
 
 
@@ -220,7 +231,8 @@ def table(args) -> None:
         ).append(r)
     print(f"{args.task}: normalized (0 random, 1 analytic expert), paired per-seed differences, 95% t-intervals")
     print(
-        "| variant | reward | demos | budget | seeds | BC start | final | final - BC start | lowest after warm-up - BC start | joint steps/s |"
+        "| variant | reward | demos | budget | seeds | BC start | final | final - BC start "
+        "| lowest after warm-up - BC start | joint steps/s |"
     )
     print("| --- | --- | ---: | ---: | ---: | ---: | ---: | --- | --- | ---: |")
     for (demos, reward, variant, _, budget), rs in sorted(
@@ -233,7 +245,8 @@ def table(args) -> None:
         d_final = paired_difference(final, start)
         d_low = paired_difference(low, start)
         print(
-            f"| {variant} | {reward} | {demos} | {budget:.0e} | {len(rs)} | {np.mean(start):.3f} | {np.mean(final):.3f} | "
+            f"| {variant} | {reward} | {demos} | {budget:.0e} | {len(rs)} | {np.mean(start):.3f} | "
+            f"{np.mean(final):.3f} | "
             f"{d_final} {verdict(d_final)} | {d_low} {verdict(d_low, margin=0.02, passed='met')} (>= -0.02) | "
             f"{np.median([r['steps_per_second'] for r in rs]):,.0f} |"
         )

@@ -14,10 +14,11 @@ evaluated on the same seed once, at the start, and every row carries its normali
 touch the training env or torch's global random state (it is saved and restored around each evaluation), so a
 run with a curve trains exactly as one without. Torch, BLAS and OpenMP use one thread.
 
-``--true-reward`` is the oracle diagnostic: after the same BC, the actors are handed to a plain MACK with the
-same generator hyperparameters (the MAGAIL-only keywords dropped) that learns from the environment's true
-reward instead of the discriminator's. If that curve climbs where MAGAIL's does not, the learned reward is
-what limits MAGAIL; if both stall, the generator's RL is.
+``--true-reward`` is the oracle diagnostic, ``MAGAIL(..., reward="env")``: the same model, BC, critic warm-up,
+batches and K-FAC steps, trained on the environment's own reward instead of the discriminator's. If that curve
+climbs where MAGAIL's does not, the learned reward is what limits MAGAIL; if both stall, the generator's RL is.
+(Until December 2026 this flag handed the BC actors to a plain MACK with MACK's defaults, which is not MAGAIL's
+generator; conclusions drawn from it are withdrawn in docs/magail.md.)
 
 ``--expert-model PATH`` is the paper's protocol for a task whose shipped expert is analytic: the expert is a
 MACK checkpoint (e.g. from ``sb3-magail train-expert coop-nav --out runs/mack-coop-nav.zip``), its ``--demos``
@@ -33,7 +34,6 @@ hyperparameters and the references. An existing output is refused unless ``--ove
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import os
 import shlex
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--discriminator", default="centralized")
     parser.add_argument("--magail-kwargs", type=json_object, default={}, help="JSON of further MAGAIL(...) keywords")
     parser.add_argument(
-        "--true-reward", action="store_true", help="oracle: MACK from the same BC actors on the true reward"
+        "--true-reward", action="store_true", help='oracle: MAGAIL(..., reward="env"), the environment\'s reward'
     )
     parser.add_argument(
         "--expert-model", type=Path, default=None, help="a MACK checkpoint as the expert (demos collected from it)"
@@ -142,6 +142,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{steps:>9,} steps {seconds:7.1f} s  team {result.team_mean:7.2f}  normalized {norm:.3f}", flush=True)
 
     venv = make_vec_env(args.task, n_envs=args.n_envs, seed=args.seed, backend="batched")
+    if args.true_reward:
+        extra = {**extra, "reward": "env"}
     model = MAGAIL("MlpPolicy", venv, demonstrations=demos, discriminator=args.discriminator, seed=args.seed, **extra)
     print(
         f"{args.task}, {args.demos} demonstrations, seed {args.seed}: random {random_score:.2f}, "
@@ -152,12 +154,6 @@ def main(argv: list[str] | None = None) -> int:
     model.pretrain_bc()
     print(f"BC ({model.bc_pretrain_steps} steps) took {time.perf_counter() - start:.1f} s", flush=True)
     measure(model, 0, 0.0)
-    if args.true_reward:
-        mack_keys = set(inspect.signature(MACK.__init__).parameters) - {"self", "policy", "env"}
-        mack_kwargs = {k: v for k, v in extra.items() if k in mack_keys}
-        oracle = MACK("MlpPolicy", venv, seed=args.seed, **mack_kwargs)
-        oracle.policy.load_state_dict(model.policy.state_dict())  # the BC actors (and untrained critics)
-        model = oracle
     curve = Curve(int(args.eval_every), measure)
     model.learn(int(args.budget), callback=curve)
     measure(model, model.num_timesteps, curve.train_seconds)

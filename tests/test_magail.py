@@ -376,6 +376,45 @@ def test_relabelled_rewards_equal_the_wrappers_for_an_unchanged_discriminator(mo
         assert np.std(before) > 1e-3  # the rewards vary, so equal values are not a coincidence
 
 
+def test_relabel_rewards_false_keeps_the_rollouts_rewards(monkeypatch, toy_demos):
+    """relabel_rewards=False: the generator trains on what the wrapper paid, though the discriminator moved."""
+    from sb3_magail.mack.mack import MACK
+
+    def run(relabel):
+        model = MAGAIL(
+            "MlpPolicy",
+            make_vec_env(toy_factory, n_envs=4, seed=0),
+            demonstrations=toy_demos,
+            bc_pretrain_steps=0,
+            n_steps=5,
+            n_disc_updates=3,
+            relabel_rewards=relabel,
+            seed=0,
+        )
+        collected, trained = [], []
+
+        class Collected(WrappedRewardLogger):
+            def _on_rollout_end(self):
+                collected.append(model.rollout_buffer.rewards.copy())
+
+        train = MACK.train
+
+        def spy(self):
+            trained.append(self.rollout_buffer.rewards.copy())
+            return train(self)
+
+        monkeypatch.setattr(MACK, "train", spy)
+        model.learn(60, callback=Collected())
+        monkeypatch.setattr(MACK, "train", train)
+        return collected, trained
+
+    collected, trained = run(False)
+    for before, after in zip(collected, trained):
+        np.testing.assert_array_equal(after, before)
+    collected, trained = run(True)
+    assert not all(np.allclose(a, b) for a, b in zip(collected, trained))  # relabelled by the updated discriminator
+
+
 # ---------------------------------------------------------------------------------------------------------
 # the algorithm
 def action_probs(model, venv, seed=3):

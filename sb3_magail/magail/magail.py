@@ -240,6 +240,9 @@ class MAGAIL(MACK):
         action's logit, so the estimate's budget buys a logit change that flips the argmax. Measured on the
         README's coop-comm one-liner, seed 7: the speaker's update 117 had estimate 0.018 and true KL 16.2 nats,
         the start of the collapse from 0.997 to 0.63 (``docs/magail.md``, "A BC start that collapsed")
+    :param relabel_rewards: ``True`` (the paper's Algorithm 1): the generator's step uses the rewards of the
+        discriminator just updated on this rollout; ``False``: the rewards the wrapper paid during the rollout, from
+        the discriminator before the update (the authors' release and imitation's ``AdversarialTrainer``)
     :param stats_window_size: episodes averaged in ``rollout/`` logs
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: extra policy arguments
@@ -292,6 +295,7 @@ class MAGAIL(MACK):
         fisher_batch_size: int | None = 1024,
         normalize_advantage: bool = False,
         max_policy_kl: float | None = DEFAULT_KL_CLIP,
+        relabel_rewards: bool = True,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -365,6 +369,7 @@ class MAGAIL(MACK):
         self.bc_learning_rate = bc_learning_rate
         self.bc_lr_decay = bc_lr_decay
         self.max_policy_kl = max_policy_kl
+        self.relabel_rewards = relabel_rewards
         self.bc_done = False
         super().__init__(
             policy,
@@ -722,8 +727,10 @@ class MAGAIL(MACK):
             if not np.all(np.isfinite(env_rewards)):
                 raise RuntimeError("reward='env' needs the environment's reward in info['original_env_rew']")
             rewards = env_rewards
-        else:
+        elif getattr(self, "relabel_rewards", True):
             rewards = learned
+        else:  # the rewards the wrapper paid during the rollout, before this iteration's discriminator update
+            return
         buf.rewards[:] = rewards.reshape(buf.rewards.shape) + self._rollout_bootstrap
         last_values, dones = self._rollout_last
         buf.compute_returns_and_advantage(last_values=last_values, dones=dones)
