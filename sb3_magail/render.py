@@ -143,7 +143,7 @@ def render_episodes(
     :return: RGB frames, uint8 (size, size, 3) for the particle tasks
     """
     from sb3_magail.envs import get_agent_layout
-    from sb3_magail.evaluation import _check_same_game, as_policy_fn
+    from sb3_magail.policy_adapters import as_policy_fn, check_same_game
 
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
@@ -152,7 +152,7 @@ def render_episodes(
     venv, backend, owned = _render_vec_env(task, seed, backend, env_kwargs)
     try:
         layout = get_agent_layout(venv)
-        _check_same_game(policy, layout)
+        check_same_game(policy, layout)
         if backend == "pettingzoo" and getattr(venv, "render_mode", None) != "rgb_array":
             raise ValueError(
                 f"the game renders with render_mode={getattr(venv, 'render_mode', None)!r}; frames need "

@@ -15,8 +15,8 @@ from sb3_magail.data.demonstrations import (
     episode_context,
 )
 from sb3_magail.envs import get_agent_layout, make_vec_env
-from sb3_magail.evaluation import PolicyLike, as_policy_fn
 from sb3_magail.experts import expert_name as _expert_name
+from sb3_magail.policy_adapters import PolicyLike, as_policy_fn
 
 
 def collect_demonstrations(
