@@ -356,3 +356,108 @@ def test_zoo_configs_parse():
         for algo in ("mack", "magail"):
             hp = load_hyperparams(algo, task)
             assert isinstance(hp["n_timesteps"], int) and isinstance(hp.get("policy_kwargs", {}), dict)
+
+
+# ------------------------------------------------------------------------------------------------------
+# issue 36: --threads, --env, and the small CLI defects of item 7
+def test_threads_default_is_one_and_sets_torch(capsys):
+    import torch
+
+    parser = cli.build_parser()
+    assert parser.parse_args(["tasks"]).threads == 1
+    assert parser.parse_args(["evaluate", "random", "--task", "coop-comm", "--threads", "0"]).threads == 0
+    before = torch.get_num_threads()
+    try:
+        assert run(capsys, "tasks", "--threads", "2")[0] == 0
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+    code, _, err = run(capsys, "tasks", "--threads", "-1")
+    assert_one_line_error(code, err, "expected a whole number >= 0, got '-1'")
+
+
+def test_a_bad_hyperparameter_key_is_one_line(capsys, in_tmp):
+    (in_tmp / "bad.yml").write_text(TINY.replace("n_steps: 5", "n_stepz: 5"))
+    code, _, err = run(capsys, "train", "--algo", "magail", "--task", "coop-comm", "--hyperparams", "bad.yml")
+    assert_one_line_error(code, err, "has keys that are not MAGAIL keywords: ['n_stepz']")
+    assert not (in_tmp / "runs").exists()  # refused before anything is written
+    code, _, err = run(capsys, "train-expert", "coop-comm", "--hyperparams", "bad.yml")
+    assert_one_line_error(code, err, "not MACK keywords: ['bc_pretrain_steps', 'n_stepz']")
+    code, _, err = run(capsys, "train", "--algo", "mack", "--task", "coop-nav", "--hyperparams", "bad.yml")
+    assert_one_line_error(code, err, "has no entry for task 'coop-nav'")
+
+
+def test_an_interrupted_run_does_not_block_its_rerun_but_a_finished_one_does(capsys, in_tmp, monkeypatch):
+    import yaml
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from sb3_magail.mack.mack import MACK
+
+    class Interrupt(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 60:
+                raise KeyboardInterrupt
+            return True
+
+    (in_tmp / "tiny.yml").write_text(TINY_MACK)
+    argv = ["train", "--algo", "mack", "--task", "coop-comm", "--hyperparams", "tiny.yml", "--no-progress"]
+    learn = MACK.learn
+    monkeypatch.setattr(MACK, "learn", lambda self, *a, **k: learn(self, *a, **{**k, "callback": Interrupt()}))
+    code, _, err = run(capsys, *argv, "--timesteps", "200")
+    assert code == 130 and "interrupted" in err
+    run_dir = in_tmp / "runs" / "mack-coop-comm-seed0"
+    assert (run_dir / "progress.csv").exists() and not (run_dir / "model.zip").exists()
+    assert yaml.safe_load((run_dir / "config.yml").read_text())["status"] == "interrupted"
+    monkeypatch.setattr(MACK, "learn", learn)
+    code, out, _ = run(capsys, *argv, "--timesteps", "100")
+    assert code == 0 and "replacing the partial log of an interrupted run" in out
+    assert yaml.safe_load((run_dir / "config.yml").read_text())["status"] == "finished"
+    code, _, err = run(capsys, *argv, "--timesteps", "100", "--out", "elsewhere.zip")
+    assert_one_line_error(code, err, "progress.csv exists (a finished run); pass --overwrite")
+    assert run(capsys, *argv, "--timesteps", "100", "--overwrite")[0] == 0
+
+
+def test_render_help_says_what_backend_means(capsys):
+    code, out, _ = run(capsys, "render", "--help")
+    text = " ".join(out.split())
+    assert code == 0
+    assert (
+        "--backend {pettingzoo,batched} whose frames: 'batched' draws the simulator's own state in mpe2's colours "
+        "(the particle tasks), 'pettingzoo' records the game's own render(); default: batched for the particle "
+        "tasks, else pettingzoo" in text
+    )
+
+
+def test_collect_takes_task_and_the_positional_still_works(capsys, in_tmp):
+    code, out, err = run(capsys, "collect", "--task", "coop-comm", "--episodes", "2", "--n-envs", "2", "--out", "a.npz")
+    assert code == 0 and (in_tmp / "a.npz").exists() and "deprecated" not in err
+    code, _, err = run(capsys, "collect", "coop-comm", "--episodes", "2", "--n-envs", "2", "--out", "b.npz")
+    assert code == 0 and (in_tmp / "b.npz").exists()
+    assert "the positional TASK is deprecated; write `sb3-magail collect --task coop-comm`" in err
+    code, _, err = run(capsys, "collect", "coop-comm", "--task", "coop-nav", "--out", "c.npz")
+    assert_one_line_error(code, err, "give the game once")
+    code, _, err = run(capsys, "collect", "--out", "c.npz")
+    assert_one_line_error(code, err, "name the game: --task TASK")
+
+
+GAME = "mpe2.simple_crypto_v3:parallel_env"
+
+
+def test_a_game_outside_the_registry_end_to_end(capsys, in_tmp):
+    (in_tmp / "own.yml").write_text(f'"{GAME}":\n  n_envs: 2\n  n_steps: 5\n')
+    train = ["train", "--algo", "mack", "--env", GAME, "--hyperparams", "own.yml", "--timesteps", "50"]
+    code, out, _ = run(capsys, *train, "--out", "own.zip", "--no-progress")
+    assert code == 0 and f"next: sb3-magail evaluate own.zip --env {GAME}" in out
+    assert (in_tmp / "runs" / "mack-mpe2.simple_crypto_v3-parallel_env-seed0" / "progress.csv").exists()
+    code, out, _ = run(capsys, "evaluate", "own.zip", "--env", GAME, "--episodes", "2")
+    assert code == 0 and "| team |" in out and "alice_0" in out
+    code, out, _ = run(capsys, "collect", "--env", GAME, "--model", "own.zip", "--episodes", "2", "--out", "d.npz")
+    assert code == 0 and (in_tmp / "d.npz").exists()
+    code, _, err = run(capsys, "evaluate", "expert", "--env", GAME)
+    assert_one_line_error(code, err, "'expert' plays the registered tasks")
+    code, _, err = run(capsys, "collect", "--env", GAME)
+    assert_one_line_error(code, err, "pass --model MODEL.zip")
+    code, _, err = run(capsys, "evaluate", "random", "--env", "mpe2.simple_crypto_v3:no_such")
+    assert_one_line_error(code, err, "has no attribute 'no_such'")
+    code, _, err = run(capsys, "evaluate", "random", "--env", GAME, "--task", "coop-comm")
+    assert code == 2 and "not allowed with argument" in err

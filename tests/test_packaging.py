@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sb3_magail import training
-from sb3_magail.training import ALGOS, CONFIGS_ENV, find_config, load_hyperparams
+from sb3_magail.common import config
+from sb3_magail.common.config import ALGOS, CONFIGS_ENV, find_config, load_hyperparams
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -26,7 +26,7 @@ def test_package_configs_are_the_top_level_configs():
 
 def test_find_config_reads_the_package_data(monkeypatch):
     monkeypatch.delenv(CONFIGS_ENV, raising=False)
-    assert training._checkout_configs() == ROOT / "zoo_configs"  # the guard below is live in a checkout
+    assert config.checkout_configs() == ROOT / "zoo_configs"  # the guard below is live in a checkout
     for algo in ALGOS:
         file = find_config(algo)
         assert Path(str(file)) == ROOT / "sb3_magail" / "zoo_configs" / f"{algo}.yml"
@@ -42,7 +42,7 @@ def test_a_stale_package_copy_is_refused_in_a_checkout(tmp_path, monkeypatch):
     monkeypatch.delenv(CONFIGS_ENV, raising=False)
     (tmp_path / "zoo_configs").mkdir()
     (tmp_path / "zoo_configs" / "mack.yml").write_text("coop-nav: {n_envs: 3}\n")
-    monkeypatch.setattr(training, "_checkout_configs", lambda: tmp_path / "zoo_configs")
+    monkeypatch.setattr(config, "checkout_configs", lambda: tmp_path / "zoo_configs")
     with pytest.raises(RuntimeError, match="make zoo-configs"):
         load_hyperparams("mack", "coop-nav")
     with pytest.raises(RuntimeError, match="differ"):  # magail.yml missing at the top level

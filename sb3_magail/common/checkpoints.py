@@ -57,6 +57,11 @@ def _read_data(path: Any) -> tuple[dict[str, Any], list[str]] | None:
         return None
 
 
+def saved_kind(data: dict[str, Any]) -> str:
+    """``"MAGAIL"`` or ``"MACK"``: which algorithm wrote a zip's ``data`` entry (MAGAIL's holds a discriminator)."""
+    return "MAGAIL" if "discriminator_kind" in data else "MACK"
+
+
 def _saved_layout(data: dict[str, Any]) -> AgentLayout | None:
     if "agent_layout" not in data:
         return None
@@ -86,7 +91,7 @@ def check_checkpoint(cls: type, path: Any, env: Any = None) -> None:
             f"{path!r} is not a sb3-magail checkpoint (it has no agent layout; files {names}); {wanted}.load expects "
             f"a zip written by {wanted}.save. A single-agent SB3 model loads with its own class (PPO.load, ...)"
         )
-    saved = "MAGAIL" if "discriminator_kind" in data else "MACK"
+    saved = saved_kind(data)
     if getattr(cls, "checkpoint_kind", "MACK") != saved:
         what = (
             "a MAGAIL checkpoint (policy and discriminator)"
@@ -107,4 +112,4 @@ def check_checkpoint(cls: type, path: Any, env: Any = None) -> None:
             )
 
 
-__all__ = ["TRANSFER_HINT", "check_checkpoint"]
+__all__ = ["TRANSFER_HINT", "check_checkpoint", "saved_kind"]

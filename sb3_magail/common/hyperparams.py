@@ -24,12 +24,12 @@ from typing import Any
 
 from stable_baselines3.common.utils import LinearSchedule
 
+from sb3_magail.errors import ConfigError
+
 #: keys whose string values are schedules (``lin_<initial value>``)
 SCHEDULE_KEYS = ("learning_rate",)
 #: keys whose string values are Python expressions (as rl-zoo3 writes ``policy_kwargs``)
 EXPRESSION_KEYS = ("policy_kwargs",)
-#: sb3-magail's keys that configure the games rather than the algorithm
-ENV_KEYS = ("backend", "n_envs", "n_timesteps", "policy", "env_kwargs")
 
 
 def parse_schedule(key: str, value: Any) -> Any:
@@ -42,7 +42,7 @@ def parse_schedule(key: str, value: Any) -> Any:
     except ValueError:
         start = None
     if kind != "lin" or start is None:
-        raise ValueError(f"{key}: {value!r} is not a schedule; write a number or 'lin_<initial value>' (e.g. lin_0.1)")
+        raise ConfigError(f"{key}: {value!r} is not a schedule; write a number or 'lin_<initial value>' (e.g. lin_0.1)")
     return LinearSchedule(start, 0.0, 1.0)
 
 
@@ -58,7 +58,7 @@ def _torch_class(node: ast.Attribute, text: str) -> Any:
     path.reverse()
     if path[:-1] in (["nn"], ["th", "nn"], ["torch", "nn"]) and isinstance(getattr(nn, path[-1], None), type):
         return getattr(nn, path[-1])
-    raise ValueError(f"{text!r}: {'.'.join(path)} is not a torch.nn class (write e.g. nn.ReLU)")
+    raise ConfigError(f"{text!r}: {'.'.join(path)} is not a torch.nn class (write e.g. nn.ReLU)")
 
 
 def _literal(node: ast.AST, text: str) -> Any:
@@ -75,7 +75,7 @@ def _literal(node: ast.AST, text: str) -> Any:
         return {kw.arg: _literal(kw.value, text) for kw in node.keywords}
     if isinstance(node, ast.Attribute):
         return _torch_class(node, text)
-    raise ValueError(
+    raise ConfigError(
         f"{text!r}: only dict(...), lists, numbers, strings and nn.<Activation> are allowed, not {ast.unparse(node)!r}"
     )
 
@@ -87,10 +87,10 @@ def parse_expression(key: str, value: Any) -> Any:
     try:
         tree = ast.parse(value, mode="eval")
     except SyntaxError as exc:
-        raise ValueError(f"{key}: {value!r} is not a Python expression ({exc.msg})") from None
+        raise ConfigError(f"{key}: {value!r} is not a Python expression ({exc.msg})") from None
     parsed = _literal(tree.body, value)
     if not isinstance(parsed, dict):
-        raise ValueError(f"{key}: {value!r} must be a dict(...), got {type(parsed).__name__}")
+        raise ConfigError(f"{key}: {value!r} must be a dict(...), got {type(parsed).__name__}")
     return parsed
 
 
@@ -98,10 +98,11 @@ def parse_hyperparams(entry: Mapping[str, Any]) -> dict[str, Any]:
     """The Python values of one task's entry (a fresh dict; the entry is not modified).
 
     :param entry: the task's mapping as ``yaml.safe_load`` returns it
-    :raises ValueError: a schedule or ``policy_kwargs`` string that cannot be read, saying what is expected
+    :raises ConfigError: (a ``ValueError``) a schedule or ``policy_kwargs`` string that cannot be read, saying
+        what is expected
     """
     if not isinstance(entry, Mapping):
-        raise ValueError(f"a task's hyperparameters must be a mapping of keys to values, got {type(entry).__name__}")
+        raise ConfigError(f"a task's hyperparameters must be a mapping of keys to values, got {type(entry).__name__}")
     hp = dict(entry)
     for key in SCHEDULE_KEYS:
         if key in hp:
@@ -113,6 +114,6 @@ def parse_hyperparams(entry: Mapping[str, Any]) -> dict[str, Any]:
         if key in hp:
             value = hp[key]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 1 or value != int(value):
-                raise ValueError(f"{key} must be a positive whole number, got {value!r}")
+                raise ConfigError(f"{key} must be a positive whole number, got {value!r}")
             hp[key] = int(value)
     return hp

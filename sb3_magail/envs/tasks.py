@@ -20,6 +20,7 @@ from typing import Any
 
 from sb3_magail.common.optional import require
 from sb3_magail.envs.multiwalker import HEAVY_PACKAGE_DENSITY, LIGHT_PACKAGE_DENSITY, multiwalker_parallel_env
+from sb3_magail.errors import UnknownNameError
 
 
 @dataclass(frozen=True)
@@ -128,7 +129,9 @@ def get_task(task_id: str) -> TaskSpec:
         spec = _lookup(short)
     if spec is None:
         known = ", ".join(sorted(_REGISTRY))
-        raise KeyError(f"unknown task {task_id!r}; registered tasks are: {known} (or pass a PettingZoo factory)")
+        raise UnknownNameError(
+            f"unknown task {task_id!r}; registered tasks are: {known} (or pass a PettingZoo factory)"
+        )
     return spec
 
 

@@ -18,34 +18,27 @@ refuses cells recorded with another configuration, and reruns failed or interrup
 
 from __future__ import annotations
 
-import argparse
 import os
-import platform
-import shlex
 import socket
-import sys
 import time
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
+from sb3_magail.errors import UsageError
 from sb3_magail.experiments.backends import BACKENDS, default_jobs, expected_seconds, make_backend, run_cells
 from sb3_magail.experiments.grid import (
     COOPERATIVE_TASKS,
-    DEMOS,
     EXPERTS,
-    GRID_ALIASES,
     MAGAIL_BC,
     METHODS,
-    MULTIWALKER,
     QUICK,
     SEEDS,
-    TASKS,
     Cell,
     Method,
     build_grid,
 )
-from sb3_magail.experiments.report import cell_count, day_span, update_doc, write_report
+from sb3_magail.experiments.provenance import load_average, machine
+from sb3_magail.experiments.report import cell_count, day_span, write_report
 from sb3_magail.experiments.store import ResultsDir
 
 #: seconds per unit of budget when no finished cell of the same (task, method) says better: per environment step of
@@ -175,18 +168,6 @@ def time_finished(cells: Sequence[Cell], store: ResultsDir) -> list[str]:
     return lines
 
 
-def machine() -> str:
-    cpu = platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
-
-
 def reproduce(
     out: str | os.PathLike,
     tasks: Sequence[str] | None = None,
@@ -230,9 +211,9 @@ def reproduce(
         registry=registry,
     )
     if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+        raise UsageError(f"unknown runner {backend!r}; expected one of {BACKENDS}")
     if time_limit is not None and time_limit <= 0:
-        raise ValueError(f"time_limit must be > 0 seconds, got {time_limit}")
+        raise UsageError(f"time_limit must be > 0 seconds, got {time_limit}")
     store = ResultsDir(out)
     store.check(cells)
     estimate = estimator(store)
@@ -264,7 +245,7 @@ def reproduce(
         "backend": backend,
         "jobs": n_jobs,
         "machine": machine(),
-        "load_average": " ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "?",
+        "load_average": load_average(),
     }
     for key, value in {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}.items():
         os.environ.setdefault(key, value)
@@ -284,103 +265,4 @@ def reproduce(
     return summary
 
 
-# ---------------------------------------------------------------------------------------------------------
-# command line
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The ``reproduce`` sub-command's arguments."""
-    p.add_argument(
-        "--quick",
-        action="store_true",
-        help="reduced grid (one cooperative and one competitive task, "
-        "2 demonstration counts, every method, 2 seeds, small budgets)",
-    )
-    p.add_argument(
-        "--tasks",
-        nargs="+",
-        default=None,
-        help=f"task ids (default: {' '.join(COOPERATIVE_TASKS)}; all: {' '.join(TASKS)}; "
-        + ", ".join(f"{a} = {t}" for a, t in GRID_ALIASES.items())
-        + ")",
-    )
-    p.add_argument(
-        "--demos",
-        nargs="+",
-        type=int,
-        default=None,
-        help=f"demonstration counts (default: each task's own, {' '.join(map(str, DEMOS))} for the particle tasks "
-        f"and the paper's {' '.join(map(str, MULTIWALKER['demos']))} for multiwalker-hard, whose bundled set holds "
-        "50 episodes)",
-    )
-    p.add_argument("--methods", nargs="+", default=None, choices=sorted(METHODS), help="methods (default: all)")
-    p.add_argument("--seeds", nargs="+", type=int, default=None, help=f"seeds (default {SEEDS})")
-    p.add_argument(
-        "--experts",
-        nargs="+",
-        default=None,
-        choices=EXPERTS,
-        help="expert protocols of the cooperative tasks (default: both)",
-    )
-    p.add_argument(
-        "--out", default=None, help="results directory (default: reproduce-results, or reproduce-quick with --quick)"
-    )
-    p.add_argument("--backend", default="local", choices=BACKENDS, help="local process pool or Ray")
-    p.add_argument("--address", default=None, help="Ray cluster address (--backend ray; default: a local cluster)")
-    p.add_argument("--jobs", type=int, default=None, help="cells at once (default: the CPUs available)")
-    p.add_argument("--max-retries", type=int, default=2, help="reruns of a cell whose worker died")
-    p.add_argument(
-        "--time-limit",
-        type=float,
-        default=None,
-        metavar="MINUTES",
-        help="start only the cells expected to end within this many minutes; a rerun does the rest",
-    )
-    p.add_argument("--dry-run", action="store_true", help="print the grid's size and expected time, run nothing")
-    p.add_argument("--report-only", action="store_true", help="only regenerate report.md and figure2.png")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--doc", default=None, help="also put the report into this markdown page (its block for --out)")
-
-
-def run_command(args: argparse.Namespace, argv: Sequence[str] | None = None) -> int:
-    """Run the ``reproduce`` sub-command from parsed arguments."""
-    out = args.out or ("reproduce-quick" if args.quick else "reproduce-results")
-    if args.jobs is not None and args.jobs < 1:
-        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
-    if args.time_limit is not None and args.time_limit <= 0:
-        raise ValueError(f"--time-limit must be > 0 minutes, got {args.time_limit}")
-    if args.report_only:
-        if not (Path(out) / "cells").exists():
-            raise FileNotFoundError(f"--report-only: {out} holds no results (no cells/ folder)")
-        print(write_report(out))
-        if args.doc:
-            print(update_doc(args.doc, out))
-        return 0
-    argv = list(sys.argv[1:] if argv is None else argv)
-    summary = reproduce(
-        out,
-        tasks=args.tasks,
-        demos=args.demos,
-        methods=args.methods,
-        seeds=args.seeds,
-        experts=args.experts,
-        quick=args.quick,
-        backend=args.backend,
-        address=args.address,
-        jobs=args.jobs,
-        max_retries=args.max_retries,
-        progress=not args.no_progress,
-        command="sb3-magail " + " ".join(shlex.quote(a) for a in argv),
-        dry_run=args.dry_run,
-        time_limit=None if args.time_limit is None else args.time_limit * 60,
-    )
-    if args.doc and not args.dry_run:
-        update_doc(args.doc, out)
-    if not args.dry_run:
-        print(
-            f"reproduce: {summary['done']} cells done, {summary['failed']} failed, {summary['skipped']} skipped"
-            + (f", {summary['deferred']} left for a rerun (--time-limit)" if summary.get("deferred") else "")
-            + f"; report {summary['report']}"
-        )
-    return 1 if summary.get("failed") else 0
-
-
-__all__ = ["add_arguments", "build_grid", "reproduce", "run_command", "write_report"]
+__all__ = ["build_grid", "reproduce", "write_report"]

@@ -25,8 +25,10 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_magail.experiments.cells import execute, git_commit, versions
+from sb3_magail.errors import UsageError
+from sb3_magail.experiments.cells import execute
 from sb3_magail.experiments.grid import Cell, Method
+from sb3_magail.experiments.provenance import git_commit, versions
 from sb3_magail.experiments.store import ResultsDir
 
 #: environment of every worker: one BLAS/OpenMP thread (the machine's cores are the pool's)
@@ -251,11 +253,11 @@ def make_backend(
 ):
     if name == "local":
         if address is not None:
-            raise ValueError("--address is for --backend ray")
+            raise UsageError("--address is for --runner ray")
         return LocalBackend(store, jobs or default_jobs(), registry, run)
     if name == "ray":
         return RayBackend(store, jobs, address, registry, run)
-    raise ValueError(f"unknown backend {name!r}; expected one of {BACKENDS}")
+    raise UsageError(f"unknown runner {name!r}; expected one of {BACKENDS}")
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import io
 import os
-import platform
 import socket
-import subprocess
 import tempfile
 import time
 import traceback
@@ -21,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, MAGAIL_BC, METHODS, RECOVERY_SEED_OFFSET, Cell, Method
+from sb3_magail.experiments.provenance import git_commit, versions
 
 #: environment keys of a zoo entry (the rest are the algorithm's keywords)
 _ENV_KEYS = ("backend", "n_envs", "n_timesteps", "policy", "env_kwargs")
@@ -385,44 +384,6 @@ def run_crossplay(cell: Cell, inputs: dict[str, bytes], registry: dict[str, Meth
         "bc_agent_vs_method_adversary": cross_play_score(bc, other, cell.task, **kw),
         "method_agent_vs_bc_adversary": cross_play_score(other, bc, cell.task, **kw),
     }
-
-
-# ---------------------------------------------------------------------------------------------------------
-# provenance
-def versions() -> dict[str, str]:
-    import stable_baselines3
-    import torch
-
-    import sb3_magail
-
-    return {
-        "sb3_magail": sb3_magail.__version__,
-        "python": platform.python_version(),
-        "torch": torch.__version__,
-        "numpy": np.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-    }
-
-
-_COMMIT: str | None = None
-
-
-def git_commit() -> str:
-    """The commit of the checkout the package was imported from (``+dirty`` when ``sb3_magail/`` differs)."""
-    global _COMMIT
-    if _COMMIT is None:
-        root = Path(__file__).resolve().parents[2]
-        try:
-
-            def git(*args: str) -> str:
-                return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=10).stdout
-
-            head = git("rev-parse", "--short", "HEAD").strip()
-            dirty = git("status", "--porcelain", "--untracked-files=no", "--", "sb3_magail").strip()
-            _COMMIT = (head or "unknown") + ("+dirty" if head and dirty else "")
-        except (OSError, subprocess.SubprocessError):
-            _COMMIT = "unknown"
-    return _COMMIT
 
 
 __all__ = ["demonstrations", "execute", "expert_policy", "train_baseline", "train_magail"]

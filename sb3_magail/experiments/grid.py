@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sb3_magail.envs import get_task
+from sb3_magail.errors import InputNotFoundError, UsageError
 
 #: the paper's particle tasks, cooperative then competitive
 COOPERATIVE_TASKS = ("coop-nav", "coop-comm")
@@ -229,14 +230,14 @@ def quick_magail_budgets() -> dict[str, int]:
     file = find_config("magail")
     entry = (yaml.safe_load(file.read_text()) or {}).get(QUICK_ENTRY)
     if not isinstance(entry, dict) or "n_timesteps" not in entry or set(entry) - {"n_timesteps", "bc_pretrain_steps"}:
-        raise ValueError(
+        raise UsageError(
             f"{file} needs a {QUICK_ENTRY!r} entry with the --quick grid's MAGAIL budgets: n_timesteps and optionally "
             f"bc_pretrain_steps (whole numbers), got {entry!r}"
         )
     budgets = {}
     for key, value in entry.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 1 or value != int(value):
-            raise ValueError(f"{file}: {QUICK_ENTRY}.{key} must be a positive whole number, got {value!r}")
+            raise UsageError(f"{file}: {QUICK_ENTRY}.{key} must be a positive whole number, got {value!r}")
         budgets[key] = int(value)
     return budgets
 
@@ -246,7 +247,7 @@ def method_hyperparams(method: Method, task: str, quick: bool) -> dict[str, Any]
     if method.kind == "magail":
         hp = zoo_entry("magail", task)
         if not hp:
-            raise ValueError(f"zoo_configs/magail.yml has no entry for {task!r}: MAGAIL's budget would be a guess")
+            raise UsageError(f"zoo_configs/magail.yml has no entry for {task!r}: MAGAIL's budget would be a guess")
         hp["discriminator"] = method.discriminator
         if quick:  # the quick entry's budgets, where they are smaller than the task's
             budgets = quick_magail_budgets()
@@ -310,7 +311,7 @@ def grid_task(name: str) -> str:
     from, not a task the grid imitates on)."""
     task_id = get_task(GRID_ALIASES.get(name, name)).task_id
     if get_task(task_id).game == "multiwalker" and task_id not in CONTROL_TASKS:
-        raise ValueError(
+        raise UsageError(
             f"the grid has no protocol for task {name!r}: {task_id!r} is where the multiwalker expert walks and its "
             f"demonstrations come from; the experiment imitates on {CONTROL_TASKS[0]}: --tasks {CONTROL_TASKS[0]} "
             f"(or {next(a for a, t in GRID_ALIASES.items() if t == CONTROL_TASKS[0])})"
@@ -323,7 +324,7 @@ def demo_set(task: str) -> str:
     ``demonstrations`` (a task id whose bundled set is read)."""
     name = zoo_entry("magail", task).get("demonstrations")
     if not isinstance(name, str):
-        raise ValueError(
+        raise UsageError(
             f"zoo_configs/magail.yml's {task!r} entry needs `demonstrations: <task id>` naming the bundled set the "
             f"multiwalker experiment imitates (multiwalker-easy), got {name!r}"
         )
@@ -338,7 +339,7 @@ def bundled_episodes(demo_task: str) -> int:
 
     path = bundled_path(demo_task)
     if not path.exists():
-        raise FileNotFoundError(f"no bundled demonstrations for {demo_task!r} at {path}")
+        raise InputNotFoundError(f"no bundled demonstrations for {demo_task!r} at {path}")
     with np.load(path, allow_pickle=False) as npz:
         return int(npz["lengths"].shape[0])
 
@@ -353,7 +354,7 @@ def task_demos(task: str, demos: Sequence[int] | None) -> list[int]:
             return list(MULTIWALKER["demos"])
         bad = [d for d in demos if not 1 <= int(d) <= total]
         if bad:
-            raise ValueError(
+            raise UsageError(
                 f"{task}: demonstration counts must be in 1..{total} (the bundled {source} set it imitates holds "
                 f"{total} episodes), got {bad}; its default is the paper's {', '.join(map(str, MULTIWALKER['demos']))} "
                 f"(leave --demos out, or run multiwalker in a command of its own when the particle tasks take "
@@ -364,7 +365,7 @@ def task_demos(task: str, demos: Sequence[int] | None) -> list[int]:
         return list(DEMOS)
     bad = [d for d in demos if not 1 <= int(d) <= PARTICLE_BUNDLED_EPISODES]
     if bad:
-        raise ValueError(
+        raise UsageError(
             f"demonstration counts must be in 1..{PARTICLE_BUNDLED_EPISODES} (the bundled sets hold "
             f"{PARTICLE_BUNDLED_EPISODES} episodes), got {bad}"
         )
@@ -444,13 +445,13 @@ def build_grid(
     methods = list(registry) if methods is None else list(methods)
     unknown = [m for m in methods if m not in registry]
     if unknown:
-        raise ValueError(f"unknown methods {unknown}; expected some of {sorted(registry)}")
+        raise UsageError(f"unknown methods {unknown}; expected some of {sorted(registry)}")
     bad_experts = [e for e in experts if e not in EXPERTS]
     if bad_experts:
-        raise ValueError(f"unknown expert protocols {bad_experts}; expected some of {EXPERTS}")
+        raise UsageError(f"unknown expert protocols {bad_experts}; expected some of {EXPERTS}")
     task_ids = list(dict.fromkeys(grid_task(t) for t in tasks))
     if quick and any(is_control(t) for t in task_ids):
-        raise ValueError(
+        raise UsageError(
             "--quick has no multiwalker budgets (the quick grid is coop-comm and keep-away, <= 15 min on 2 cores); "
             "run the multiwalker experiment at its zoo_configs budgets without --quick: "
             "sb3-magail reproduce --tasks multiwalker-hard"

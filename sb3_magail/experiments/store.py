@@ -25,6 +25,7 @@ from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+from sb3_magail.errors import UsageError
 from sb3_magail.experiments.grid import Cell
 
 #: the BC-actors artifact of a MAGAIL cell (``Cell.bc_from``)
@@ -38,7 +39,7 @@ def bc_input_key(key: str) -> str:
     return f"{key}#{BC_ACTORS}"
 
 
-class ConfigMismatchError(ValueError):
+class ConfigMismatchError(UsageError):
     """A finished cell of the results directory was recorded with another configuration."""
 
 
@@ -62,7 +63,7 @@ class ResultsDir:
     def __init__(self, root: str | os.PathLike):
         self.root = Path(root)
         if self.root.exists() and not self.root.is_dir():
-            raise NotADirectoryError(f"--out {self.root} exists and is not a directory")
+            raise UsageError(f"--out {self.root} exists and is not a directory; expected a results folder")
 
     # -- paths --------------------------------------------------------------------------------------
     def record_path(self, key: str) -> Path:

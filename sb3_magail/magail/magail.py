@@ -52,7 +52,7 @@ DEFAULT_KL_CLIP = 0.01
 
 
 def _magail_hyperparams(task_id: str) -> dict[str, Any]:
-    from sb3_magail.training import load_hyperparams
+    from sb3_magail.common.config import load_hyperparams
 
     return load_hyperparams("magail", task_id)
 
@@ -60,7 +60,7 @@ def _magail_hyperparams(task_id: str) -> dict[str, Any]:
 def _task_keywords(init):
     """``MAGAIL(policy, "<task id>", ...)``: the task's MAGAIL keywords in ``zoo_configs/magail.yml`` fill in the
     keywords the caller did not pass (a passed keyword always wins; a VecEnv gets the class defaults)."""
-    from sb3_magail.training import _ENV_KEYS
+    from sb3_magail.common.config import ENV_KEYS as _ENV_KEYS
 
     signature = inspect.signature(init)
 
