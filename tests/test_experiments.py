@@ -146,7 +146,7 @@ def test_quick_magail_budgets_come_from_zoo_configs_and_pass_the_critic_warm_up(
     import yaml
 
     from sb3_magail import MAGAIL
-    from sb3_magail.experiments.grid import QUICK, QUICK_ENTRY, quick_magail_budgets
+    from sb3_magail.experiments.configs import QUICK, QUICK_ENTRY, quick_magail_budgets
     from sb3_magail.training import find_config
 
     entry = yaml.safe_load(find_config("magail").read_text())[QUICK_ENTRY]

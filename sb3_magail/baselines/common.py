@@ -28,10 +28,10 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_magail.common.optional import require
+from sb3_magail.data.bundled import DEFAULT_DEMO_EPISODES, resolve_demonstrations
 from sb3_magail.envs import AgentLayout, get_agent_layout, get_task
 
 #: bundled demonstration episodes used when none are given (as MAGAIL)
-DEFAULT_DEMO_EPISODES = 200
 #: the paper's actor (2 x 128 ReLU, ``docs/background.md``); used for BC and the GAIL generators
 DEFAULT_NET_ARCH = (128, 128)
 CHECKPOINT_FORMAT = "sb3-magail-baseline"
@@ -140,27 +140,7 @@ class MultiAgentBaseline:
     # ----------------------------------------------------------------------------------------------
     # demonstrations
     def _resolve_demonstrations(self):
-        from sb3_magail.data import Demonstrations, check_compatible, load_demonstrations
-
-        demos = self.demonstrations
-        name = type(self).__name__
-        if demos is None:
-            if self.task_id is None:
-                raise ValueError(
-                    f"{name} needs demonstrations: pass demonstrations=<Demonstrations, path or bundled task name> "
-                    "(this game is not a registered task, so there is no bundled set to fall back on)"
-                )
-            demos = load_demonstrations(self.task_id, n_episodes=DEFAULT_DEMO_EPISODES)
-            if self.verbose >= 1:
-                print(f"{name}: using the bundled {DEFAULT_DEMO_EPISODES} episodes of {self.task_id!r}")
-        elif isinstance(demos, (str, os.PathLike)):
-            demos = load_demonstrations(demos)
-        if not isinstance(demos, Demonstrations):
-            raise TypeError(
-                f"demonstrations must be a Demonstrations dataset, a path or a bundled task name, not "
-                f"{type(demos).__name__}"
-            )
-        check_compatible(demos, self.agent_layout)
+        demos, _ = resolve_demonstrations(self.demonstrations, self.agent_layout, type(self).__name__, self.verbose)
         return demos
 
     # ----------------------------------------------------------------------------------------------

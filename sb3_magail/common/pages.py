@@ -3,7 +3,7 @@
 A generated section stands between two marker lines, ``<!-- NAME: begin -->`` and ``<!-- NAME: end -->``; text
 after ``begin`` inside the first marker is a comment (``<!-- NAME: begin (kept by hand) -->``). The markers written
 before this module existed are read too: ``<!-- NAME:begin -->`` / ``<!-- NAME:end -->`` (no space) and the
-reproduction pages' ``<!-- reproduce: DIR -->`` / ``<!-- end reproduce: DIR -->``.
+reproduction pages' ``<!-- reproduce: DIR -->`` / ``<!-- end reproduce: DIR -->`` (section ``"reproduce DIR"``).
 
 - :func:`replace_section` writes one section into a page, keeping the rest of the page;
 - :func:`keep_marked_sections` is for a page that is regenerated whole: the sections other writers keep in it
@@ -16,7 +16,8 @@ import os
 import re
 from pathlib import Path
 
-_NAME = r"[\w./ -]+?"
+#: the name prefix of a results directory's section (``reproduce --doc``): ``"reproduce DIR"``
+REPRODUCE = "reproduce "
 
 
 def markers(name: str) -> tuple[str, str]:
@@ -29,9 +30,10 @@ def _section_pattern(name: str | None = None) -> re.Pattern[str]:
     named = re.escape(name) if name is not None else r"(?P<name>[\w-]+)"
     back = re.escape(name) if name is not None else r"(?P=name)"
     current = rf"^<!-- ?{named}: ?begin\b[^\n]*?-->$.*?^<!-- ?{back}: ?end\b[^\n]*?-->$"
-    if name is None:
+    if name is None or not name.startswith(REPRODUCE):
         return re.compile(current, re.M | re.S)
-    legacy = rf"^<!-- reproduce: {named} -->$.*?^<!-- end reproduce: {back} -->$"
+    folder = re.escape(name[len(REPRODUCE) :])
+    legacy = rf"^<!-- reproduce: {folder} -->$.*?^<!-- end reproduce: {folder} -->$"
     return re.compile(f"{current}|{legacy}", re.M | re.S)
 
 
@@ -80,4 +82,4 @@ def keep_marked_sections(path: str | os.PathLike, text: str) -> str:
     return text.rstrip("\n") + "\n\n" + "\n\n".join(kept) + "\n"
 
 
-__all__ = ["keep_marked_sections", "markers", "replace_section", "section", "splice"]
+__all__ = ["REPRODUCE", "keep_marked_sections", "markers", "replace_section", "section", "splice"]

@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from sb3_magail.common.config import split_env_keys
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, MAGAIL_BC, METHODS, RECOVERY_SEED_OFFSET, Cell, Method
 from sb3_magail.experiments.provenance import git_commit, versions
 
 #: environment keys of a zoo entry (the rest are the algorithm's keywords)
-_ENV_KEYS = ("backend", "n_envs", "n_timesteps", "policy", "env_kwargs")
 
 
 def execute(
@@ -210,18 +210,10 @@ def train_magail(
         replace this run's BC. When they do not fit, the run clones its own and ``info["bc_reuse_error"]`` says why.
     """
     from sb3_magail import MAGAIL
-    from sb3_magail.envs import get_task, make_vec_env
 
-    hp = dict(hyperparams)
-    env = {k: hp.pop(k) for k in _ENV_KEYS if k in hp}
-    venv = make_vec_env(
-        task,
-        n_envs=int(env.get("n_envs", 20)),
-        seed=seed,
-        backend=env.get("backend", "batched" if get_task(task).batched else "pettingzoo"),
-        **env.get("env_kwargs", {}),
-    )
-    model = MAGAIL(env.get("policy", "MlpPolicy"), venv, demonstrations=demos, seed=seed, **hp)
+    env, keywords = split_env_keys(hyperparams)
+    venv = env.make_vec_env(task, seed=seed)
+    model = MAGAIL(env.policy, venv, demonstrations=demos, seed=seed, **keywords)
     info: dict[str, Any] = {}
     nll = None
     start = time.perf_counter()
@@ -239,7 +231,9 @@ def train_magail(
         info["bc_nll"] = [float(x) for x in np.atleast_1d(nll)]
     if learn:
         start = time.perf_counter()
-        model.learn(int(env["n_timesteps"]))
+        if env.n_timesteps is None:
+            raise ValueError(f"the cell's hyperparameters give MAGAIL no n_timesteps: {sorted(hyperparams)}")
+        model.learn(env.n_timesteps)
         info["learn_seconds"] = time.perf_counter() - start
     info["env_steps"] = int(model.num_timesteps)
     return model, info
@@ -249,14 +243,12 @@ def train_baseline(kind: str, task: str, demos, seed: int, hyperparams: dict[str
     """``sb3_magail.baselines.BC`` or ``GAIL`` with a zoo entry's keywords; returns ``(model, info)``."""
     from sb3_magail import baselines
 
-    hp = dict(hyperparams)
-    budget = hp.pop("n_timesteps", None)
-    for key in ("policy", "backend", "n_envs", "env_kwargs"):
-        hp.pop(key, None)
+    env, keywords = split_env_keys(hyperparams)  # the baselines build their own games: only the budget is kept
+    budget = env.n_timesteps
     cls = {"bc": baselines.BC, "gail": baselines.GAIL}[kind]
-    model = cls(task, demonstrations=demos, seed=seed, **hp)
+    model = cls(task, demonstrations=demos, seed=seed, **keywords)
     start = time.perf_counter()
-    model = model.learn() if budget is None else model.learn(int(float(budget)))
+    model = model.learn() if budget is None else model.learn(budget)
     info: dict[str, Any] = {"learn_seconds": time.perf_counter() - start}
     info["env_steps"] = int(getattr(model, "num_timesteps", 0) or 0)  # GAIL: over all agents' views; BC: 0
     return model, info

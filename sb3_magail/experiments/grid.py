@@ -5,9 +5,8 @@ one training run of a method (task, expert, demonstrations, method, seed), or on
 competitive task's trained models. The multiwalker experiment (:data:`CONTROL_TASKS`, the paper's section 5.2) is
 part of the same grid with its own protocol (:data:`MULTIWALKER`): demonstrations from another task's bundled set,
 deterministic evaluation by failure rate, its own demonstration counts. Budgets and hyperparameters come from
-``zoo_configs/`` through :func:`sb3_magail.training.load_hyperparams` (one source of truth); ``--quick`` scales
-them down by the fixed rules of :data:`QUICK` and the budgets of ``zoo_configs/magail.yml``'s :data:`QUICK_ENTRY`,
-recorded in every quick cell's configuration.
+``zoo_configs/`` (:mod:`sb3_magail.experiments.configs`, one source of truth); ``--quick`` scales them down by the
+fixed rules of :data:`~sb3_magail.experiments.configs.QUICK`, recorded in every quick cell's configuration.
 """
 
 from __future__ import annotations
@@ -19,7 +18,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sb3_magail.envs import get_task
-from sb3_magail.errors import InputNotFoundError, UsageError
+from sb3_magail.errors import UsageError
+from sb3_magail.experiments.configs import (
+    MAGAIL_BC,
+    QUICK,
+    magail_bc_hyperparams,
+    method_hyperparams,
+)
+from sb3_magail.experiments.control import MULTIWALKER, bundled_episodes, control_configs, demo_set
 
 #: the paper's particle tasks, cooperative then competitive
 COOPERATIVE_TASKS = ("coop-nav", "coop-comm")
@@ -47,37 +53,6 @@ EVAL_EPISODES = 100
 RECOVERY_EPISODES = 20
 #: cross-play is reported at this number of demonstrations (the paper's Table 2)
 CROSSPLAY_DEMOS = 200
-
-#: the --quick grid: tasks, demonstration counts, seeds, and how budgets are scaled down
-QUICK = {
-    "tasks": ("coop-comm", "keep-away"),
-    "demos": (100, 200),
-    "seeds": (0, 1),
-    "experts": ("analytic",),
-    "eval_episodes": 50,
-    "recovery_episodes": 10,
-    # MAGAIL's budgets are the QUICK_ENTRY of zoo_configs/magail.yml; these are the budget keywords of BC and GAIL,
-    # whose full-grid budgets are their classes' documented defaults (they have no zoo_configs file)
-    "baseline_overrides": {
-        "bc": {"n_batches": 1_000},
-        "gail": {"total_timesteps": 5_000, "bc_kwargs": {"n_batches": 1_000}},
-    },
-}
-
-#: the entry of zoo_configs/magail.yml that holds the --quick grid's MAGAIL budgets (not a task: no task reads it)
-QUICK_ENTRY = "reproduce-quick"
-
-#: the multiwalker experiment's protocol (``benchmarks/multiwalker.py run``'s, in the grid). The demonstrations are the
-#: first ``n`` episodes of the bundled set its zoo_configs/magail.yml entry names (``demonstrations:``,
-#: ``multiwalker-easy``), recorded by that task's expert, which the references also evaluate on both grounds.
-#: Evaluation is deterministic (the actors' mean actions) and scored by failure rate and team return.
-MULTIWALKER = {
-    "expert": "ppo",  # the expert protocol: the bundled parameter-shared PPO expert of multiwalker-easy
-    "demos": (10,),  # the paper's number of demonstrations
-    "eval_episodes": 100,
-    "recovery_episodes": 20,
-    "eval_backend": "pettingzoo",  # the multiwalker games have no batched simulator
-}
 
 
 @dataclass(frozen=True)
@@ -111,9 +86,6 @@ class Method:
     def is_magail(self) -> bool:
         return self.kind == "magail"
 
-
-#: the trainer of MAGAIL's behaviour cloning alone (:attr:`Method.trainer`, a cell configuration's ``trainer``)
-MAGAIL_BC = "magail-bc"
 
 METHODS: dict[str, Method] = {
     m.name: m
@@ -199,91 +171,9 @@ def _plain(value: Any) -> Any:
     return json.loads(json.dumps(value, default=str))
 
 
-# ---------------------------------------------------------------------------------------------------------
-# configuration from zoo_configs/
-def zoo_entry(algo: str, task: str) -> dict[str, Any]:
-    """``zoo_configs/<algo>.yml``'s entry for ``task``, or ``{}`` when there is no such file or entry (the class
-    defaults are then used, and the empty entry is what the cell records)."""
-    import os
-    from pathlib import Path
-
-    from sb3_magail.training import ALGOS, CONFIGS_ENV, load_hyperparams
-
-    named = os.environ.get(CONFIGS_ENV)
-    if algo not in ALGOS and named and not Path(named).expanduser().is_dir():
-        # a single file named by $SB3_MAGAIL_ZOO_CONFIGS replaces the package's mack.yml / magail.yml; the
-        # baselines have no package file, so only a folder's own bc.yml / gail.yml is theirs
-        return {}
-    try:
-        return load_hyperparams(algo, task)
-    except (FileNotFoundError, KeyError):
-        return {}
-
-
-def quick_magail_budgets() -> dict[str, int]:
-    """The ``--quick`` grid's MAGAIL budgets: the :data:`QUICK_ENTRY` entry of ``zoo_configs/magail.yml`` (or of the
-    file ``$SB3_MAGAIL_ZOO_CONFIGS`` names), ``n_timesteps`` and optionally ``bc_pretrain_steps``."""
-    import yaml
-
-    from sb3_magail.training import find_config
-
-    file = find_config("magail")
-    entry = (yaml.safe_load(file.read_text()) or {}).get(QUICK_ENTRY)
-    if not isinstance(entry, dict) or "n_timesteps" not in entry or set(entry) - {"n_timesteps", "bc_pretrain_steps"}:
-        raise UsageError(
-            f"{file} needs a {QUICK_ENTRY!r} entry with the --quick grid's MAGAIL budgets: n_timesteps and optionally "
-            f"bc_pretrain_steps (whole numbers), got {entry!r}"
-        )
-    budgets = {}
-    for key, value in entry.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 1 or value != int(value):
-            raise UsageError(f"{file}: {QUICK_ENTRY}.{key} must be a positive whole number, got {value!r}")
-        budgets[key] = int(value)
-    return budgets
-
-
-def method_hyperparams(method: Method, task: str, quick: bool) -> dict[str, Any]:
-    """The keywords a method is trained with on a task: its zoo entry, scaled down for ``--quick``."""
-    if method.kind == "magail":
-        hp = zoo_entry("magail", task)
-        if not hp:
-            raise UsageError(f"zoo_configs/magail.yml has no entry for {task!r}: MAGAIL's budget would be a guess")
-        hp["discriminator"] = method.discriminator
-        if quick:  # the quick entry's budgets, where they are smaller than the task's
-            budgets = quick_magail_budgets()
-            hp["n_timesteps"] = min(int(float(hp["n_timesteps"])), budgets["n_timesteps"])
-            if "bc_pretrain_steps" in budgets:
-                hp["bc_pretrain_steps"] = min(int(hp.get("bc_pretrain_steps", 10_000)), budgets["bc_pretrain_steps"])
-        hp["n_timesteps"] = int(float(hp["n_timesteps"]))
-        return hp
-    hp = {**_baseline_defaults(method.kind), **zoo_entry(method.kind, task)}
-    if quick:
-        hp.update(QUICK["baseline_overrides"].get(method.kind, {}))
-    return hp
-
-
-def magail_bc_hyperparams(task: str, quick: bool, registry: Mapping[str, Method] | None = None) -> dict[str, Any]:
-    """The keywords of MAGAIL's behaviour cloning alone (the :data:`MAGAIL_BC` trainer): the centralized method's
-    (:func:`method_hyperparams`) without its adversarial budget ``n_timesteps``, and without ``demonstrations`` (the
-    cell gives the first ``n`` episodes itself)."""
-    centralized = (registry or METHODS).get("centralized", METHODS["centralized"])
-    hp = method_hyperparams(centralized, task, quick)
-    hp.pop("demonstrations", None)
-    hp.pop("n_timesteps")
-    return hp
-
-
-def _baseline_defaults(kind: str) -> dict[str, Any]:
-    """The documented default budget of a baseline class (recorded, so that a changed default is a changed config)."""
-    if kind == "bc":
-        from sb3_magail.baselines import DEFAULT_BC_BATCHES
-
-        return {"n_batches": DEFAULT_BC_BATCHES}
-    if kind == "gail":
-        from sb3_magail.baselines import DEFAULT_BC_BATCHES, DEFAULT_GAIL_TIMESTEPS
-
-        return {"total_timesteps": DEFAULT_GAIL_TIMESTEPS, "bc_kwargs": {"n_batches": DEFAULT_BC_BATCHES}}
-    return {}
+def _centralized(registry: Mapping[str, Method] | None) -> Method:
+    """The method whose zoo entry MAGAIL's behaviour cloning alone takes (``magail-bc``)."""
+    return (registry or METHODS).get("centralized", METHODS["centralized"])
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -319,31 +209,6 @@ def grid_task(name: str) -> str:
     return task_id
 
 
-def demo_set(task: str) -> str:
-    """The bundled demonstration set a multiwalker cell imitates: its zoo_configs/magail.yml entry's
-    ``demonstrations`` (a task id whose bundled set is read)."""
-    name = zoo_entry("magail", task).get("demonstrations")
-    if not isinstance(name, str):
-        raise UsageError(
-            f"zoo_configs/magail.yml's {task!r} entry needs `demonstrations: <task id>` naming the bundled set the "
-            f"multiwalker experiment imitates (multiwalker-easy), got {name!r}"
-        )
-    return get_task(name).task_id
-
-
-def bundled_episodes(demo_task: str) -> int:
-    """Episodes in a task's bundled demonstration set (read from the file, which loads with allow_pickle=False)."""
-    import numpy as np
-
-    from sb3_magail.data.io import bundled_path
-
-    path = bundled_path(demo_task)
-    if not path.exists():
-        raise InputNotFoundError(f"no bundled demonstrations for {demo_task!r} at {path}")
-    with np.load(path, allow_pickle=False) as npz:
-        return int(npz["lengths"].shape[0])
-
-
 def task_demos(task: str, demos: Sequence[int] | None) -> list[int]:
     """The demonstration counts of a task: ``demos``, checked against its bundled set, or the task's default
     (:data:`DEMOS` for the particle tasks, ``MULTIWALKER["demos"]`` for multiwalker)."""
@@ -370,50 +235,6 @@ def task_demos(task: str, demos: Sequence[int] | None) -> list[int]:
             f"{PARTICLE_BUNDLED_EPISODES} episodes), got {bad}"
         )
     return [int(d) for d in demos]
-
-
-def control_configs(task: str, methods: Sequence[str], registry: Mapping[str, Method]) -> tuple[dict, dict]:
-    """(evaluation config, {method: train config}) of the multiwalker experiment's cells (:data:`MULTIWALKER`).
-
-    ``bc`` is MAGAIL's own behaviour cloning (``MAGAIL(...).pretrain_bc()``, the centralized cell's model before
-    ``learn()``: the same actors, so the paired MAGAIL - BC difference isolates the adversarial stage); ``gail`` gets
-    the MAGAIL entry's budget in game steps (``n_timesteps / n_agents`` steps per agent's view) after its class's
-    default BC."""
-    source = demo_set(task)
-    eval_config = {
-        "eval_episodes": MULTIWALKER["eval_episodes"],
-        "eval_backend": MULTIWALKER["eval_backend"],
-        "eval_deterministic": True,
-        "quick": False,
-        "demo_set": source,
-        "expert_task": source,  # the expert plays (and is evaluated) on its own ground too
-    }
-    configs = {}
-    for name in methods:
-        method = registry[name]
-        if method.competitive_only or method.cooperative_only:  # magail-bc: here `bc` is MAGAIL's own BC already
-            continue
-        extra: dict[str, Any] = {}
-        if method.kind == "magail":
-            hp = method_hyperparams(method, task, quick=False)
-            hp.pop("demonstrations", None)  # given to the cell as the first n episodes of `demo_set`
-        elif method.kind == "bc":
-            hp = magail_bc_hyperparams(task, quick=False, registry=registry)  # BC alone: no adversarial stage
-            extra["trainer"] = MAGAIL_BC
-        elif method.kind == "gail":
-            n_timesteps = int(float(zoo_entry("magail", task)["n_timesteps"]))
-            own = zoo_entry("gail", task)
-            hp = {**_baseline_defaults("gail"), "total_timesteps": n_timesteps // len(get_task(task).roles), **own}
-        else:
-            hp = method_hyperparams(method, task, quick=False)
-        configs[name] = {
-            **eval_config,
-            **extra,
-            "hyperparams": hp,
-            "recovery_episodes": MULTIWALKER["recovery_episodes"] if method.is_magail else 0,
-            "save_model": False,
-        }
-    return eval_config, configs
 
 
 def build_grid(
@@ -466,7 +287,9 @@ def build_grid(
     for task in task_ids:
         competitive = is_competitive(task)
         control = is_control(task)
-        eval_config, configs = control_configs(task, methods, registry) if control else (particle_eval, {})
+        eval_config, configs = (
+            control_configs(task, methods, registry, _centralized(registry)) if control else (particle_eval, {})
+        )
         for name in [] if control else methods:
             if _runs_on(registry[name], competitive):
                 configs[name] = _particle_config(registry, name, task, quick, particle_eval, recovery, competitive)
@@ -478,7 +301,7 @@ def build_grid(
                 continue
             try:
                 pool[name] = (
-                    control_configs(task, [name], registry)[1][name]
+                    control_configs(task, [name], registry, _centralized(registry))[1][name]
                     if control
                     else _particle_config(registry, name, task, quick, particle_eval, recovery, competitive)
                 )
@@ -549,7 +372,7 @@ def _particle_config(
     """The configuration of a particle task's training cells of one method (every count and seed share it)."""
     method = registry[name]
     if method.trainer == MAGAIL_BC:
-        hp, extra = magail_bc_hyperparams(task, quick, registry), {"trainer": MAGAIL_BC}
+        hp, extra = magail_bc_hyperparams(task, quick, _centralized(registry)), {"trainer": MAGAIL_BC}
     elif method.trainer is not None:
         raise ValueError(f"method {name!r}: unknown trainer {method.trainer!r}")
     else:
@@ -595,18 +418,3 @@ def share_bc(methods: Mapping[str, Method], configs: Mapping[str, Mapping[str, A
         if donor is not None and donor != name:
             donors[name] = donor
     return donors
-
-
-def quick_grid(registry: Mapping[str, Method] | None = None, methods: Sequence[str] | None = None) -> list[Cell]:
-    """The ``--quick`` grid: one cooperative and one competitive task, two demonstration counts, every method,
-    two seeds, small budgets."""
-    registry = METHODS if registry is None else registry
-    return build_grid(
-        tasks=QUICK["tasks"],
-        demos=QUICK["demos"],
-        methods=list(registry) if methods is None else methods,
-        seeds=QUICK["seeds"],
-        experts=QUICK["experts"],
-        quick=True,
-        registry=registry,
-    )
