@@ -1,31 +1,24 @@
-"""Helpers shared by the benchmark scripts (imported as a sibling module: ``python benchmarks/<script>.py``)."""
+"""Helpers shared by the benchmark scripts (``python -m benchmarks.<script>``, or imported as a sibling module by
+``python benchmarks/<script>.py``). Provenance and page splicing are the package's own, re-exported here."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import platform
 import re
-import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # run as a script (python benchmarks/X.py) too, not only as python -m benchmarks.X
 
+from sb3_magail.common import pages  # noqa: E402
+from sb3_magail.experiments.provenance import cpu_name, stamp  # noqa: E402
 
-def cpu_name() -> str:
-    """The CPU model from /proc/cpuinfo (or what ``platform`` knows)."""
-    try:
-        return next(
-            line.split(":", 1)[1].strip()
-            for line in Path("/proc/cpuinfo").read_text().splitlines()
-            if line.startswith("model name")
-        )
-    except (OSError, StopIteration):
-        return platform.processor() or "unknown CPU"
+__all__ = ["ROOT", "cpu_name", "exit_with_parent", "json_object", "replace_section", "run_stamp"]
 
 
 def json_object(text: str) -> dict:
@@ -56,24 +49,18 @@ def exit_with_parent(parent_pid: int, period: float = 5.0) -> None:
 
 
 def run_stamp(script: str, argv: list[str] | None) -> dict[str, str]:
-    """What a generated page says of the run: the command line, the date, the commit and the machine."""
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-    return {
-        "command": f"python benchmarks/{script} " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "date": time.strftime("%Y-%m-%d"),
-        "commit": commit.stdout.strip() or "unknown",
-        "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
-    }
+    """What a generated page says of the run: the command line, the date, the commit and the machine
+    (:func:`sb3_magail.experiments.provenance.stamp`, the one provenance of the project)."""
+    record = stamp(f"python benchmarks/{script} " + " ".join(argv if argv is not None else sys.argv[1:]))
+    return {key: record[key] for key in ("command", "date", "commit", "machine")}
 
 
 def replace_section(doc: Path, begin: str, end: str, block: str) -> None:
     """Write ``block`` (which starts with ``begin`` and ends with ``end``) over the page's section between those
-    markers, or append it when the page has none; the rest of the page is kept."""
-    text = doc.read_text()
-    pattern = re.compile(re.escape(begin) + ".*?" + re.escape(end), re.S)
-    match = pattern.search(text)
-    if match:
-        text = text[: match.start()] + block + text[match.end() :]
-    else:
-        text = text.rstrip() + "\n\n" + block + "\n"
-    doc.write_text(text)
+    markers, or append it when the page has none; the rest of the page is kept
+    (:func:`sb3_magail.common.pages.replace_section`, the one splicer; ``begin`` is ``<!-- NAME: begin -->``)."""
+    match = re.fullmatch(r"<!-- ?(?P<name>[\w-]+): ?begin\b.*-->", begin)
+    if match is None or not block.startswith(begin) or not block.rstrip().endswith(end):
+        raise ValueError(f"a section is written between '<!-- NAME: begin -->' and '<!-- NAME: end -->', got {begin!r}")
+    body = block[len(begin) : block.rstrip().rindex(end)]
+    pages.replace_section(doc, match.group("name"), body)

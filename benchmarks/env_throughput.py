@@ -30,7 +30,6 @@ import datetime
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -42,9 +41,12 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import numpy as np  # noqa: E402
-from _common import cpu_name  # noqa: E402  (sibling module of the benchmark scripts)
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # python benchmarks/env_throughput.py as well as python -m benchmarks.env_throughput
 
 from sb3_magail.envs import PARTICLE_TASKS, get_task, make_vec_env  # noqa: E402
+from sb3_magail.experiments.provenance import cpu_name, git_commit  # noqa: E402
 
 GAME_COUNTS = (1, 64, 1024, 4096)
 #: issue 6 targets: batched / mpe2 speed-up at 1024 games
@@ -260,16 +262,9 @@ def mack_section(game_counts: tuple[int, ...], seconds: float, repeats: int) -> 
 
 
 def machine() -> str:
-    cpu = cpu_name()
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=DOC.parent, check=False
-        ).stdout.strip()
-    except OSError:
-        commit = ""
     return (
-        f"{cpu}, nproc {os.cpu_count()}, pinned to 1 CPU; Python {platform.python_version()}, numpy "
-        f"{np.__version__}; {platform.system()} {platform.release()}" + (f"; commit {commit}" if commit else "")
+        f"{cpu_name()}, nproc {os.cpu_count()}, pinned to 1 CPU; Python {platform.python_version()}, numpy "
+        f"{np.__version__}; {platform.system()} {platform.release()}; commit {git_commit()}"
     )
 
 

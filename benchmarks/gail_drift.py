@@ -34,11 +34,11 @@ import torch as th  # noqa: E402
 
 from sb3_magail.baselines import BC, GAIL  # noqa: E402
 from sb3_magail.baselines.gail import GAIL_REWARDS  # noqa: E402
+from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experiments.cells import demonstrations  # noqa: E402
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, METHODS, method_hyperparams  # noqa: E402
 from sb3_magail.experts import expert_spec, make_expert  # noqa: E402
-from sb3_magail.training import _ENV_KEYS  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -66,8 +66,8 @@ def main(argv: list[str] | None = None) -> None:
 
         imitation_gail.RewardNetFromDiscriminatorLogit.forward = zero
     hp = method_hyperparams(METHODS["gail"], args.task, quick=False)
-    budget = hp.get("n_timesteps")  # the gail entries give total_timesteps, the constructor's keyword
-    hp = {k: v for k, v in hp.items() if k not in _ENV_KEYS}
+    env, hp = split_env_keys(hp)
+    budget = env.n_timesteps  # the gail entries give total_timesteps, the constructor's keyword
     demos = demonstrations(args.task, expert_spec(args.task).kind, args.demos)
     start = time.perf_counter()
     bc = BC(args.task, demos, seed=args.seed, **hp.pop("bc_kwargs", {})).learn()

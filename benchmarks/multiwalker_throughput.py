@@ -31,7 +31,6 @@ import os
 import platform
 import pstats
 import signal
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -41,12 +40,18 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import numpy as np  # noqa: E402
-from _common import cpu_name  # noqa: E402  (sibling module of the benchmark scripts)
 
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(
+    0, str(ROOT)
+)  # python benchmarks/multiwalker_throughput.py as well as python -m benchmarks.multiwalker_throughput
+
+from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.envs import get_task, make_vec_env  # noqa: E402
+from sb3_magail.experiments.provenance import cpu_name, git_commit  # noqa: E402
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
-BEGIN, END = "<!-- multiwalker-throughput:begin -->", "<!-- multiwalker-throughput:end -->"
+SECTION = "multiwalker-throughput"
 
 
 def parallel_stepper(env) -> Callable[[], int]:
@@ -171,7 +176,6 @@ def main(argv: list[str] | None = None) -> str:
 
     stock = best_cpu["stock multiwalker_v10, 1 game"]
     lines = [
-        BEGIN,
         "## Multiwalker",
         "",
         "Joint steps per second (game steps x games / s) of the multiwalker tasks, actions uniform in [-1, 1], games "
@@ -184,7 +188,7 @@ def main(argv: list[str] | None = None) -> str:
         + " ".join(["python benchmarks/multiwalker_throughput.py", *(sys.argv[1:] if argv is None else argv)])
         + "`",
         f"- machine: {cpu_name()}, nproc {os.cpu_count()}; Python {platform.python_version()}, numpy "
-        f"{np.__version__}; commit {_commit()}; load average {load:.1f} when the run started",
+        f"{np.__version__}; commit {git_commit()}; load average {load:.1f} when the run started",
         f"- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC ({time.time() - start:.0f} s)",
         "",
         "| path | joint steps per CPU second | vs stock game | joint steps per wall-clock second |",
@@ -208,7 +212,7 @@ def main(argv: list[str] | None = None) -> str:
         "| --- |" + " ---: |" * len(layers),
     ]
     lines += [f"| {k} | " + " | ".join(f"{sh.get(k, 0):.0%}" for sh in layers.values()) + " |" for k in names]
-    lines += ["", END]
+    lines += [""]
     section = "\n".join(lines) + "\n"
     print(section)
     if not args.no_write:
@@ -218,20 +222,8 @@ def main(argv: list[str] | None = None) -> str:
 
 def write_section(section: str) -> None:
     """Replace the multiwalker section of docs/performance.md (appended when absent); the rest is kept."""
-    text = DOC.read_text() if DOC.exists() else ""
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        tail = rest.split(END, 1)[1].lstrip("\n")
-        text = head + section + tail
-    else:
-        text = text.rstrip("\n") + "\n\n" + section
-    DOC.write_text(text)
+    replace_section(DOC, SECTION, section)
     print(f"wrote the multiwalker section of {DOC}")
-
-
-def _commit() -> str:
-    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=DOC.parent)
-    return out.stdout.strip() or "unknown"
 
 
 if __name__ == "__main__":

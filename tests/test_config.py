@@ -94,5 +94,5 @@ def test_task_config_fills_what_the_caller_did_not_pass(monkeypatch, tmp_path):
     plain = Algo("MlpPolicy", venv)
     assert plain.env is venv and plain.n_steps == 7 and plain.task_keywords == {} and plain._task_budget is None
     own.write_text("coop-comm:\n  n_envs: 2\n  n_stepz: 5\n")
-    with pytest.raises(ConfigError, match=r"not __init__ keywords: \['n_stepz'\]"):
+    with pytest.raises(ConfigError, match=r"not Algo keywords: \['n_stepz'\]"):
         Algo("MlpPolicy", "coop-comm")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
@@ -20,6 +21,17 @@ from sb3_magail.experiments.grid import (
     SEEDS,
     TASKS,
 )
+
+
+def _method_kwargs(text: str) -> dict[str, dict]:
+    """``--method-kwargs``: a JSON object of JSON objects, ``{method: {keyword: value}}``."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({exc}): {text!r}") from None
+    if not isinstance(value, dict) or not all(isinstance(v, dict) for v in value.values()):
+        raise argparse.ArgumentTypeError(f"expected {{method: {{keyword: value}}}}, got {text!r}")
+    return value
 
 
 def _reproduce_args(p: argparse.ArgumentParser) -> None:
@@ -79,6 +91,14 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
         metavar="MINUTES",
         help="start only the cells expected to end within this many minutes; a rerun does the rest",
     )
+    p.add_argument(
+        "--method-kwargs",
+        type=_method_kwargs,
+        default=None,
+        metavar="JSON",
+        help='keywords laid over methods\' zoo hyperparameters in every cell, e.g. \'{"centralized": {"n_timesteps": '
+        '50000}, "bc": {"n_batches": 5000}}\' (recorded in the cells: use a results directory of their own)',
+    )
     p.add_argument("--dry-run", action="store_true", help="print the grid's size and expected time, run nothing")
     p.add_argument("--report-only", action="store_true", help="only regenerate report.md and figure2.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -122,6 +142,7 @@ def reproduce_cmd(args: argparse.Namespace) -> int:
         command="sb3-magail " + " ".join(shlex.quote(a) for a in argv),
         dry_run=args.dry_run,
         time_limit=None if args.time_limit is None else args.time_limit * 60,
+        method_kwargs=args.method_kwargs,
     )
     if args.doc and not args.dry_run:
         update_doc(args.doc, out)

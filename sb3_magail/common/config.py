@@ -187,10 +187,11 @@ def split_env_keys(hyperparams: Mapping[str, Any]) -> tuple[EnvConfig, dict[str,
     return EnvConfig(**{k: v for k, v in env.items() if v is not None}), keywords
 
 
-def check_keywords(keywords: Iterable[str], target: Callable[..., Any], where: str) -> None:
+def check_keywords(keywords: Iterable[str], target: Callable[..., Any], where: str, name: str | None = None) -> None:
     """Refuse keywords that ``target`` (a class or function) does not take, naming them and the ones it does.
 
     :param where: what the keywords came from, for the message (``"coop-comm in zoo_configs/magail.yml"``)
+    :param name: what takes them, for the message (default: ``target``'s name)
     :raises ConfigError: listing the unknown keywords and the accepted ones
     """
     signature = inspect.signature(target)
@@ -199,7 +200,7 @@ def check_keywords(keywords: Iterable[str], target: Callable[..., Any], where: s
     accepted = [n for n, p in signature.parameters.items() if n != "self" and not n.startswith("_")]
     unknown = sorted(set(keywords) - set(signature.parameters))
     if unknown:
-        name = getattr(target, "__name__", str(target))
+        name = name or getattr(target, "__name__", str(target))
         raise ConfigError(
             f"{where} has keys that are not {name} keywords: {unknown}; {name} takes {sorted(accepted)} "
             f"and the env keys {list(ENV_KEYS)}"
@@ -259,7 +260,8 @@ def task_config(algo: str):
             if isinstance(env, str):
                 task = get_task(env).task_id
                 config = load_task_config(algo, task)
-                check_keywords(config.keywords, init, f"entry {task!r} of {config.source}")
+                owner = init.__qualname__.split(".")[0]
+                check_keywords(config.keywords, init, f"entry {task!r} of {config.source}", name=owner)
                 taken = {k: v for k, v in config.keywords.items() if k not in bound.arguments}
                 bound.arguments.update(taken)
                 if "policy" not in bound.arguments:

@@ -340,22 +340,14 @@ def model_bytes(model: Any) -> bytes:
 
 
 def load_model(method: Method, data: bytes) -> Any:
-    """Load a model saved by :func:`model_bytes`."""
-    if method.load is not None:
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "model.zip"
-            path.write_bytes(data)
-            return method.load(path)
-    if method.kind == "magail":
-        from sb3_magail import MAGAIL as cls
-    else:
-        from sb3_magail import baselines
+    """Load a model saved by :func:`model_bytes`: with the method's own ``load``, else the class that saved it
+    (:func:`sb3_magail.models.load_model`)."""
+    from sb3_magail.models import load_model as load
 
-        cls = {"bc": baselines.BC, "gail": baselines.GAIL}[method.kind]
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "model.zip"
         path.write_bytes(data)
-        return cls.load(path, device="cpu")
+        return method.load(path) if method.load is not None else load(path, device="cpu")
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -246,6 +246,7 @@ def build_grid(
     quick: bool = False,
     registry: Mapping[str, Method] | None = None,
     crossplay_demos: Sequence[int] | None = None,
+    method_kwargs: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[Cell]:
     """Every cell of a grid, references first, then training runs, then cross-play.
 
@@ -259,6 +260,9 @@ def build_grid(
     :param registry: the methods (default :data:`METHODS`)
     :param crossplay_demos: demonstration counts at which competitive models are cross-played (default: 200
         if it is in the task's counts, else every count)
+    :param method_kwargs: ``{method: {keyword: value}}`` laid over each method's zoo hyperparameters in every cell
+        (a budget, MAGAIL's class defaults for a keyword, ...); recorded in the cells' configurations, so such cells
+        are other cells than the default grid's (give them their own ``--out``)
     :raises ValueError: an unknown method, expert protocol or task, a demonstration count outside a task's bundled
         set, or ``quick`` with the multiwalker experiment (it has no quick budgets)
     """
@@ -267,6 +271,9 @@ def build_grid(
     unknown = [m for m in methods if m not in registry]
     if unknown:
         raise UsageError(f"unknown methods {unknown}; expected some of {sorted(registry)}")
+    unknown = sorted(set(method_kwargs or {}) - set(registry))
+    if unknown:
+        raise UsageError(f"method keywords for unknown methods {unknown}; expected some of {sorted(registry)}")
     bad_experts = [e for e in experts if e not in EXPERTS]
     if bad_experts:
         raise UsageError(f"unknown expert protocols {bad_experts}; expected some of {EXPERTS}")
@@ -307,6 +314,10 @@ def build_grid(
                 )
             except ValueError:  # no zoo entry for it: it cannot be a donor
                 continue
+        for name, keywords in (method_kwargs or {}).items():
+            for table in (configs, pool):
+                if name in table:
+                    table[name] = {**table[name], "hyperparams": {**table[name]["hyperparams"], **keywords}}
         donors = share_bc({n: registry[n] for n in registry if n in pool}, {n: pool[n] for n in registry if n in pool})
         plays_at = crossplay_demos
         if plays_at is None:

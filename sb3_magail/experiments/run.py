@@ -186,6 +186,7 @@ def reproduce(
     command: str | None = None,
     dry_run: bool = False,
     time_limit: float | None = None,
+    method_kwargs: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) a grid into ``out`` and regenerate its report.
 
@@ -193,6 +194,9 @@ def reproduce(
     task its own default counts (the particle tasks 100-400, multiwalker the paper's 10). With ``time_limit``
     (seconds), only the cells expected to end within it are started; the rest are left for a rerun (see
     :func:`~sb3_magail.experiments.backends.run_cells`).
+
+    ``method_kwargs`` (``{method: {keyword: value}}``) is laid over the methods' zoo hyperparameters
+    (:func:`~sb3_magail.experiments.grid.build_grid`).
 
     :return: ``{"done", "failed", "skipped", "deferred", "expected_seconds", "report"}``
     """
@@ -210,6 +214,7 @@ def reproduce(
         experts=EXPERTS if experts is None else experts,
         quick=quick,
         registry=registry,
+        method_kwargs=method_kwargs,
     )
     if backend not in BACKENDS:
         raise UsageError(f"unknown runner {backend!r}; expected one of {BACKENDS}")
