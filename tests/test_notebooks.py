@@ -2,7 +2,8 @@
 
 They run through nbclient, the executor nbmake uses (``pytest --nbmake notebooks/`` runs them the same way), in a
 fresh kernel whose working directory is a temporary folder and which imports this checkout's sb3_magail. The
-committed notebooks carry no outputs.
+committed notebooks carry the outputs of a run at the full budget, so that a reader on GitHub and the Sphinx docs
+(which do not execute them) show the tables and plots.
 """
 
 from __future__ import annotations
@@ -24,11 +25,16 @@ def test_the_three_walkthroughs_exist():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_outputs_are_stripped(path):
+def test_committed_with_the_outputs_of_a_full_budget_run(path):
     notebook = nbformat.read(path, as_version=4)
-    for cell in notebook.cells:
-        if cell.cell_type == "code":
-            assert cell.outputs == [] and cell.execution_count is None, f"{path.name}: strip the outputs"
+    code = [cell for cell in notebook.cells if cell.cell_type == "code"]
+    counts = [cell.execution_count for cell in code]
+    assert counts == list(range(1, len(code) + 1)), f"{path.name}: run every cell once, in order, then commit"
+    outputs = [o for cell in code for o in cell.outputs]
+    assert not [o for o in outputs if o.output_type == "error"], f"{path.name} was committed with an error"
+    text = "".join(o.get("text", "") + str(o.get("data", {}).get("text/plain", "")) for o in outputs)
+    assert "budget: full" in text, f"{path.name}: commit the outputs of the full budget (SB3_MAGAIL_NOTEBOOK_BUDGET)"
+    assert "/tmp" not in text and "Traceback" not in text, f"{path.name}: an output shows a temporary path or error"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])

@@ -303,7 +303,8 @@ def test_your_own_game_page_runs(tmp_path, monkeypatch, capsys):
     page = (ROOT / "docs" / "your-own-game.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", page, flags=re.S)
     assert len(blocks) >= 8
-    for topic in ("roles=", "policy_sharing", "pad", "sides", "to_imitation_trajectories", "total_timesteps"):
+    topics = ("roles=", "policy_sharing", "pad", "sides", "to_imitation_trajectories", "total_timesteps")
+    for topic in (*topics, "render_episodes(imitator, make_game", "cross_play(imitator, expert, make_game"):
         assert topic in page, topic
     assert "docs/your-own-game.md" in (ROOT / "README.md").read_text()
     monkeypatch.chdir(tmp_path)
@@ -314,5 +315,7 @@ def test_your_own_game_page_runs(tmp_path, monkeypatch, capsys):
         except Exception as exc:
             raise AssertionError(f"block {k} of docs/your-own-game.md failed:\n{block}") from exc
     assert namespace["imitator"].discriminator.sides == [[0], [1, 2]]
+    assert namespace["cell"].agent_side == ("agent",) and namespace["cell"].adversary_side == ("adversary",)
+    assert (tmp_path / "simple-adversary.gif").exists()  # your own game, rendered
     assert namespace["game"].agents == []  # the raw-game loop played an episode to its end
     assert "team" in capsys.readouterr().out

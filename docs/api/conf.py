@@ -25,9 +25,44 @@ extensions = [
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
     "sphinx.ext.viewcode",
+    "myst_nb",  # the notebooks, with their committed outputs, and the Markdown guides (the `docs` extra)
 ]
 templates_path = ["_templates"]
-exclude_patterns = ["_build"]
+exclude_patterns = ["_build", "**.ipynb_checkpoints"]
+
+# --- guides and notebooks -----------------------------------------------------------------------------
+# They live where a reader of the repository finds them (notebooks/, docs/your-own-game.md); each build copies
+# them into tutorials/ (git-ignored), so the pages and the files cannot drift apart. The notebooks are shown with
+# the outputs they were committed with: the build never runs them (tests/test_notebooks.py executes them).
+nb_execution_mode = "off"
+nb_output_stderr = "remove"  # warnings a cell printed while it ran are not part of the walkthrough
+nb_render_markdown_format = "myst"  # a cell's Markdown output (the evaluation tables) is parsed with its tables
+myst_heading_anchors = 3  # "[Budgets and demonstrations](#budgets-and-demonstrations)" inside a guide
+TUTORIALS = Path(__file__).parent / "tutorials"
+GUIDES = {"your-own-game.md": ROOT / "docs" / "your-own-game.md"}
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+
+
+def _copy_tutorials() -> None:
+    """Copy the guides and notebooks into tutorials/. A guide's links to other pages of docs/ (which are not part
+    of this site) become their repository paths; links within the page and to web addresses stay links."""
+    import re
+
+    shutil.rmtree(TUTORIALS, ignore_errors=True)
+    TUTORIALS.mkdir()
+    for name, source in GUIDES.items():
+        text = source.read_text()
+        text = re.sub(
+            r"\[([^\]]+)\]\((?!https?:|#)([^)#\s]+\.md)(#[^)\s]*)?\)",
+            lambda m: f"{m.group(1)} (`docs/{m.group(2)}`)",
+            text,
+        )
+        (TUTORIALS / name).write_text(text)
+    for notebook in NOTEBOOKS:
+        shutil.copy(notebook, TUTORIALS / notebook.name)
+
+
+_copy_tutorials()
 
 autosummary_generate = True  # one page per module, generated into reference/_autosummary/ at build time
 # regenerated from scratch at every build: a page left from a module that was since removed would fail the build
