@@ -461,3 +461,12 @@ def test_a_game_outside_the_registry_end_to_end(capsys, in_tmp):
     assert_one_line_error(code, err, "has no attribute 'no_such'")
     code, _, err = run(capsys, "evaluate", "random", "--env", GAME, "--task", "coop-comm")
     assert code == 2 and "not allowed with argument" in err
+
+
+def test_render_a_game_outside_the_registry(capsys, in_tmp):
+    argv = ["render", "random", "--env", GAME, "--out", "own.gif", "--episodes", "1", "--size", "32"]
+    code, out, _ = run(capsys, *argv)
+    assert code == 0 and "(pettingzoo)" in out
+    assert len(imageio.mimread(in_tmp / "own.gif")) == 25  # simple_crypto's 25-step episode, one frame per step
+    code, _, err = run(capsys, *argv, "--overwrite", "--backend", "batched")
+    assert_one_line_error(code, err, "the batched backend draws the particle tasks")
