@@ -1,11 +1,10 @@
 """Videos of episodes: frames of either backend, written as GIF or MP4, or a PNG strip (``sb3-magail render``).
 
-The PettingZoo backend's frames are mpe2's own (``render_mode="rgb_array"``). The batched simulator has no
-pygame world, so :func:`draw_particle_frame` draws its frames from its own state the way mpe2's
-``SimpleEnv.draw`` does: a white canvas, the camera scaled to the farthest entity (``0.9 * pos / cam_range``),
-``y`` pointing up, a circle of radius ``350 * size`` (on mpe2's 700-pixel canvas) per entity with a black
-border, in mpe2's colours (``reset_world`` of each scenario, times 200). Agents are drawn before landmarks, as
-mpe2 draws ``world.entities``. mpe2's text line for a speaking agent ("speaker_0 sends B") is not drawn.
+:func:`render_episodes` takes what :func:`~sb3_magail.evaluation.evaluate` takes: a registered task, your own
+PettingZoo game as a factory, or a multi-agent VecEnv. The PettingZoo backend's frames are the game's own
+(``render_mode="rgb_array"``, e.g. mpe2's). The batched simulator has no pygame world: its frames are drawn from
+its state in mpe2's colours by :func:`~sb3_magail.envs.batched.drawing.draw_particle_frame`. MP4 needs the
+``video`` extra (imageio-ffmpeg); GIF and PNG need nothing beyond the core install.
 
 >>> from sb3_magail.render import render_episodes
 >>> frames = render_episodes("random", "coop-comm", n_episodes=1, backend="batched", size=64)

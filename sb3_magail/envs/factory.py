@@ -4,10 +4,10 @@ What the command line's ``--env`` takes and turns into what :func:`~sb3_magail.e
 :func:`~sb3_magail.evaluation.evaluate`, :func:`~sb3_magail.evaluation.cross_play` and
 :func:`~sb3_magail.render.render_episodes` accept: a callable that returns a PettingZoo ``ParallelEnv``.
 
+>>> from mpe2 import simple_adversary_v3
 >>> from sb3_magail.envs.factory import resolve_factory
->>> make_game = resolve_factory("mpe2.simple_adversary_v3:parallel_env")
->>> make_game.__name__
-'parallel_env'
+>>> resolve_factory("mpe2.simple_adversary_v3:parallel_env") is simple_adversary_v3.parallel_env
+True
 
 The module is imported as Python imports it (``sys.path``; a module of the current directory is found too,
 as ``python -m`` would find it). A ``.py`` file is loaded from its path. The factory is looked up with
