@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from conftest import load_benchmark
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
@@ -102,24 +101,30 @@ def test_registered_task_uses_the_registry_sides_and_references():
     assert again.agent_return == pytest.approx(cell.random_return)
 
 
-def test_competitive_orderings_hold_only_when_the_interval_says_so(monkeypatch):
-    bench = load_benchmark("competitive", monkeypatch)
+def test_competitive_orderings_hold_only_when_the_interval_says_so():
+    """The grid report's check of the paper's Table 2 orderings (``sb3-magail reproduce``'s report)."""
+    from sb3_magail.experiments.report.tables import paper_orderings
+
     rng = np.random.default_rng(0)
     cells = {}
-    for s in ("0", "1", "2"):
-        row = {"BC|BC": -10.0 + rng.normal(0, 0.01)}
-        for m in bench.METHODS:
-            row[f"BC|{m}"] = row[f"{m}|BC"] = row["BC|BC"] + rng.normal(0, 1.0)  # noise, nothing shown
-        row["D|BC"] = row["BC|BC"] + 5.0 + rng.normal(0, 0.01)  # decentralized's agent clearly beats BC's
-        row["BC|ZS"] = row["BC|BC"] + 3.0 + rng.normal(0, 0.01)  # zero-sum's adversary clearly loses to BC's
+    for s in (0, 1, 2):
+        bc = -10.0 + rng.normal(0, 0.01)
+        row = {"bc|BC": bc, "BC|bc": bc}
+        for m in ("gail", "centralized", "decentralized", "zero-sum"):
+            row[f"BC|{m}"] = row[f"{m}|BC"] = bc + rng.normal(0, 1.0)  # noise, nothing shown
+        row["decentralized|BC"] = bc + 5.0 + rng.normal(0, 0.01)  # decentralized's agent clearly beats BC's
+        row["BC|zero-sum"] = bc + 3.0 + rng.normal(0, 0.01)  # zero-sum's adversary clearly loses to BC's
         cells[s] = row
-    text = "\n".join(bench._orderings("keep-away", cells, ["0", "1", "2"]))
+    text = "\n".join(paper_orderings("keep-away", cells, [0, 1, 2]))
     holds = next(line for line in text.splitlines() if line.startswith("Holds:"))
     reversed_ = next(line for line in text.splitlines() if line.startswith("Reversed:"))
     # the paper ranks decentralized first as an agent and zero-sum first as an adversary (keep-away)
-    assert "decentralized MAGAIL over BC as agent (+5.00" in holds
-    assert "zero-sum MAGAIL over BC as adversary (-3.00" in reversed_
+    assert "Decentralized MAGAIL over BC as agent (+5.00" in holds
+    assert "Zero-sum MAGAIL over BC as adversary (-3.00" in reversed_
     assert "20 orderings" in text
     # one seed gives no interval: nothing holds or is reversed
-    one = "\n".join(bench._orderings("keep-away", {"0": cells["0"]}, ["0"]))
+    one = "\n".join(paper_orderings("keep-away", {0: cells[0]}, [0]))
     assert "0 hold here, 0 are reversed and 20 are not shown on 1 seed(s)" in one
+    # a method the grid did not cross-play is left out of the orderings
+    fewer = {s: {k: v for k, v in row.items() if "gail" not in k} for s, row in cells.items()}
+    assert "12 orderings" in "\n".join(paper_orderings("keep-away", fewer, [0, 1, 2]))

@@ -26,6 +26,7 @@ from sb3_magail.experiments.report.results import FIGURE, REPORT, Results
 from sb3_magail.experiments.report.sessions import command_lines, unique_runs
 from sb3_magail.experiments.report.tables import (
     cooperative_table,
+    crossplay_orderings,
     crossplay_table,
     multiwalker_table,
     paired_table,
@@ -70,6 +71,7 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
         ("MAGAIL - BC, paired over seeds (normalized score)", paired_table(results), _paired_note()),
         ("References (expert and random, measured in this grid)", references_table(results), []),
         ("Table 2: competitive cross-play (agent side's episode return)", crossplay_table(results), _play_note()),
+        ("The paper's Table 2 orderings", crossplay_orderings(results), _orderings_note()),
         ("Multiwalker: imitation on bumpy ground (failure rate)", multiwalker_table(results), _multiwalker_note()),
         ("Reward recovery (learned vs true reward, held-out rollouts)", recovery_table(results), _recovery_note()),
         ("Time", timing_table(results), []),
@@ -112,6 +114,15 @@ def _play_note() -> list[str]:
         "seeds. The last column is the paired difference, over seeds, between this method's agent and the BC agent,",
         "both against the BC adversary. The paper's environment fork differs from mpe2, so compare directions and",
         "orderings, not raw values.",
+        "",
+    ]
+
+
+def _orderings_note() -> list[str]:
+    return [
+        "Each pair of methods (BC included) that the paper ranks, as agents against BC's adversary and as adversaries",
+        "against BC's agent, checked with the paired per-seed difference oriented so that a positive value is the",
+        'paper\'s ordering, mean [95% t-interval]; "holds" only when the interval excludes 0.',
         "",
     ]
 

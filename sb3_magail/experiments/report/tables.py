@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_magail.common.stats import paired_difference, verdict
 from sb3_magail.experiments import paper
 from sb3_magail.experiments.grid import METHODS, is_competitive, is_control
 from sb3_magail.experiments.report.results import (
@@ -139,6 +140,87 @@ def crossplay_table(results: Results) -> list[str]:
         rn = [_agent_return(task, results.refs[(task, expert, s)]["random"]["per_agent"]) for s in seeds]
         lines.append(f"| {task} | - | expert vs expert | {len(seeds)} | {fmt_pm(ex, 2)} | - | - | - | - |")
         lines.append(f"| {task} | - | random vs random | {len(seeds)} | {fmt_pm(rn, 2)} | - | - | - | - |")
+    return lines
+
+
+def _count(items: list, one: str, many: str) -> str:
+    return f"{len(items)} {one if len(items) == 1 else many}"
+
+
+def paper_orderings(task: str, cells: dict[Any, dict[str, float]], seeds: Sequence[Any]) -> list[str]:
+    """The paper's Table 2 orderings on one task, each checked with its paired 95% interval over seeds.
+
+    ``cells[seed]`` holds, for every method ``m`` the paper ranks (``"bc"`` included), ``"m|BC"`` (its agent
+    against BC's adversary) and ``"BC|m"`` (BC's agent against its adversary): agent-side episode returns, as the
+    grid's cross-play cells record them. A method without them is left out. An ordering "holds" only when the
+    interval, oriented so that positive is the paper's claim, excludes 0.
+    """
+    claimed = paper.CROSS_PLAY[task]
+    methods = [m for m in claimed if all(f"{m}|BC" in cells[s] and f"BC|{m}" in cells[s] for s in seeds)]
+
+    def column_of(method: str, column: str) -> list[float]:
+        return [cells[s][f"{method}|BC" if column == "agent" else f"BC|{method}"] for s in seeds]
+
+    rows, tally = [], {"holds": [], "reversed": [], "not shown": []}
+    for column, index, sign in (("agent", 1, 1), ("adversary", 0, -1)):
+        ranked = sorted(methods, key=lambda m: -sign * claimed[m][index])  # the paper's best first
+        here = sorted(ranked, key=lambda m: -sign * float(np.mean(column_of(m, column))))
+        plural = {"agent": "agents", "adversary": "adversaries"}[column]
+        rows.append(
+            f"- as {plural} (best first), paper: {' > '.join(method_label(m) for m in ranked)}; "
+            f"here (means): {' > '.join(method_label(m) for m in here)}"
+        )
+        for i, better in enumerate(ranked):
+            for worse in ranked[i + 1 :]:
+                # positive: the paper's claim (a better agent scores more; a better adversary leaves BC's agent less)
+                a, b = column_of(better, column), column_of(worse, column)
+                diff = paired_difference(a, b) if column == "agent" else paired_difference(b, a)
+                shown = verdict(diff, passed="holds", failed="reversed") if diff.n > 1 else "not shown"
+                tally[shown].append(
+                    f"{method_label(better)} over {method_label(worse)} as {column} "
+                    f"({diff.mean:+.2f} [{diff.low:+.2f}, {diff.high:+.2f}])"
+                )
+    n = sum(len(v) for v in tally.values())
+    lines = [
+        *rows,
+        "",
+        f"Of the paper's {n} orderings, {_count(tally['holds'], 'holds', 'hold')} here, "
+        f"{_count(tally['reversed'], 'is reversed', 'are reversed')} and "
+        f"{_count(tally['not shown'], 'is not shown', 'are not shown')} on {len(seeds)} seed(s).",
+    ]
+    for key in ("holds", "reversed"):
+        if tally[key]:
+            lines.append(f"{key.capitalize()}: " + "; ".join(tally[key]) + ".")
+    return lines
+
+
+def crossplay_orderings(results: Results) -> list[str]:
+    """:func:`paper_orderings` of every cross-played (task, expert, demonstrations) of the grid."""
+    lines: list[str] = []
+    groups = sorted({k[:3] for k in results.plays if k[0] in paper.CROSS_PLAY and (*k[:3], "bc") in results.plays})
+    for task, expert, demos in groups:
+        plays = {
+            m: results.plays[(task, expert, demos, m)]
+            for m in paper.CROSS_PLAY[task]
+            if (task, expert, demos, m) in results.plays
+        }
+        seeds = sorted(set.intersection(*(set(p) for p in plays.values())))
+        if not seeds:
+            continue
+        cells: dict[Any, dict[str, float]] = {}
+        for s in seeds:
+            row = {}
+            for m, records in plays.items():
+                result = records[s]["result"]
+                row[f"{m}|BC"] = result["method_agent_vs_bc_adversary"]["agent_return"]
+                row[f"BC|{m}"] = result["bc_agent_vs_method_adversary"]["agent_return"]
+            cells[s] = row
+        lines += [
+            f"**{task}** ({expert} experts, {demos} demonstrations):",
+            "",
+            *paper_orderings(task, cells, seeds),
+            "",
+        ]
     return lines
 
 
