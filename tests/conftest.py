@@ -53,6 +53,9 @@ def load_benchmark(name: str, monkeypatch):
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
         monkeypatch.setenv(var, os.environ.get(var, ""))
     monkeypatch.syspath_prepend(str(bench_dir))
+    if not (bench_dir / f"{name}.py").exists():  # a one-off study (studies/), not a performance script
+        bench_dir = bench_dir.parent / "studies"
+        monkeypatch.syspath_prepend(str(bench_dir))
     spec = importlib.util.spec_from_file_location(f"benchmark_{name}", bench_dir / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, spec.name, module)

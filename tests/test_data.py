@@ -492,7 +492,7 @@ def test_the_bundled_mack_speaker_says_nothing_about_the_goal_where_the_analytic
 
 
 def test_the_fork_scoring_reads_the_goal_distance_the_game_has(monkeypatch):
-    """``benchmarks/fork_scoring.py`` (docs/reproduction.md, "Why numbers differ"): the listener's distance to the
+    """``studies/fork_scoring.py`` (docs/reproduction.md, "Why numbers differ"): the listener's distance to the
     goal read off the observations is the one mpe2's world holds, step by step; the fork's return stops at the
     first step within 0.035; a cut episode ends there, as a terminal episode."""
     from types import SimpleNamespace

@@ -1,7 +1,7 @@
 """coop-comm scored as the authors' environment fork scores it: does the scoring explain the paper's weak BC?
 
-    python benchmarks/fork_scoring.py                          # analytic experts, BC at 100/200/400, seeds 0-2
-    python benchmarks/fork_scoring.py --expert mack --demos 100 --seeds 0 1 2 3 4
+    python -m studies.fork_scoring                             # analytic experts, BC at 100/200/400, seeds 0-2
+    python -m studies.fork_scoring --expert mack --demos 100 --seeds 0 1 2 3 4
 
 Our coop-comm is mpe2's ``simple_speaker_listener``: 50 steps, and each step every agent is rewarded
 ``-d**2``, with ``d`` the distance from the listener to the goal landmark. The authors' fork of the particle
@@ -26,25 +26,29 @@ policy on the same games; each set of games is scored both ways and normalized w
 random. The summary gives, for each training set and scoring, the mean normalized score with its 95% interval
 over seeds, the paired per-seed difference that isolates each change (the fork's scoring against mpe2's for BC
 on the full demonstrations; the cut demonstrations against the full ones under the same scoring), and the
-paper's BC value.
+paper's BC value. Each run writes its record to ``studies/records/`` (``--out`` names another file).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python studies/fork_scoring.py too
 from sb3_magail.common.stats import mean_interval, paired_difference
 from sb3_magail.data import Demonstrations, MultiAgentEpisode, collect_demonstrations
 from sb3_magail.evaluation import normalized_score
 from sb3_magail.experiments.cells import EVAL_SEED_OFFSET, demonstrations, expert_policy, train_baseline
 from sb3_magail.experiments.grid import METHODS, method_hyperparams
 from sb3_magail.experiments.paper import NORMALIZED
+from studies._record import write_record
 
 TASK = "coop-comm"
 SPEAKER, LISTENER = "speaker_0", "listener_0"
@@ -115,6 +119,7 @@ def main() -> None:
     p.add_argument("--demos", nargs="+", type=int, default=[100, 200, 400])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--episodes", type=int, default=200, help="evaluation games per policy (a multiple of 50)")
+    p.add_argument("--out", default=None, help="the JSON record (default: a new file under studies/records/)")
     args = p.parse_args()
     if args.episodes < 50 or args.episodes % 50:
         raise SystemExit(
@@ -171,7 +176,18 @@ def main() -> None:
                 d = paired_difference(x, np.array(rows[n][base]))
                 diff, of = f"{d.mean:+.3f} [{d.low:+.3f}, {d.high:+.3f}]", " ".join(base)
             print(f"{n:>5} {s[0]:>10} {s[1]:>9} | {mean:>24} | {diff:>26} {of:>10} | {PAPER_BC.get(n, '?')}")
-    print(f"({time.perf_counter() - start:.0f} s)")
+    seconds = time.perf_counter() - start
+    print(f"({seconds:.0f} s)")
+    results = {
+        "demonstrations": {
+            "episodes": len(demo_set),
+            "ended_early_by_the_fork": int(np.sum(steps < full_steps)),
+            "team_score": {k: float(v.mean()) for k, v in demo_scores.items()},
+        },
+        "normalized": {str(n): {" ".join(s): rows[n][s] for s in settings} for n in args.demos},
+        "seconds": seconds,
+    }
+    write_record("fork_scoring", vars(args), results, args.out)
 
 
 if __name__ == "__main__":

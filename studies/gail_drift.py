@@ -7,24 +7,26 @@ agent's view finished in that round (the views' ``Monitor`` records the environm
 generator never sees). At the end it scores BC and GAIL as the grid does (100 episodes on the evaluation seed,
 batched backend), normalized with the expert and the random policy on the same episodes::
 
-    python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0
-    python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0 --verbose | grep disc_acc   # the discriminator
-    python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0 --control zero-reward
-    python benchmarks/gail_drift.py --task coop-nav --demos 200 --seed 0 --reward logd   # GAIL(reward="logd")
+    python -m studies.gail_drift --task coop-nav --demos 200 --seed 0
+    python -m studies.gail_drift --task coop-nav --demos 200 --seed 0 --verbose | grep disc_acc   # the discriminator
+    python -m studies.gail_drift --task coop-nav --demos 200 --seed 0 --control zero-reward
+    python -m studies.gail_drift --task coop-nav --demos 200 --seed 0 --reward logd   # GAIL(reward="logd")
 
 ``--control zero-reward`` is the control: the same run with the generator's reward replaced by 0 (imitation's
 ``RewardNetFromDiscriminatorLogit.forward``, which only the generator's reward goes through; the discriminator
 still trains on its logits), so what is left is PPO moving a BC actor with no signal at all.
 
-Torch, BLAS and OpenMP use one thread. The numbers are in docs/reproduction.md ("Why numbers differ").
+Torch, BLAS and OpenMP use one thread. Each run writes its record to ``studies/records/``. The numbers are in
+docs/reproduction.md ("Why numbers differ").
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
+import sys
 import time
+from pathlib import Path
 
 for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ[_var] = "1"
@@ -32,6 +34,7 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python studies/gail_drift.py too
 from sb3_magail.baselines import BC, GAIL  # noqa: E402
 from sb3_magail.baselines.gail import GAIL_REWARDS  # noqa: E402
 from sb3_magail.common.config import split_env_keys  # noqa: E402
@@ -39,6 +42,7 @@ from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experiments.cells import demonstrations  # noqa: E402
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, METHODS, method_hyperparams  # noqa: E402
 from sb3_magail.experts import expert_spec, make_expert  # noqa: E402
+from studies._record import write_record  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -51,7 +55,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--control", choices=["none", "zero-reward"], default="none", help="see the docstring")
     parser.add_argument("--reward", choices=sorted(GAIL_REWARDS), default="gail", help="GAIL's reward= keyword")
     parser.add_argument("--verbose", action="store_true", help="imitation's training log (discriminator accuracy, ...)")
-    parser.add_argument("--out", help="also write the rounds and scores as JSON to this file (must not exist)")
+    parser.add_argument(
+        "--out", help="the JSON record of the rounds and scores (default: a new file under studies/records/)"
+    )
     args = parser.parse_args(argv)
     if args.out and os.path.exists(args.out):
         raise SystemExit(f"{args.out} exists; pass another --out (nothing is overwritten)")
@@ -107,9 +113,7 @@ def main(argv: list[str] | None = None) -> None:
         f"random {scores['random']:.2f}, expert {scores['expert']:.2f}"
     )
     print(f"load average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
-    if args.out:
-        with open(args.out, "x") as f:
-            json.dump({"args": vars(args), "rounds": rounds, "scores": scores, "normalized": normalized}, f, indent=1)
+    write_record("gail_drift", vars(args), {"rounds": rounds, "scores": scores, "normalized": normalized}, args.out)
 
 
 if __name__ == "__main__":
