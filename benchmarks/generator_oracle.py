@@ -3,7 +3,8 @@
 Each run is ``MAGAIL(..., reward="env")`` (or the discriminator's reward with ``--reward discriminator``) on the
 task's ``zoo_configs/magail.yml`` entry, with a named variant's keywords laid over it, evaluated right after BC and
 every ``--eval-every`` joint steps (``evaluate(model, task, n_episodes, seed=10_000 + seed, backend="batched")``,
-stochastic actions, torch's random state saved and restored around it, so evaluation does not change training).
+stochastic actions drawn from torch's generator seeded with the same seed at every evaluation of a run, and torch's
+random state saved and restored around it, so evaluation does not change training).
 The BC start of each (task, demonstrations, seed, BC keywords) is computed once and cached under ``--cache`` (a
 policy state dict, loaded with ``weights_only=True``); every run then reseeds with its seed, so a cached start and a
 fresh one train alike. Torch, BLAS and OpenMP use one thread::
@@ -44,6 +45,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from _common import json_object, run_stamp  # noqa: E402
 
 from sb3_magail import MAGAIL  # noqa: E402
+from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
@@ -57,6 +59,9 @@ ENV_KEYS = ("n_envs", "backend", "n_timesteps", "policy")
 #: MAGAIL keywords that decide the BC start (the cache key)
 BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
 
+BIG = {"n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12}
+LONG = {"n_envs": 64, "n_steps": 50, "vf_warmup_updates": 12}
+KL05 = {"kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05}
 #: named keyword sets laid over the zoo entry; "n_envs" and "backend" go to the VecEnv
 VARIANTS: dict[str, dict] = {
     # the zoo entry as it is, without the BC term: the generator's RL alone
@@ -70,6 +75,28 @@ VARIANTS: dict[str, dict] = {
     "big": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12},
     "big-lambda95": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12, "gae_lambda": 0.95},
     "big-critic-own": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12, "critic_kl_clip": 0.1},
+    # bigger batches with bigger steps: 16x fewer updates, each bounded at KL 0.05 instead of 0.01
+    "big-kl05": {"bc_coef": 0.0, **BIG, **KL05},
+    "big-kl05-own": {"bc_coef": 0.0, **BIG, **KL05, "critic_kl_clip": 0.1},
+    "big-kl05-own-l95": {"bc_coef": 0.0, **BIG, **KL05, "critic_kl_clip": 0.1, "gae_lambda": 0.95},
+    "big-kl05-own-ent": {"bc_coef": 0.0, **BIG, **KL05, "critic_kl_clip": 0.1, "ent_coef": 0.01},
+    "big-kl05-team": {"bc_coef": 0.0, **BIG, **KL05, "team_reward": True},
+    "big-kl05-own-team": {"bc_coef": 0.0, **BIG, **KL05, "critic_kl_clip": 0.1, "team_reward": True},
+    # whole-episode rollouts (64 games x 50 steps, the episode length): returns lean on the critic only at the end
+    "long-kl05": {"bc_coef": 0.0, **LONG, **KL05},
+    "long-kl05-own": {"bc_coef": 0.0, **LONG, **KL05, "critic_kl_clip": 0.1},
+    "long-kl05-own-team": {"bc_coef": 0.0, **LONG, **KL05, "critic_kl_clip": 0.1, "team_reward": True},
+    # a much bigger batch (512 games x 50 steps = 25600 joint samples) with small steps: a test of the gradient's
+    # signal to noise near a good policy
+    "huge-kl01-own": {
+        "bc_coef": 0.0,
+        "n_envs": 512,
+        "n_steps": 50,
+        "vf_warmup_updates": 10,
+        "kfac_kwargs": {"kl_clip": 0.01},
+        "max_policy_kl": 0.01,
+        "critic_kl_clip": 0.1,
+    },
     # from scratch: no BC, no BC term, no critic-only warm-up
     "scratch": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0},
     "scratch-big": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0, "n_envs": 128, "n_steps": 25},
@@ -82,6 +109,18 @@ VARIANTS: dict[str, dict] = {
         "critic_kl_clip": 0.1,
     },
 }
+
+
+class TeamRewardMAGAIL(MAGAIL):
+    """Diagnostic (``"team_reward": True`` in a variant): with ``reward="env"``, every agent of a game is trained on
+    the game's mean reward, the per-step terms of the team score, instead of its own."""
+
+    def _update_info_buffer(self, infos, dones=None) -> None:
+        super()._update_info_buffer(infos, dones)
+        if self._rollout_env_rewards:
+            n = self.agent_layout.n_agents
+            own = self._rollout_env_rewards[-1]
+            self._rollout_env_rewards[-1] = np.repeat(own.reshape(-1, n).mean(axis=1), n).astype(np.float32)
 
 
 def cache_key(task: str, demos: int, seed: int, bc: dict) -> str:
@@ -139,7 +178,7 @@ def references(task: str, episodes: int, seed: int, cache: Path) -> tuple[float,
     return random_score, expert_score
 
 
-def run_one(args, variant: str, seed: int, argv: list[str]) -> dict:
+def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     th.set_num_threads(1)
     hp = load_hyperparams("magail", args.task)
     over = {**VARIANTS[variant], **args.kwargs}
@@ -154,26 +193,34 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict:
         args.task, n_envs=int(env_kw.get("n_envs", 20)), seed=seed, backend=env_kw.get("backend", "batched")
     )
     reward = "env" if args.reward == "env" else None
-    model = MAGAIL("MlpPolicy", venv, demonstrations=demos, reward=reward, seed=seed, **hp)
+    cls = TeamRewardMAGAIL if hp.pop("team_reward", False) else MAGAIL
+    model = cls("MlpPolicy", venv, demonstrations=demos, reward=reward, seed=seed, **hp)
     model.set_logger(configure(None, [""]))
     bc = {k: hp.get(k, getattr(model, k, None)) for k in BC_KEYS}
     bc_seconds = 0.0
+    bc_seed = seed if args.bc_seed is None else args.bc_seed
     if model.bc_pretrain_steps > 0:
-        path = args.cache / f"bc-{args.task}-{args.demos}-s{seed}-{cache_key(args.task, args.demos, seed, bc)}.pt"
+        key = cache_key(args.task, args.demos, bc_seed, bc)
+        path = args.cache / f"bc-{args.task}-{args.demos}-s{bc_seed}-{key}.pt"
         if path.exists():
             model.policy.load_state_dict(th.load(path, weights_only=True))
             model.bc_done = True
         else:
+            if bc_seed != seed:
+                raise SystemExit(f"no cached BC start of seed {bc_seed} at {path}: run --seeds {bc_seed} first")
             start = time.perf_counter()
             model.pretrain_bc()
             bc_seconds = time.perf_counter() - start
             path.parent.mkdir(parents=True, exist_ok=True)
             th.save(model.policy.state_dict(), path)
+    if args.bc_only:
+        return None
     model.set_random_seed(seed)  # a cached and a fresh BC start train alike
     rows: list[dict] = []
 
     def measure(m, steps: int, seconds: float) -> None:
         state = th.get_rng_state()
+        th.manual_seed(eval_seed)  # common random numbers: every evaluation of a run samples its actions alike
         result = evaluate(m, args.task, n_episodes=args.episodes, seed=eval_seed, backend="batched")
         th.set_rng_state(state)
         norm = normalized_score(result.team_mean, random_score, expert_score)
@@ -194,7 +241,9 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict:
         "variant": variant,
         "keywords": over,
         "seed": seed,
+        "bc_seed": bc_seed,
         "budget": budget,
+        "episodes": args.episodes,
         "games": model.n_games,
         "n_steps": model.n_steps,
         "warmup_steps": warmup_steps,
@@ -219,37 +268,45 @@ def record_path(args, variant: str, seed: int) -> Path:
         if not args.kwargs
         else "-" + hashlib.sha256(json.dumps(args.kwargs, sort_keys=True).encode()).hexdigest()[:8]
     )
-    return args.out / f"{args.task}-{args.demos}-{args.reward}-{variant}{extra}-{budget}-s{seed}.json"
+    start = "" if args.bc_seed is None or args.bc_seed == seed else f"-bc{args.bc_seed}"
+    return args.out / f"{args.task}-{args.demos}-{args.reward}-{variant}{extra}-{budget}-s{seed}{start}.json"
 
 
-def table(args) -> None:
+def table(args) -> str:
+    """The markdown table of every record of ``args.task`` under ``args.out``."""
     records = [json.loads(p.read_text()) for p in sorted(args.out.glob(f"{args.task}-*.json"))]
     groups: dict[tuple, list[dict]] = {}
     for r in records:
-        groups.setdefault(
-            (r["demos"], r["reward"], r["variant"], json.dumps(r["keywords"], sort_keys=True), r["budget"]), []
-        ).append(r)
-    print(f"{args.task}: normalized (0 random, 1 analytic expert), paired per-seed differences, 95% t-intervals")
-    print(
-        "| variant | reward | demos | budget | seeds | BC start | final | final - BC start "
-        "| lowest after warm-up - BC start | joint steps/s |"
-    )
-    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | --- | --- | ---: |")
-    for (demos, reward, variant, _, budget), rs in sorted(
-        groups.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][4])
-    ):
+        key = (r["demos"], r["reward"], r["variant"], json.dumps(r["keywords"], sort_keys=True), r["budget"])
+        key = (*key, "own" if r.get("bc_seed", r["seed"]) == r["seed"] else f"seed {r['bc_seed']}")
+        groups.setdefault(key, []).append(r)
+    lines = [
+        f"{args.task}, {'/'.join(sorted({str(r['demos']) for r in records}))} demonstrations: normalized scores (0 "
+        "random, 1 the analytic expert; stochastic actions), per-seed differences with 95% t-intervals",
+        "",
+        "| variant | reward | budget | BC start of | seeds | BC start | final | final - BC start "
+        "| lowest after warm-up - BC start | realized KL per update (median) | joint steps/s |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | --- | --- | ---: | ---: |",
+    ]
+    for (_, reward, variant, _, budget, start_of), rs in sorted(groups.items(), key=lambda kv: kv[0][1:3] + kv[0][4:]):
         rs = sorted(rs, key=lambda r: r["seed"])
         start = [r["bc_start"] for r in rs]
         final = [r["final"] for r in rs]
         low = [r["lowest_after_warmup"] for r in rs]
-        d_final = paired_difference(final, start)
-        d_low = paired_difference(low, start)
-        print(
-            f"| {variant} | {reward} | {demos} | {budget:.0e} | {len(rs)} | {np.mean(start):.3f} | "
+        d_final, d_low = paired_difference(final, start), paired_difference(low, start)
+        kls = [d["policy_kl"] for r in rs for d in r["diagnostics"] if "policy_kl" in d]
+        kl = f"{np.median(kls):.4f}" if kls else "n/a"
+
+        def shown(d, **kw) -> str:
+            return f"{d.mean:+.3f} (1 seed)" if d.n < 2 else f"{d}: {verdict(d, **kw)}"
+
+        lines.append(
+            f"| {variant} | {reward} | {budget:.0e} | {start_of} | {len(rs)} | {np.mean(start):.3f} | "
             f"{np.mean(final):.3f} | "
-            f"{d_final} {verdict(d_final)} | {d_low} {verdict(d_low, margin=0.02, passed='met')} (>= -0.02) | "
+            f"{shown(d_final)} | {shown(d_low, margin=0.02, passed='met (>= -0.02)')} | {kl} | "
             f"{np.median([r['steps_per_second'] for r in rs]):,.0f} |"
         )
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -260,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         p = sub.add_parser(name)
         p.add_argument("--task", default="coop-nav", choices=("coop-nav", "coop-comm"))
         p.add_argument("--out", type=Path, default=ROOT / "docs" / "generator")
+        if name == "table":
+            p.add_argument("--doc", type=Path, default=None, help="splice the table into this page")
         if name == "run":
             p.add_argument("--variants", nargs="+", default=["zoo"])
             p.add_argument("--seeds", nargs="+", type=int, default=[0])
@@ -271,13 +330,24 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--kwargs", type=json_object, default={}, help="JSON keywords over the variant's")
             p.add_argument("--cache", type=Path, default=ROOT / "runs" / "generator-cache")
             p.add_argument("--overwrite", action="store_true")
+            p.add_argument("--bc-only", action="store_true", help="only compute and cache the BC starts")
+            p.add_argument(
+                "--bc-seed", type=int, default=None, help="start every seed's run from this seed's cached BC start"
+            )
     args = parser.parse_args(argv)
     if args.command == "list":
         for name, kw in VARIANTS.items():
             print(f"{name}: {json.dumps(kw)}")
         return 0
     if args.command == "table":
-        table(args)
+        block = table(args)
+        print(block)
+        if args.doc is not None:
+            stamp = run_stamp("generator_oracle.py", argv)
+            made = f"Generated by `{stamp['command']}` on {stamp['date']} (commit {stamp['commit']})."
+            # one section per records folder and task
+            replace_section(args.doc, f"oracle-{args.out.name}-{args.task}", f"{block}\n\n{made}")
+            print(f"wrote {args.doc}")
         return 0
     unknown = sorted(set(args.variants) - set(VARIANTS))
     if unknown:
@@ -290,6 +360,9 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{path.name} exists; skipped (--overwrite replaces it)")
                 continue
             record = run_one(args, variant, seed, argv)
+            if record is None:
+                print(f"BC start of seed {seed} cached under {args.cache}", flush=True)
+                continue
             record["command"] = "python benchmarks/generator_oracle.py " + shlex.join(argv)
             tmp = path.with_suffix(".tmp")
             tmp.write_text(json.dumps(record, indent=1) + "\n")
