@@ -14,8 +14,8 @@ from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 
-from sb3_magail import MACK
-from sb3_magail.envs import make_vec_env
+from sb3_magail import MACK, MAGAIL
+from sb3_magail.envs import get_task, make_vec_env
 from sb3_magail.envs.toy import CoordinationGame
 from sb3_magail.evaluation import evaluate
 
@@ -580,3 +580,40 @@ def test_mack_vs_a2c_page_calls_the_score_target_met_only_when_the_paired_interv
     ]
     text = page(apart)
     assert "no seed that both ran | not shown |" in text and "| MACK - A2C |" not in text
+
+
+def test_progress_bar_total_is_what_learn_runs(monkeypatch):
+    """learn() runs whole rollouts, so the bar's total is the next multiple of n_steps * n_games and it ends full."""
+    from stable_baselines3.common import callbacks as sb3_callbacks
+
+    bars = []
+
+    class FakeBar:
+        def __init__(self, total):
+            self.total, self.n = total, 0
+            bars.append(self)
+
+        def update(self, k):
+            self.n += k
+
+        def refresh(self):
+            pass
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(sb3_callbacks, "tqdm", FakeBar)
+    model = MACK("MlpPolicy", make_vec_env("coop-nav", n_envs=8, backend="batched", seed=0), n_steps=10, seed=0)
+    model.learn(2000, progress_bar=True)
+    model.learn(1000, progress_bar=True, reset_num_timesteps=False)  # 13 rollouts of 8 games x 10 steps
+    assert model.num_timesteps == 3040
+    assert [(b.n, b.total) for b in bars] == [(2000, 2000), (1040, 1040)]
+
+
+@pytest.mark.parametrize("cls", [MACK, MAGAIL])
+def test_predict_of_a_pettingzoo_dict_points_at_predict_game(cls):
+    model = cls("MlpPolicy", make_vec_env("predator-prey", n_envs=2, backend="batched"), n_steps=5)
+    observations, _ = get_task("predator-prey").make_parallel_env().reset(seed=0)
+    expected = r"not a dict .*use sb3_magail\.evaluation\.predict_game\(model, observations\)"
+    with pytest.raises(TypeError, match=expected):
+        model.predict(observations)

@@ -40,7 +40,19 @@ DEFAULT_CRITIC_KL_CLIP = 0.1
 
 
 class JointStepProgressBar(ProgressBarCallback):
-    """SB3's progress bar, advanced by joint environment steps (games), not by VecEnv slots."""
+    """SB3's progress bar, advanced by joint environment steps (games), not by VecEnv slots.
+
+    Its total is what ``learn`` runs: whole rollouts of ``n_steps * n_games`` joint steps, so a budget that is not
+    a multiple of the rollout ends on the next multiple (1,000 more steps in 80-step rollouts run 1,040), and the
+    bar ends full at that count instead of running past its total.
+    """
+
+    def _on_training_start(self) -> None:
+        from stable_baselines3.common import callbacks as sb3_callbacks
+
+        remaining = self.locals["total_timesteps"] - self.model.num_timesteps
+        rollout = self.model.n_steps * get_agent_layout(self.training_env).n_games
+        self.pbar = sb3_callbacks.tqdm(total=max(-(-remaining // rollout), 0) * rollout)
 
     def _on_step(self) -> bool:
         self.pbar.update(get_agent_layout(self.training_env).n_games)
@@ -545,6 +557,27 @@ class MACK(OnPolicyAlgorithm):
                 self.logger.record("train/actor_kl", float(np.mean(actor_kls)))
             self.logger.record("train/actor_step_scale", float(np.mean(stats["actor_scale"])))
         self.logger.record("train/grad_norm", float(np.nanmean(stats["grad_norm"])))
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3's ``predict`` over the VecEnv's flat batch of whole games, ``(n_games * n_agents, obs_dim)``, slots
+        game-major. One PettingZoo game's ``{agent: observation}`` dict goes through
+        :func:`sb3_magail.evaluation.predict_game` instead."""
+        if isinstance(observation, dict):
+            layout = self.agent_layout
+            raise TypeError(
+                f"{type(self).__name__}.predict takes the VecEnv's flat batch of whole games, an array of shape "
+                f"(n_games * {layout.n_agents}, {self.observation_space.shape[0]}) with slots game-major "
+                f"({', '.join(layout.agent_ids)}), not a dict (keys {sorted(map(str, observation))}); for one "
+                "PettingZoo game's {agent: observation} dict use sb3_magail.evaluation.predict_game(model, "
+                "observations), which returns {agent: action}"
+            )
+        return super().predict(observation, state, episode_start, deterministic)
 
     def learn(
         self: SelfMACK,

@@ -316,8 +316,8 @@ class MAGAIL(MACK):
             reward_from_logits(th.zeros(1), reward)  # raises: 'airl' was renamed 'logit'
         if reward not in REWARD_TRANSFORMS:
             raise ValueError(
-                f"unknown reward {reward!r}; expected one of {REWARD_TRANSFORMS}, or 'env' (the environment's own "
-                "reward: the oracle that tells a failing reward from a failing generator)"
+                f"unknown reward transform {reward!r}; expected one of {REWARD_TRANSFORMS}, or 'env' (the "
+                "environment's own reward: the oracle that tells a failing reward from a failing generator)"
             )
         if discriminator == "zero-sum" and reward not in SYMMETRIC_TRANSFORMS:
             warnings.warn(
