@@ -97,6 +97,15 @@ VARIANTS: dict[str, dict] = {
         "max_policy_kl": 0.01,
         "critic_kl_clip": 0.1,
     },
+    # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
+    "huge-kl01-own-bc": {
+        "n_envs": 512,
+        "n_steps": 50,
+        "vf_warmup_updates": 10,
+        "kfac_kwargs": {"kl_clip": 0.01},
+        "max_policy_kl": 0.01,
+        "critic_kl_clip": 0.1,
+    },
     # from scratch: no BC, no BC term, no critic-only warm-up
     "scratch": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0},
     "scratch-big": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0, "n_envs": 128, "n_steps": 25},

@@ -254,10 +254,16 @@ def test_predict_works_with_sb3_evaluate_policy():
 def test_task_id_env_and_progress_bar():
     pytest.importorskip("tqdm")
     pytest.importorskip("rich")
-    model = MACK("MlpPolicy", "coop-comm", n_steps=5, seed=0)
-    assert model.agent_layout.task_id == "coop-comm" and model.n_games == 8
-    model.learn(80, progress_bar=True)
-    assert model.num_timesteps == 80
+    from sb3_magail.common.config import load_task_config
+
+    entry = load_task_config("mack", "coop-comm")
+    model = MACK("MlpPolicy", "coop-comm", n_steps=5, seed=0)  # the zoo entry's games and keywords, n_steps passed
+    assert model.agent_layout.task_id == "coop-comm" and model.n_games == entry.env.n_envs
+    assert model.gamma == entry.keywords["gamma"] and "n_steps" not in model.task_keywords
+    model.learn(5 * model.n_games, progress_bar=True)
+    assert model.num_timesteps == 5 * model.n_games
+    with pytest.raises(ValueError, match="learn\\(\\) needs total_timesteps"):
+        MACK("MlpPolicy", make_vec_env("coop-comm")).learn()
 
 
 def test_bad_arguments():

@@ -665,25 +665,26 @@ def test_default_demonstrations_and_budget_for_registered_task():
     expert = model._resolve_demonstrations()
     assert len(expert) == 200 * 50 * 2  # the bundled 200 episodes, 2 agents
     assert model.demonstrations == "coop-comm"
-    from sb3_magail.magail.magail import _magail_hyperparams
+    from sb3_magail.common.config import load_task_config
 
-    assert float(_magail_hyperparams("coop-comm")["n_timesteps"]) > 0
-    assert model.agent_layout.n_games == int(_magail_hyperparams("coop-comm")["n_envs"])
+    entry = load_task_config("magail", "coop-comm")
+    assert model._task_budget == entry.env.n_timesteps > 0
+    assert model.agent_layout.n_games == entry.env.n_envs
 
 
-def test_task_id_takes_the_tasks_zoo_keywords(monkeypatch):
+def test_task_id_takes_the_tasks_zoo_keywords(monkeypatch, tmp_path):
     """A task id fills the keywords not passed from its zoo_configs/magail.yml entry; a passed keyword wins."""
-    import importlib
-
     model = MAGAIL("MlpPolicy", "keep-away", seed=0)  # the file: keep-away trains a decentralized discriminator
     assert model.discriminator_kind == "decentralized" and model.task_keywords == {"discriminator": "decentralized"}
     model = MAGAIL("MlpPolicy", "keep-away", discriminator="centralized", seed=0)
     assert model.discriminator_kind == "centralized" and model.task_keywords == {}
     model = MAGAIL("MlpPolicy", make_vec_env("keep-away", n_envs=2, backend="batched"), seed=0)
     assert model.discriminator_kind == "centralized" and model.task_keywords == {}  # a VecEnv: class defaults
-    module = importlib.import_module("sb3_magail.magail.magail")
-    monkeypatch.setattr(module, "_magail_hyperparams", lambda task: {"n_envs": 2, "bc_coeff": 1.0, "bc_coef": 0.5})
-    with pytest.raises(ValueError, match=r"entry 'coop-nav' has keys that are not MAGAIL keywords: \['bc_coeff'\]"):
+    from sb3_magail.common.config import CONFIGS_ENV
+
+    (tmp_path / "magail.yml").write_text("coop-nav:\n  n_envs: 2\n  bc_coeff: 1.0\n  bc_coef: 0.5\n")
+    monkeypatch.setenv(CONFIGS_ENV, str(tmp_path))
+    with pytest.raises(ValueError, match=r"entry 'coop-nav' of .*bc_coeff"):
         MAGAIL("MlpPolicy", "coop-nav")
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 import os
 import re
 import subprocess
@@ -80,11 +79,16 @@ def test_magail_refuses_vecnormalize(comm_demos, tmp_path, norm_obs, norm_reward
 
 # 2. budgets -------------------------------------------------------------------------------------------
 @pytest.fixture
-def tiny_zoo(monkeypatch):
+def tiny_zoo(monkeypatch, tmp_path_factory):
     """coop-comm's zoo entry with a 40-step budget (the real one is 1e6)."""
-    module = importlib.import_module("sb3_magail.magail.magail")
+    import yaml
+
+    from sb3_magail.common.config import CONFIGS_ENV
+
     entry = {"backend": "batched", "n_envs": 2, "n_timesteps": 40, "policy": "MlpPolicy", **TINY_MAGAIL}
-    monkeypatch.setattr(module, "_magail_hyperparams", lambda task: dict(entry))
+    folder = tmp_path_factory.mktemp("zoo")
+    (folder / "magail.yml").write_text(yaml.safe_dump({"coop-comm": entry}))
+    monkeypatch.setenv(CONFIGS_ENV, str(folder))
 
 
 def test_learn_without_budget_on_a_task_id_runs_the_zoo_budget_and_says_so(tiny_zoo, comm_demos, capsys):

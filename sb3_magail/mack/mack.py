@@ -28,13 +28,12 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_magail.common.checkpoints import _read_data, check_checkpoint
-from sb3_magail.envs import AgentLayout, get_agent_layout, make_vec_env
+from sb3_magail.common.config import task_config
+from sb3_magail.envs import AgentLayout, get_agent_layout
 from sb3_magail.mack.policies import MACKPolicy
 
 SelfMACK = TypeVar("SelfMACK", bound="MACK")
 
-#: games built when a task id is passed as ``env``
-DEFAULT_N_GAMES = 8
 #: the critics' own KL bound (the actors keep ``kl_clip``); why not the authors' joint clip: see ``MACK``
 DEFAULT_CRITIC_KL_CLIP = 0.1
 
@@ -97,8 +96,11 @@ class MACK(OnPolicyAlgorithm):
       and the whole batch for the sampled Fisher.
 
     :param policy: ``"MlpPolicy"`` or a :class:`~sb3_magail.mack.policies.MACKPolicy` subclass
-    :param env: a multi-agent VecEnv (``make_vec_env``) or a registered task id
-        (``DEFAULT_N_GAMES`` games are built, seeded with ``seed``)
+    :param env: a multi-agent VecEnv (``make_vec_env``), which gets the class defaults below, or a registered task
+        id: its ``zoo_configs/mack.yml`` entry builds the VecEnv (its ``n_envs`` games on its ``backend``, seeded
+        with ``seed``) and fills in every keyword the caller does not pass (recorded in ``task_keywords``), and
+        ``learn()`` without ``total_timesteps`` runs the entry's ``n_timesteps``; ``MAGAIL(policy, "<task id>")``
+        does the same with ``zoo_configs/magail.yml``
     :param learning_rate: K-FAC learning rate (the authors' ``run_simple.py``: 0.1); a float is decayed linearly
         to 0 over ``learn()`` when ``lr_decay="linear"`` (default); any SB3 schedule is used as given
     :param n_steps: steps per game between updates (the batch is ``n_steps * n_games`` samples per agent)
@@ -144,6 +146,7 @@ class MACK(OnPolicyAlgorithm):
     checkpoint_kind: ClassVar[str] = "MACK"
     policy: MACKPolicy
 
+    @task_config("mack")
     def __init__(
         self,
         policy: str | type[MACKPolicy] = "MlpPolicy",
@@ -171,8 +174,6 @@ class MACK(OnPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        if isinstance(env, str):
-            env = make_vec_env(env, n_envs=DEFAULT_N_GAMES, seed=seed)
         if env is not None:
             if not isinstance(env, VecEnv):
                 raise TypeError(
@@ -581,15 +582,18 @@ class MACK(OnPolicyAlgorithm):
 
     def learn(
         self: SelfMACK,
-        total_timesteps: int,
+        total_timesteps: int | None = None,
         callback: MaybeCallback = None,
         log_interval: int = 1,
         tb_log_name: str = "MACK",
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfMACK:
-        """Train for ``total_timesteps`` joint environment steps (summed over games)."""
+        """Train for ``total_timesteps`` joint environment steps (summed over games); ``None`` runs the budget of the
+        task entry the model was built from (``MACK(policy, "<task id>")``)."""
         self._check_env_for_learning()
+        if total_timesteps is None:
+            total_timesteps = self._default_budget()
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
@@ -598,6 +602,30 @@ class MACK(OnPolicyAlgorithm):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+    def _default_budget(self) -> int:
+        """The ``n_timesteps`` of the task entry the model was built from; a model built on a VecEnv has none."""
+        name = type(self).__name__
+        config = f"zoo_configs/{self.checkpoint_kind.lower()}.yml"
+        budget = getattr(self, "_task_budget", None)
+        if budget is None:
+            task_id = self.agent_layout.task_id
+            hint = (
+                f"; {task_id!r} has a tuned budget in {config}, which {name}(policy, {task_id!r}) takes together "
+                "with the entry's keywords"
+                if task_id is not None
+                else " (a game that is not a registered task has no tuned budget)"
+            )
+            raise ValueError(
+                "learn() needs total_timesteps: this model was built on a VecEnv, which gets the class defaults, "
+                f"not a task's zoo_configs entry{hint}"
+            )
+        if self.verbose >= 1:
+            print(
+                f"{name}: learn() without total_timesteps runs the task's {config} budget of {budget} joint "
+                "environment steps"
+            )
+        return int(budget)
 
     def _excluded_save_params(self) -> list[str]:
         return [

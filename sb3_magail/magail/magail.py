@@ -9,9 +9,6 @@ Actors are first pretrained by behaviour cloning on the demonstrations (the pape
 
 from __future__ import annotations
 
-import functools
-import inspect
-import logging
 import os
 import tempfile
 import warnings
@@ -25,9 +22,10 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import safe_mean
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
+from sb3_magail.common.config import task_config
 from sb3_magail.common.joint import applied_actions
 from sb3_magail.common.kfac import KFAC
-from sb3_magail.envs import get_task, make_vec_env
+from sb3_magail.data.bundled import DEFAULT_DEMO_EPISODES, resolve_demonstrations
 from sb3_magail.mack.mack import MACK
 from sb3_magail.mack.policies import MACKPolicy
 from sb3_magail.magail.discriminators import (
@@ -43,48 +41,9 @@ from sb3_magail.magail.reward_wrapper import DiscriminatorRewardWrapper
 from sb3_magail.magail.symmetries import task_symmetries
 
 SelfMAGAIL = TypeVar("SelfMAGAIL", bound="MAGAIL")
-_log = logging.getLogger(__name__)
 
-#: bundled demonstration episodes used when none are given for a registered task
-DEFAULT_DEMO_EPISODES = 200
 #: MAGAIL's K-FAC KL clip unless ``kfac_kwargs`` sets one (MACK's, the authors', is 0.001)
 DEFAULT_KL_CLIP = 0.01
-
-
-def _magail_hyperparams(task_id: str) -> dict[str, Any]:
-    from sb3_magail.common.config import load_hyperparams
-
-    return load_hyperparams("magail", task_id)
-
-
-def _task_keywords(init):
-    """``MAGAIL(policy, "<task id>", ...)``: the task's MAGAIL keywords in ``zoo_configs/magail.yml`` fill in the
-    keywords the caller did not pass (a passed keyword always wins; a VecEnv gets the class defaults)."""
-    from sb3_magail.common.config import ENV_KEYS as _ENV_KEYS
-
-    signature = inspect.signature(init)
-
-    @functools.wraps(init)
-    def wrapper(self, *args, **kwargs):
-        bound = signature.bind(self, *args, **kwargs)
-        env = bound.arguments.get("env")
-        taken: dict[str, Any] = {}
-        if isinstance(env, str):
-            task_id = get_task(env).task_id
-            keywords = {k: v for k, v in _magail_hyperparams(task_id).items() if k not in _ENV_KEYS}
-            unknown = sorted(set(keywords) - set(signature.parameters) - {"self"})
-            if unknown:
-                raise ValueError(
-                    f"zoo_configs/magail.yml entry {task_id!r} has keys that are not MAGAIL keywords: {unknown}"
-                )
-            taken = {k: v for k, v in keywords.items() if k not in bound.arguments}
-            bound.arguments.update(taken)
-        init(*bound.args, **bound.kwargs)
-        self.task_keywords = taken
-        if taken and self.verbose >= 1:
-            print(f"MAGAIL: task {env!r} uses its zoo_configs/magail.yml keywords {taken}")
-
-    return wrapper
 
 
 def _refuse_normalization(env: VecEnv) -> None:
@@ -170,7 +129,8 @@ class MAGAIL(MACK):
         tuned MAGAIL keywords: each one the caller does not pass is taken from there (recorded in
         ``task_keywords``), and ``learn()`` without ``total_timesteps`` runs the entry's ``n_timesteps``. A VecEnv
         (even one of a registered task) gets the class defaults below, and ``learn()`` needs ``total_timesteps``.
-        ``VecNormalize`` is refused: the demonstrations are raw observations
+        ``VecNormalize`` is refused: the demonstrations are raw observations. ``MACK(policy, "<task id>")`` does the
+        same with ``zoo_configs/mack.yml``
     :param demonstrations: a :class:`~sb3_magail.data.Demonstrations`, a path to a saved set, or a bundled
         task name; ``None`` uses the task's bundled set (first ``DEFAULT_DEMO_EPISODES`` episodes) for a
         registered task and raises at ``learn()`` otherwise
@@ -256,7 +216,7 @@ class MAGAIL(MACK):
     checkpoint_kind: ClassVar[str] = "MAGAIL"
     discriminator: MultiAgentDiscriminator
 
-    @_task_keywords
+    @task_config("magail")
     def __init__(
         self,
         policy: str | type[MACKPolicy] = "MlpPolicy",
@@ -341,15 +301,6 @@ class MAGAIL(MACK):
             raise ValueError(f"augment must be None or 'symmetries', got {augment!r}")
         if max_policy_kl is not None and not max_policy_kl > 0:
             raise ValueError(f"max_policy_kl must be > 0 or None, got {max_policy_kl}")
-        self._task_budget: int | None = None
-        if isinstance(env, str):
-            task = get_task(env)
-            hp = _magail_hyperparams(task.task_id)
-            if "n_timesteps" in hp:  # learn() with no total_timesteps runs the task's tuned budget
-                self._task_budget = int(float(hp["n_timesteps"]))
-            env = make_vec_env(
-                task.task_id, n_envs=int(hp.get("n_envs", 8)), seed=seed, backend=hp.get("backend", "pettingzoo")
-            )
         self.demonstrations = demonstrations
         self.discriminator_kind = discriminator
         self.reward_transform = reward
@@ -482,33 +433,11 @@ class MAGAIL(MACK):
     def _resolve_demonstrations(self) -> JointSamples:
         if self._expert is not None:
             return self._expert
-        from sb3_magail.data import Demonstrations, check_compatible, load_demonstrations, to_flat_arrays
+        from sb3_magail.data import to_flat_arrays
 
-        demos = self.demonstrations
-        layout = self.agent_layout
-        if demos is None:
-            if layout.task_id is None:
-                raise ValueError(
-                    "MAGAIL needs demonstrations: pass demonstrations=<Demonstrations, path or bundled task name> "
-                    "(this game is not a registered task, so there is no bundled set to fall back on)"
-                )
-            demos = load_demonstrations(layout.task_id, n_episodes=DEFAULT_DEMO_EPISODES)
-            self.demonstrations = layout.task_id
-            message = (
-                f"MAGAIL: no demonstrations given; using the bundled {DEFAULT_DEMO_EPISODES} episodes of "
-                f"{layout.task_id!r}"
-            )
-            _log.info(message)
-            if self.verbose >= 1:
-                print(message)
-        elif isinstance(demos, (str, os.PathLike)):
-            demos = load_demonstrations(demos)
-        if not isinstance(demos, Demonstrations):
-            raise TypeError(
-                "demonstrations must be a Demonstrations dataset, a path or a bundled task name, not "
-                f"{type(demos).__name__}"
-            )
-        check_compatible(demos, layout)
+        demos, bundled = resolve_demonstrations(self.demonstrations, self.agent_layout, "MAGAIL", self.verbose)
+        if bundled is not None:
+            self.demonstrations = bundled
         self._expert = JointSamples.from_flat(to_flat_arrays(demos), device=self.device)
         return self._expert
 
@@ -583,27 +512,6 @@ class MAGAIL(MACK):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
-
-    def _default_budget(self) -> int:
-        budget = getattr(self, "_task_budget", None)
-        if budget is None:
-            task_id = self.agent_layout.task_id
-            hint = (
-                f"; {task_id!r} has a tuned budget in zoo_configs/magail.yml, which MAGAIL(policy, {task_id!r}) "
-                "takes together with the entry's keywords"
-                if task_id is not None
-                else " (a game that is not a registered task has no tuned budget)"
-            )
-            raise ValueError(
-                "learn() needs total_timesteps: this model was built on a VecEnv, which gets the class defaults, "
-                f"not a task's zoo_configs entry{hint}"
-            )
-        if self.verbose >= 1:
-            print(
-                f"MAGAIL: learn() without total_timesteps runs the task's zoo_configs/magail.yml budget of "
-                f"{budget} joint environment steps"
-            )
-        return budget
 
     def collect_rollouts(self, env, callback, rollout_buffer, n_rollout_steps: int) -> bool:
         self._rollout_env_rewards: list[np.ndarray] = []
