@@ -60,6 +60,14 @@ ENV_KEYS = ("n_envs", "backend", "n_timesteps", "policy")
 BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
 
 BIG = {"n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12}
+OLD_ENTRY = {
+    "n_envs": 20,
+    "n_steps": 10,
+    "vf_warmup_updates": 100,
+    "kfac_kwargs": {"kl_clip": 0.01},
+    "max_policy_kl": 0.01,
+    "critic_kl_clip": "joint",
+}
 LONG = {"n_envs": 64, "n_steps": 50, "vf_warmup_updates": 12}
 KL05 = {"kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05}
 #: named keyword sets laid over the zoo entry; "n_envs" and "backend" go to the VecEnv
@@ -67,6 +75,10 @@ VARIANTS: dict[str, dict] = {
     # the zoo entry as it is, without the BC term: the generator's RL alone
     "zoo": {"bc_coef": 0.0},
     "zoo-bc": {},
+    # coop-nav's generator before 2026-12-24 (20 games x 10 steps, 100 critic-only updates, one KL clip of 0.01
+    # for actor and critic), without and with the entry's BC term
+    "old-entry": {"bc_coef": 0.0, **OLD_ENTRY},
+    "old-entry-bc": OLD_ENTRY,
     # one suspect at a time, at the zoo batch of 20 games x 10 steps
     "lambda95": {"bc_coef": 0.0, "gae_lambda": 0.95},
     "critic-own": {"bc_coef": 0.0, "critic_kl_clip": 0.1},
@@ -109,6 +121,17 @@ VARIANTS: dict[str, dict] = {
     # from scratch: no BC, no BC term, no critic-only warm-up
     "scratch": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0},
     "scratch-big": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0, "n_envs": 128, "n_steps": 25},
+    # from scratch at the 25600-sample batch, with the large steps a start far from the optimum can afford
+    "scratch-huge-kl1": {
+        "bc_coef": 0.0,
+        "bc_pretrain_steps": 0,
+        "vf_warmup_updates": 0,
+        "n_envs": 512,
+        "n_steps": 50,
+        "kfac_kwargs": {"kl_clip": 0.1},
+        "max_policy_kl": 0.1,
+        "critic_kl_clip": 0.1,
+    },
     "scratch-big-own": {
         "bc_coef": 0.0,
         "bc_pretrain_steps": 0,

@@ -2,9 +2,10 @@
 
 For each task, MACK at its ``zoo_configs/mack.yml`` entry (the configuration the MACK experts train with) and
 centralized MAGAIL at its ``zoo_configs/magail.yml`` entry (discriminator updates and reward relabelling included,
-BC skipped, 200 bundled demonstrations) are timed alternately, ``--repeats`` times, each in a fresh process with one
-thread, over ``--updates`` updates after ``--skip`` untimed ones (MAGAIL's timed updates come after its critic
-warm-up, so they are adversarial updates that move the actors)::
+BC skipped, 200 bundled demonstrations; ``--magail-kwargs`` lays keywords over it) are timed alternately,
+``--repeats`` times, each in a fresh process with one thread, over at least ``--steps`` joint steps (whole
+updates) after ``--skip`` untimed updates (MAGAIL's come after its critic warm-up, so the timed updates are
+adversarial updates that move the actors)::
 
     python benchmarks/generator_speed.py --tasks coop-nav coop-comm --repeats 3
 
@@ -26,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def worker(algo: str, task: str, updates: int, skip: int) -> dict:
+def worker(algo: str, task: str, steps: int, skip: int, magail_kwargs: dict) -> dict:
     import torch as th
 
     th.set_num_threads(1)
@@ -36,6 +37,8 @@ def worker(algo: str, task: str, updates: int, skip: int) -> dict:
     from sb3_magail.training import load_hyperparams
 
     hp = load_hyperparams(algo, task)
+    if algo == "magail":
+        hp.update(magail_kwargs)
     env = {k: hp.pop(k) for k in ("n_envs", "backend", "n_timesteps", "policy", "demonstrations") if k in hp}
     venv = make_vec_env(task, n_envs=int(env.get("n_envs", 8)), seed=0, backend=env.get("backend", "batched"))
     if algo == "mack":
@@ -46,6 +49,7 @@ def worker(algo: str, task: str, updates: int, skip: int) -> dict:
         model = MAGAIL("MlpPolicy", venv, demonstrations=load_demonstrations(task, n_episodes=200), seed=0, **hp)
         first = model.vf_warmup_updates + skip
     per_update = model.n_steps * model.n_games
+    updates = max(1, -(-steps // per_update))  # whole updates covering at least `steps` joint steps
     model.learn(first * per_update)
     start = time.perf_counter()
     model.learn(updates * per_update, reset_num_timesteps=False)
@@ -57,12 +61,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--tasks", nargs="+", default=["coop-nav", "coop-comm"])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--updates", type=int, default=30, help="timed updates per process")
+    parser.add_argument("--steps", type=float, default=1e5, help="timed joint steps per process (whole updates)")
     parser.add_argument("--skip", type=int, default=3, help="untimed updates first (MAGAIL: after its warm-up)")
+    parser.add_argument(
+        "--magail-kwargs", type=json.loads, default={}, help="JSON keywords laid over MAGAIL's entry (n_envs too)"
+    )
     parser.add_argument("--worker", nargs=2, metavar=("ALGO", "TASK"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        print(json.dumps(worker(args.worker[0], args.worker[1], args.updates, args.skip)))
+        print(json.dumps(worker(args.worker[0], args.worker[1], int(args.steps), args.skip, args.magail_kwargs)))
         return 0
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     rows = []
@@ -78,10 +85,12 @@ def main(argv: list[str] | None = None) -> int:
                         "--worker",
                         algo,
                         task,
-                        "--updates",
-                        str(args.updates),
+                        "--steps",
+                        str(args.steps),
                         "--skip",
                         str(args.skip),
+                        "--magail-kwargs",
+                        json.dumps(args.magail_kwargs),
                     ],
                     env=env,
                     capture_output=True,

@@ -9,17 +9,28 @@ coop-comm:
   policy: MlpPolicy
 
 coop-nav:
-  # the "wider actor" configuration of docs/magail.md ("Symmetry augmentation"), measured at 3e5 steps:
-  # symmetry augmentation, a longer BC of a wider actor with a decaying step, and a BC term in the generator's loss
+  # BC: the "wider actor" configuration of docs/magail.md ("Symmetry augmentation"): symmetry augmentation, a long
+  # BC of a wider actor with a decaying step, and a BC term in the generator's loss.
+  # Generator (docs/generator.md): 512 games x 50 steps = 25600 joint samples per update, steps bounded at KL 0.01
+  # (K-FAC's clip and the measured bound), the critics' own KL block, 10 critic-only updates (past K-FAC's 10 cold
+  # steps). On the true reward (reward="env") it holds its BC start over 1e6 steps on 5 seeds, where the earlier
+  # 20 games x 10 steps lost 0.16-0.19 in 1e5 (python benchmarks/generator_oracle.py table --task coop-nav).
+  # The reproduction grid's cells (docs/reproduction.md) were run with the earlier generator.
   backend: batched
-  n_envs: 20
-  n_timesteps: !!float 3e5
+  n_envs: 512
+  n_timesteps: !!float 1e6
   policy: MlpPolicy
   augment: symmetries
   bc_pretrain_steps: 100000
   bc_lr_decay: linear
   bc_coef: 1.0
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256]))"
+  n_steps: 50
+  vf_warmup_updates: 10
+  kfac_kwargs:
+    kl_clip: 0.01
+  max_policy_kl: 0.01
+  critic_kl_clip: 0.1
 
 keep-away:
   # measured in docs/competitive.md (python benchmarks/competitive.py; cross-play against BC, with centralized and
@@ -59,7 +70,8 @@ multiwalker-hard:
 
 reproduce-quick:
   # not a task: the MAGAIL budgets of `sb3-magail reproduce --quick` (docs/reproduction.md), each replacing a task's
-  # value above where it is smaller. At the particle entries' update size (20 games x 10 steps = 200 joint steps),
-  # 4e4 joint steps are the 100 critic-only warm-up updates (vf_warmup_updates) and then 100 adversarial updates.
+  # value above where it is smaller. At the 20 games x 10 steps of most particle entries (200 joint steps), 4e4 joint
+  # steps are the 100 critic-only warm-up updates (vf_warmup_updates) and then 100 adversarial updates; coop-nav's
+  # 25600-step updates make its quick MAGAIL cells 2 critic-only updates, so they score their BC start.
   n_timesteps: !!float 4e4
   bc_pretrain_steps: 1000
