@@ -109,6 +109,16 @@ VARIANTS: dict[str, dict] = {
         "max_policy_kl": 0.01,
         "critic_kl_clip": 0.1,
     },
+    # the 25600-sample batch with steps five times larger (measured KL bound 0.05)
+    "huge-kl05-own": {
+        "bc_coef": 0.0,
+        "n_envs": 512,
+        "n_steps": 50,
+        "vf_warmup_updates": 10,
+        "kfac_kwargs": {"kl_clip": 0.05},
+        "max_policy_kl": 0.05,
+        "critic_kl_clip": 0.1,
+    },
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
     "huge-kl01-own-bc": {
         "n_envs": 512,
@@ -310,7 +320,6 @@ def table(args) -> str:
     groups: dict[tuple, list[dict]] = {}
     for r in records:
         key = (r["demos"], r["reward"], r["variant"], json.dumps(r["keywords"], sort_keys=True), r["budget"])
-        key = (*key, "own" if r.get("bc_seed", r["seed"]) == r["seed"] else f"seed {r['bc_seed']}")
         groups.setdefault(key, []).append(r)
     lines = [
         f"{args.task}, {'/'.join(sorted({str(r['demos']) for r in records}))} demonstrations: normalized scores (0 "
@@ -320,8 +329,13 @@ def table(args) -> str:
         "| lowest after warm-up - BC start | realized KL per update (median) | joint steps/s |",
         "| --- | --- | ---: | --- | ---: | ---: | ---: | --- | --- | ---: | ---: |",
     ]
-    for (_, reward, variant, _, budget, start_of), rs in sorted(groups.items(), key=lambda kv: kv[0][1:3] + kv[0][4:]):
+    for (_, reward, variant, _, budget), rs in sorted(groups.items(), key=lambda kv: kv[0][1:3] + kv[0][4:]):
         rs = sorted(rs, key=lambda r: r["seed"])
+        starts = {r.get("bc_seed", r["seed"]) for r in rs}
+        if all(r.get("bc_seed", r["seed"]) == r["seed"] for r in rs) and len(rs) == len(starts):
+            start_of = "own" if len(rs) > 1 or not starts else f"seed {next(iter(starts))}"
+        else:
+            start_of = f"seed {next(iter(starts))}" if len(starts) == 1 else "mixed"
         start = [r["bc_start"] for r in rs]
         final = [r["final"] for r in rs]
         low = [r["lowest_after_warmup"] for r in rs]
