@@ -322,4 +322,13 @@ def test_your_own_game_page_runs(tmp_path, monkeypatch, capsys):
     assert namespace["cell"].agent_side == ("agent",) and namespace["cell"].adversary_side == ("adversary",)
     assert (tmp_path / "simple-adversary.gif").exists()  # your own game, rendered
     assert namespace["game"].agents == []  # the raw-game loop played an episode to its end
+    assert namespace["imitator"].num_timesteps > 1_000  # loaded, then trained again on the saved demonstrations
+    assert "team" in capsys.readouterr().out
+    # the command line on the same game, from a file that holds the guide's factory
+    from sb3_magail.cli import main
+
+    (tmp_path / "my_game.py").write_text(blocks[0])
+    command = re.search(r"```bash\nsb3-magail (evaluate [^\n]*--env my_game\.py:make_game[^\n]*)\n```", page)
+    assert command is not None
+    assert main(command.group(1).split()) == 0
     assert "team" in capsys.readouterr().out
