@@ -14,7 +14,7 @@ coop-nav:
   # Generator (docs/generator.md): 512 games x 50 steps = 25600 joint samples per update, steps bounded at KL 0.01
   # (K-FAC's clip and the measured bound), the critics' own KL block, 10 critic-only updates (past K-FAC's 10 cold
   # steps). On the true reward (reward="env") it holds its BC start over 1e6 steps on 5 seeds, where the earlier
-  # 20 games x 10 steps lost 0.16-0.19 in 1e5 (python benchmarks/generator_oracle.py table --task coop-nav).
+  # 20 games x 10 steps lost 0.17 [0.13, 0.21] in 1e5 on 3 (benchmarks/generator_oracle.py table --task coop-nav).
   # The reproduction grid's cells (docs/reproduction.md) were run with the earlier generator.
   backend: batched
   n_envs: 512
