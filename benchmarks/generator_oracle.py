@@ -45,17 +45,15 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from _common import json_object, run_stamp  # noqa: E402
 
 from sb3_magail import MAGAIL  # noqa: E402
+from sb3_magail.common.config import ENV_KEYS, load_hyperparams  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
-from sb3_magail.training import load_hyperparams  # noqa: E402
 
 EVAL_SEED_OFFSET = 10_000
-#: zoo keys that build the games rather than the model
-ENV_KEYS = ("n_envs", "backend", "n_timesteps", "policy")
 #: MAGAIL keywords that decide the BC start (the cache key)
 BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
 
@@ -67,6 +65,15 @@ OLD_ENTRY = {
     "kfac_kwargs": {"kl_clip": 0.01},
     "max_policy_kl": 0.01,
     "critic_kl_clip": "joint",
+}
+#: the generator of coop-nav's zoo entry since 2026-12-24: 512 games x 50 steps, KL 0.01 steps, the critics' own block
+HUGE = {
+    "n_envs": 512,
+    "n_steps": 50,
+    "vf_warmup_updates": 10,
+    "kfac_kwargs": {"kl_clip": 0.01},
+    "max_policy_kl": 0.01,
+    "critic_kl_clip": 0.1,
 }
 LONG = {"n_envs": 64, "n_steps": 50, "vf_warmup_updates": 12}
 KL05 = {"kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05}
@@ -100,34 +107,11 @@ VARIANTS: dict[str, dict] = {
     "long-kl05-own-team": {"bc_coef": 0.0, **LONG, **KL05, "critic_kl_clip": 0.1, "team_reward": True},
     # a much bigger batch (512 games x 50 steps = 25600 joint samples) with small steps: a test of the gradient's
     # signal to noise near a good policy
-    "huge-kl01-own": {
-        "bc_coef": 0.0,
-        "n_envs": 512,
-        "n_steps": 50,
-        "vf_warmup_updates": 10,
-        "kfac_kwargs": {"kl_clip": 0.01},
-        "max_policy_kl": 0.01,
-        "critic_kl_clip": 0.1,
-    },
+    "huge-kl01-own": {"bc_coef": 0.0, **HUGE},
     # the 25600-sample batch with steps five times larger (measured KL bound 0.05)
-    "huge-kl05-own": {
-        "bc_coef": 0.0,
-        "n_envs": 512,
-        "n_steps": 50,
-        "vf_warmup_updates": 10,
-        "kfac_kwargs": {"kl_clip": 0.05},
-        "max_policy_kl": 0.05,
-        "critic_kl_clip": 0.1,
-    },
+    "huge-kl05-own": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05},
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
-    "huge-kl01-own-bc": {
-        "n_envs": 512,
-        "n_steps": 50,
-        "vf_warmup_updates": 10,
-        "kfac_kwargs": {"kl_clip": 0.01},
-        "max_policy_kl": 0.01,
-        "critic_kl_clip": 0.1,
-    },
+    "huge-kl01-own-bc": HUGE,
     # from scratch: no BC, no BC term, no critic-only warm-up
     "scratch": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0},
     "scratch-big": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0, "n_envs": 128, "n_steps": 25},
@@ -135,12 +119,10 @@ VARIANTS: dict[str, dict] = {
     "scratch-huge-kl1": {
         "bc_coef": 0.0,
         "bc_pretrain_steps": 0,
+        **HUGE,
         "vf_warmup_updates": 0,
-        "n_envs": 512,
-        "n_steps": 50,
         "kfac_kwargs": {"kl_clip": 0.1},
         "max_policy_kl": 0.1,
-        "critic_kl_clip": 0.1,
     },
     "scratch-big-own": {
         "bc_coef": 0.0,

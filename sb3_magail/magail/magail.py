@@ -520,8 +520,8 @@ class MAGAIL(MACK):
     def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
         super()._update_info_buffer(infos, dones)
         env_rewards = getattr(self, "_rollout_env_rewards", None)
-        if env_rewards is not None:  # the environment's own reward of each slot (the wrapper keeps it in the info)
-            env_rewards.append(np.array([info.get("original_env_rew", np.nan) for info in infos], dtype=np.float32))
+        if env_rewards is not None:  # the environment's own reward of each slot, kept by the reward wrapper
+            env_rewards.append(self.env.last_env_rewards)
         for info in infos:
             if "episode_wrapped" in info:
                 self._disc_ep_info.append(info["episode_wrapped"]["r"])

@@ -87,6 +87,8 @@ class DiscriminatorRewardWrapper(VecEnvWrapper):
         rewards = np.asarray(self.reward_fn(self._last_obs, self._actions), dtype=np.float32).reshape(-1)
         if rewards.shape != (self.num_envs,):
             raise ValueError(f"reward_fn returned shape {rewards.shape}, expected ({self.num_envs},)")
+        # the environment's own rewards of the last step, (n_slots,), as in each info["original_env_rew"]
+        self.last_env_rewards = np.asarray(env_rewards, dtype=np.float32).reshape(-1).copy()
         self._returns += rewards
         self._lengths += 1
         for i, info in enumerate(infos):
