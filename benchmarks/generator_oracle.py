@@ -36,12 +36,12 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUME
 
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
-from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from stable_baselines3.common.logger import configure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+import magail_curve  # noqa: E402  (the sibling benchmark whose evaluation schedule this reuses)
 from _common import json_object, run_stamp  # noqa: E402
 
 from sb3_magail import MAGAIL  # noqa: E402
@@ -152,20 +152,12 @@ def cache_key(task: str, demos: int, seed: int, bc: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
-class Curve(BaseCallback):
-    """Evaluates at rollout starts once ``every`` more joint steps have passed (the update before is then done)."""
+class Curve(magail_curve.Curve):
+    """``magail_curve``'s evaluation schedule, also keeping the ``train/`` diagnostics logged before each rollout."""
 
     def __init__(self, every: int, measure) -> None:
-        super().__init__()
-        self.every, self.measure, self.next_at = every, measure, every
-        self.train_seconds, self._since = 0.0, 0.0
+        super().__init__(every, measure)
         self.diagnostics: list[dict] = []
-
-    def _on_training_start(self) -> None:
-        self._since = time.perf_counter()
-
-    def _on_step(self) -> bool:
-        return True
 
     def _on_rollout_start(self) -> None:
         values = self.model.logger.name_to_value
@@ -177,14 +169,7 @@ class Curve(BaseCallback):
                     **{k: float(values[f"train/{k}"]) for k in keep if f"train/{k}" in values},
                 }
             )
-        if self.model.num_timesteps >= self.next_at:
-            self.train_seconds += time.perf_counter() - self._since
-            self.measure(self.model, self.model.num_timesteps, self.train_seconds)
-            self.next_at += self.every
-            self._since = time.perf_counter()
-
-    def _on_training_end(self) -> None:
-        self.train_seconds += time.perf_counter() - self._since
+        super()._on_rollout_start()
 
 
 def references(task: str, episodes: int, seed: int, cache: Path) -> tuple[float, float]:
