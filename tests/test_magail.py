@@ -334,11 +334,33 @@ def test_discriminator_sees_applied_continuous_actions(monkeypatch):
     assert model._policy_sampler(obs.repeat(20, 1)).abs().max() <= 1.0
 
 
+def rewards_collected_and_trained(model, monkeypatch, steps: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """``model.learn(steps)``, recording each rollout's buffer rewards as collected (the wrapper's) and as MACK's
+    K-FAC step receives them (after MAGAIL's relabelling, if any)."""
+    from sb3_magail.mack.mack import MACK
+
+    collected, trained = [], []
+
+    class Collected(WrappedRewardLogger):
+        def _on_rollout_end(self):
+            collected.append(model.rollout_buffer.rewards.copy())
+
+    train = MACK.train
+
+    def spy(self):
+        trained.append(self.rollout_buffer.rewards.copy())
+        return train(self)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(MACK, "train", spy)
+        model.learn(steps, callback=Collected())
+    return collected, trained
+
+
 @pytest.mark.parametrize("continuous", [False, True])
 def test_relabelled_rewards_equal_the_wrappers_for_an_unchanged_discriminator(monkeypatch, continuous):
     """With no discriminator step between collection and relabelling, the relabelled rewards (plus the time-limit
     bootstrap added back) are exactly what the wrapper paid during the rollout."""
-    from sb3_magail.mack.mack import MACK
 
     factory = continuous_factory if continuous else toy_factory
     expert = continuous_expert if continuous else toy_expert
@@ -355,20 +377,7 @@ def test_relabelled_rewards_equal_the_wrappers_for_an_unchanged_discriminator(mo
     )
     with th.no_grad():
         model.discriminator.net[0][0].weight.mul_(20.0)
-    collected, relabelled = [], []
-
-    class Collected(WrappedRewardLogger):
-        def _on_rollout_end(self):
-            collected.append(model.rollout_buffer.rewards.copy())
-
-    train = MACK.train
-
-    def spy(self):
-        relabelled.append(self.rollout_buffer.rewards.copy())
-        return train(self)
-
-    monkeypatch.setattr(MACK, "train", spy)
-    model.learn(60, callback=Collected())
+    collected, relabelled = rewards_collected_and_trained(model, monkeypatch, 60)
     assert len(collected) == len(relabelled) == 3
     assert np.abs(model._rollout_bootstrap).max() > 0  # the rollouts end episodes by the time limit
     for before, after in zip(collected, relabelled):
@@ -378,7 +387,6 @@ def test_relabelled_rewards_equal_the_wrappers_for_an_unchanged_discriminator(mo
 
 def test_relabel_rewards_false_keeps_the_rollouts_rewards(monkeypatch, toy_demos):
     """relabel_rewards=False: the generator trains on what the wrapper paid, though the discriminator moved."""
-    from sb3_magail.mack.mack import MACK
 
     def run(relabel):
         model = MAGAIL(
@@ -391,22 +399,7 @@ def test_relabel_rewards_false_keeps_the_rollouts_rewards(monkeypatch, toy_demos
             relabel_rewards=relabel,
             seed=0,
         )
-        collected, trained = [], []
-
-        class Collected(WrappedRewardLogger):
-            def _on_rollout_end(self):
-                collected.append(model.rollout_buffer.rewards.copy())
-
-        train = MACK.train
-
-        def spy(self):
-            trained.append(self.rollout_buffer.rewards.copy())
-            return train(self)
-
-        monkeypatch.setattr(MACK, "train", spy)
-        model.learn(60, callback=Collected())
-        monkeypatch.setattr(MACK, "train", train)
-        return collected, trained
+        return rewards_collected_and_trained(model, monkeypatch, 60)
 
     collected, trained = run(False)
     for before, after in zip(collected, trained):
