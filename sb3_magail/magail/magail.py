@@ -629,11 +629,9 @@ class MAGAIL(MACK):
         buf = self.rollout_buffer
         learned = self.discriminator.reward(self._generator_samples(), self.reward_transform).cpu().numpy()
         env_rewards = np.stack(self._rollout_env_rewards).reshape(-1)
-        if np.all(np.isfinite(env_rewards)) and learned.std() > 0 and env_rewards.std() > 0:
+        if learned.std() > 0 and env_rewards.std() > 0:
             self.logger.record("train/reward_env_corr", float(np.corrcoef(learned, env_rewards)[0, 1]))
         if getattr(self, "reward_source", "discriminator") == "env":
-            if not np.all(np.isfinite(env_rewards)):
-                raise RuntimeError("reward='env' needs the environment's reward in info['original_env_rew']")
             rewards = env_rewards
         elif getattr(self, "relabel_rewards", True):
             rewards = learned
