@@ -10,24 +10,22 @@ Actors are first pretrained by behaviour cloning on the demonstrations (the pape
 from __future__ import annotations
 
 import os
-import tempfile
 import warnings
-import zipfile
-from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import safe_mean
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_magail.common.config import task_config
-from sb3_magail.common.joint import applied_actions
 from sb3_magail.common.kfac import KFAC
-from sb3_magail.data.bundled import DEFAULT_DEMO_EPISODES, resolve_demonstrations
+from sb3_magail.data.bundled import DEFAULT_DEMO_EPISODES
 from sb3_magail.mack.mack import MACK
 from sb3_magail.mack.policies import MACKPolicy
+from sb3_magail.magail.adversary import DiscriminatorTraining
+from sb3_magail.magail.bc import BehaviourCloning
 from sb3_magail.magail.discriminators import (
     REWARD_TRANSFORMS,
     SYMMETRIC_TRANSFORMS,
@@ -37,7 +35,8 @@ from sb3_magail.magail.discriminators import (
     reward_from_logits,
     task_sides,
 )
-from sb3_magail.magail.reward_wrapper import DiscriminatorRewardWrapper
+from sb3_magail.magail.persistence import add_demonstrations, read_demonstrations
+from sb3_magail.magail.reward_wrapper import DiscriminatorRewardWrapper, refuse_normalization
 from sb3_magail.magail.symmetries import task_symmetries
 
 SelfMAGAIL = TypeVar("SelfMAGAIL", bound="MAGAIL")
@@ -46,82 +45,15 @@ SelfMAGAIL = TypeVar("SelfMAGAIL", bound="MAGAIL")
 DEFAULT_KL_CLIP = 0.01
 
 
-def _refuse_normalization(env: VecEnv) -> None:
-    """MAGAIL compares the generator's samples with raw demonstrations (BC, the discriminator and its reward), so
-    an observation-normalizing wrapper would make the two trivially separable; and the discriminator's reward
-    replaces the environment's outside any wrapper, so reward normalization would not touch it."""
-    wrapper = env
-    while isinstance(wrapper, VecEnvWrapper):
-        if isinstance(wrapper, VecNormalize):
-            raise TypeError(
-                "MAGAIL does not train under VecNormalize: the demonstrations are raw observations, so BC and the "
-                "discriminator would compare normalized generator samples with raw expert ones (the discriminator "
-                "then separates them perfectly and its reward stops being informative), and the discriminator's "
-                "reward replaces the environment's reward outside VecNormalize, so norm_reward would not apply to "
-                "it. Pass the multi-agent VecEnv without VecNormalize"
-            )
-        wrapper = wrapper.venv
-
-
-#: the zip entry that holds a model's in-memory demonstration set (see ``MAGAIL.save``)
-DEMONSTRATIONS_ENTRY = "demonstrations.npz"
-
-
-def _add_demonstrations(path, demos) -> None:
-    """Append the set to the zip SB3's ``save`` just wrote (a path, ``.zip`` added as SB3 does, or a file object)."""
-    from sb3_magail.data import save_demonstrations
-
-    if isinstance(path, (str, os.PathLike)):
-        target: Any = Path(path)
-        if target.suffix == "":
-            target = target.with_name(target.name + ".zip")
-    elif all(getattr(path, name, lambda: False)() for name in ("readable", "seekable")):
-        target = path
-        target.seek(0)
-    else:
-        warnings.warn(
-            "MAGAIL.save: the file object is not readable and seekable, so the in-memory demonstrations could not be "
-            "added to it; pass demonstrations= to MAGAIL.load",
-            UserWarning,
-            stacklevel=3,
-        )
-        return
-    with tempfile.TemporaryDirectory() as tmp:
-        written = save_demonstrations(Path(tmp) / DEMONSTRATIONS_ENTRY, demos)
-        with zipfile.ZipFile(target, "a") as archive:
-            archive.write(written, DEMONSTRATIONS_ENTRY)
-
-
-def _read_demonstrations(path):
-    """The demonstration set saved in a MAGAIL zip, or ``None`` when it holds none."""
-    from sb3_magail.data import load_demonstrations
-
-    if isinstance(path, (str, os.PathLike)):
-        source: Any = Path(path)
-        if not source.exists():
-            source = source.with_name(source.name + ".zip")
-    else:
-        source = path
-        source.seek(0)
-    with zipfile.ZipFile(source) as archive:
-        if DEMONSTRATIONS_ENTRY not in archive.namelist():
-            return None
-        with tempfile.TemporaryDirectory() as tmp:
-            target = Path(tmp) / DEMONSTRATIONS_ENTRY
-            target.write_bytes(archive.read(DEMONSTRATIONS_ENTRY))
-            return load_demonstrations(target)
-
-
-class MAGAIL(MACK):
+class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
     """Multi-agent GAIL with a MACK generator.
 
     Paper: https://arxiv.org/abs/1807.09936
 
     The generator defaults differ from MACK's (the authors'): many small updates (``n_steps=10``, constant
     K-FAC lr 0.25 with KL clip 0.01, the critics fitted alone for the first 100 updates after BC), the bounded
-    ``logd`` reward and 5 discriminator steps at 1e-3 per iteration. With the authors' settings MAGAIL did
-    not move away from its BC start on coop-nav within this project's budgets; these are the settings that
-    did (``docs/magail.md``, "Choosing the defaults").
+    ``logd`` reward and 5 discriminator steps at 1e-3 per iteration; why, and the measurements behind each
+    parameter's default: ``docs/magail.md`` ("Choosing the defaults", "Conventions").
 
     :param policy: ``"MlpPolicy"`` or a MACK policy class
     :param env: a multi-agent VecEnv or a registered task id. A task id builds the task's games from its
@@ -138,9 +70,8 @@ class MAGAIL(MACK):
     :param reward: reward transform of the logits (:func:`~sb3_magail.magail.discriminators.reward_from_logits`):
         ``"logd"`` (log D), ``"gail"`` (-log(1-D)), ``"2d-1"`` (2D - 1) or ``"logit"`` (the raw logit). ``None``
         (default): ``"logd"``, bounded above by 0, for the centralized and decentralized discriminators; ``"2d-1"``
-        for zero-sum, whose side 2 is rewarded ``-f(l)``: with ``2d-1`` that is ``2(1 - D) - 1``, the same transform
-        of side 2's own probability, so both sides lie in (-1, 1), whereas ``-log D`` would be unbounded above
-        (a warning says so for ``logd`` and ``gail``). ``"env"``: the oracle. The generator is trained on the
+        for zero-sum, so that both sides' rewards lie in (-1, 1) (a warning says so for ``logd`` and ``gail``;
+        why: ``docs/magail.md``, "Conventions"). ``"env"``: the oracle. The generator is trained on the
         environment's own reward (``info["original_env_rew"]``) along exactly the same path (BC start, critic
         warm-up, batches, K-FAC, KL bound); the discriminator is still trained (with the default transform) and
         ``train/reward_env_corr`` logs how its reward correlates with the environment's. An oracle that does not
@@ -158,16 +89,12 @@ class MAGAIL(MACK):
     :param gen_buffer_size: capacity of that FIFO in joint samples (default: 10 rollouts)
     :param label_smoothing: discriminator label smoothing (targets ``1 - eps`` / ``eps``)
     :param gradient_penalty: zero-centred gradient-penalty coefficient (0 disables)
-    :param bc_pretrain_steps: behaviour-cloning (Adam) steps before adversarial training (0 disables). The
-        authors used 500; on coop-comm with 200 demonstrations 500 steps of 256 samples leave the listener
-        underfit (NLL 0.77, normalized score 0.94) while 2000-5000 reach 0.99; on coop-nav 3000 steps are
-        still underfit (0.46 against 0.56 at 10000 steps with 200 demonstrations), so the default is 10000
-        (``docs/magail.md``)
+    :param bc_pretrain_steps: behaviour-cloning (Adam) steps before adversarial training (0 disables; the
+        authors used 500, shorter BC is underfit: ``docs/magail.md``, "Conventions")
     :param augment: ``"symmetries"`` applies a random element of the task's symmetry group to every joint sample
         of every BC and discriminator minibatch (expert and generator samples alike; see
         :mod:`sb3_magail.magail.symmetries`, coop-nav only); ``None`` (default, the paper) trains on the samples
-        as they are. The augmented data wants a longer BC: on coop-nav with 200 demonstrations, 40000 steps
-        reach 0.862 of the expert against 0.619 at 10000 (``benchmarks/bc_steps.py``, ``docs/magail.md``)
+        as they are. The augmented data wants a longer BC (``docs/magail.md``, "Conventions")
     :param bc_coef: weight of a behaviour-cloning term (the NLL of a ``bc_batch_size`` expert minibatch, after
         augmentation) added to every actor's loss in each MACK step after the critic warm-up; keeps the actors
         near the demonstrations while the adversarial reward corrects where BC's errors compound (0 disables,
@@ -175,9 +102,7 @@ class MAGAIL(MACK):
     :param bc_batch_size: BC minibatch size (joint samples)
     :param bc_learning_rate: BC (Adam) learning rate
     :param bc_lr_decay: ``"constant"`` (default) or ``"linear"``: the BC learning rate falls linearly to 0 over
-        the ``pretrain_bc()`` steps. It halves the mean step: on augmented coop-nav the default 128-128 actor
-        then underfits (0.813 against 0.904 at 100000 steps, seed 0), while a 256-256 actor scores 0.920-0.926
-        on 3 seeds (``benchmarks/bc_steps.py``, ``docs/magail.md``)
+        the ``pretrain_bc()`` steps (it halves the mean step, which suits a wider actor: ``docs/magail.md``)
     :param learning_rate: MACK's K-FAC learning rate (see :class:`~sb3_magail.mack.MACK`)
     :param n_steps: steps per game between updates
     :param gamma: discount factor (the authors: 0.99 for MAGAIL)
@@ -196,10 +121,7 @@ class MAGAIL(MACK):
     :param max_policy_kl: bound on each policy group's *measured* mean KL(pi_old || pi_new) over the rollout's
         observations in one update; a step that exceeds it is shrunk by halving (a backtracking line search, as in
         TRPO), momentum buffers included (``None`` disables). K-FAC bounds a quadratic KL estimate, which fails on
-        the near-deterministic actors BC produces: a saturated softmax has almost no curvature along a rare
-        action's logit, so the estimate's budget buys a logit change that flips the argmax. Measured on the
-        README's coop-comm one-liner, seed 7: the speaker's update 117 had estimate 0.018 and true KL 16.2 nats,
-        the start of the collapse from 0.997 to 0.63 (``docs/magail.md``, "A BC start that collapsed")
+        the near-deterministic actors BC produces (``docs/magail.md``, "A BC start that collapsed")
     :param relabel_rewards: ``True`` (the paper's Algorithm 1): the generator's step uses the rewards of the
         discriminator just updated on this rollout; ``False``: the rewards the wrapper paid during the rollout, from
         the discriminator before the update (the authors' release and imitation's ``AdversarialTrainer``)
@@ -369,7 +291,7 @@ class MAGAIL(MACK):
             self._wrap_reward(self.env)
 
     def _wrap_reward(self, env: VecEnv) -> None:
-        _refuse_normalization(env)
+        refuse_normalization(env)
         if not isinstance(env, DiscriminatorRewardWrapper):
             env = DiscriminatorRewardWrapper(env, self._reward_fn)
         self.env = env
@@ -417,7 +339,7 @@ class MAGAIL(MACK):
         self._demonstrations_source = os.fspath(demos) if isinstance(demos, (str, os.PathLike)) else None
         super().save(path, exclude=exclude, include=include, include_optimizer=include_optimizer)
         if isinstance(demos, Demonstrations) and include_demonstrations:
-            _add_demonstrations(path, demos)
+            add_demonstrations(path, demos)
 
     @classmethod
     def load(cls, path, env: GymEnv | None = None, device: th.device | str = "auto", **kwargs: Any):  # type: ignore[override]
@@ -425,59 +347,8 @@ class MAGAIL(MACK):
         or the path or bundled name the model was trained with."""
         model = super().load(path, env=env, device=device, **kwargs)
         if model.demonstrations is None:
-            model.demonstrations = _read_demonstrations(path) or getattr(model, "_demonstrations_source", None)
+            model.demonstrations = read_demonstrations(path) or getattr(model, "_demonstrations_source", None)
         return model
-
-    # -------------------------------------------------------------------------------------------------
-    # demonstrations
-    def _resolve_demonstrations(self) -> JointSamples:
-        if self._expert is not None:
-            return self._expert
-        from sb3_magail.data import to_flat_arrays
-
-        demos, bundled = resolve_demonstrations(self.demonstrations, self.agent_layout, "MAGAIL", self.verbose)
-        if bundled is not None:
-            self.demonstrations = bundled
-        self._expert = JointSamples.from_flat(to_flat_arrays(demos), device=self.device)
-        return self._expert
-
-    # -------------------------------------------------------------------------------------------------
-    # behaviour cloning
-    def pretrain_bc(
-        self, n_steps: int | None = None, batch_size: int | None = None, learning_rate: float | None = None
-    ):
-        """Behaviour cloning of every actor on the demonstrations (max likelihood of a_i given o_i).
-
-        :return: the final mean negative log-likelihood per policy group
-        """
-        expert = self._resolve_demonstrations()
-        n_steps = self.bc_pretrain_steps if n_steps is None else n_steps
-        batch_size = batch_size or self.bc_batch_size
-        lr = learning_rate or self.bc_learning_rate
-        n_agents = self.agent_layout.n_agents
-        n_samples = len(expert) // n_agents
-        generator = th.Generator(device="cpu").manual_seed(int(self.seed or 0) + 17)
-        losses = []
-        self.policy.set_training_mode(True)
-        for g, nets in enumerate(self.policy.group_nets):
-            opt = th.optim.Adam(self._actor_parameters(nets), lr=lr)
-            loss = th.zeros(())
-            for step in range(n_steps):
-                if self.bc_lr_decay == "linear":
-                    for param_group in opt.param_groups:
-                        param_group["lr"] = lr * (1.0 - step / n_steps)
-                rows = th.randint(0, n_samples, (min(batch_size, n_samples),), generator=generator).to(self.device)
-                # BC draws its rows and transforms from its own generator: the same actors whatever the discriminator
-                loss = self._expert_nll(g, nets, self._augmented(expert.select(rows, n_agents), generator))
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-            losses.append(float(loss.item()))
-        self.bc_done = True
-        if getattr(self, "_logger", None) is not None:
-            for g, value in enumerate(losses):
-                self.logger.record(f"bc/group_{g}_nll", value)
-        return losses
 
     # -------------------------------------------------------------------------------------------------
     # training
@@ -532,97 +403,6 @@ class MAGAIL(MACK):
             self.logger.record("rollout/ep_rew_wrapped_mean", safe_mean(self._disc_ep_info))
         super().dump_logs(iteration)
 
-    def _generator_samples(self) -> JointSamples:
-        """The rollout's joint samples with the actions the games applied (the rollout buffer keeps the sampled
-        ones, which a Gaussian policy draws outside the bounds; demonstrations record applied actions)."""
-        obs, actions = self.rollout_samples()
-        cached = getattr(self, "_applied_cache", None)
-        if cached is None or cached[0] is not actions:
-            cached = (actions, applied_actions(actions, self.agent_layout))
-            self._applied_cache = cached
-        return JointSamples(obs, cached[1])
-
-    def _disc_batches(self, current: JointSamples) -> list[tuple[JointSamples, JointSamples]]:
-        """(expert, generator) minibatches for this iteration's discriminator updates."""
-        expert = self._resolve_demonstrations()
-        n_agents = self.agent_layout.n_agents
-        n_expert, n_current = len(expert) // n_agents, len(current) // n_agents
-        capacity = self.gen_buffer_size or 10 * n_current
-        stale = None
-        if self.gen_buffer_freshness < 1.0 and self._gen_fifo:
-            stale = JointSamples(th.cat([s.obs for s in self._gen_fifo]), th.cat([s.actions for s in self._gen_fifo]))
-        batches = []
-        for _ in range(self.n_disc_updates):
-            size = min(self.disc_batch_size, n_current)
-            e_rows = th.randint(0, n_expert, (min(self.disc_batch_size, n_expert),), device=self.device)
-            if stale is None:
-                gen = current.select(th.randint(0, n_current, (size,), device=self.device), n_agents)
-            else:
-                n_fresh = max(1, round(self.gen_buffer_freshness * size))
-                fresh = current.select(th.randint(0, n_current, (n_fresh,), device=self.device), n_agents)
-                n_stale = len(stale) // n_agents
-                old = stale.select(th.randint(0, n_stale, (size - n_fresh,), device=self.device), n_agents)
-                gen = JointSamples(th.cat([fresh.obs, old.obs]), th.cat([fresh.actions, old.actions]))
-            batches.append((expert.select(e_rows, n_agents), gen))
-        if self.gen_buffer_freshness < 1.0:
-            self._gen_fifo.append(current)
-            while sum(len(s) for s in self._gen_fifo) // n_agents > capacity:
-                self._gen_fifo.pop(0)
-        return batches
-
-    def _expert_nll(self, group: int, nets, batch: JointSamples) -> th.Tensor:
-        """Mean negative log-likelihood of the batch's expert actions under policy group ``group``."""
-        n_samples = len(batch) // self.agent_layout.n_agents
-        dist = nets.distribution(self.policy.group_observations(batch.obs, group))
-        return -dist.log_prob(self.policy._group_actions(batch.actions, n_samples, group)).mean()
-
-    def _actor_regularizer(self, group: int, nets) -> th.Tensor | float:
-        if self.bc_coef == 0.0:
-            return 0.0
-        expert = self._resolve_demonstrations()
-        n_agents = self.agent_layout.n_agents
-        n_samples = len(expert) // n_agents
-        rows = th.randint(0, n_samples, (min(self.bc_batch_size, n_samples),), device=self.device)
-        nll = self._expert_nll(group, nets, self._augmented(expert.select(rows, n_agents)))
-        self.logger.record(f"train/bc_nll_group_{group}", float(nll.item()))
-        return self.bc_coef * nll
-
-    def _augmented(self, samples: JointSamples, generator: th.Generator | None = None) -> JointSamples:
-        return samples if self._augment_fn is None else self._augment_fn(samples, generator)
-
-    def _policy_sampler(self, obs: th.Tensor) -> th.Tensor:
-        return applied_actions(self.policy.sample_actions(obs)[0], self.agent_layout)
-
-    def train_discriminator(self) -> dict[str, float]:
-        """Update the discriminator on this rollout's samples against expert samples; returns the metrics."""
-        self.discriminator.train()
-        metrics_all: list[dict[str, float]] = []
-        for expert, gen in self._disc_batches(self._generator_samples()):
-            expert, gen = self._augmented(expert), self._augmented(gen)
-            loss, metrics = self.discriminator.loss(
-                expert,
-                gen,
-                policy_sampler=self._policy_sampler,
-                label_smoothing=self.label_smoothing,
-                gradient_penalty=self.gradient_penalty,
-            )
-            self.disc_optimizer.zero_grad()
-            if isinstance(self.disc_optimizer, KFAC):
-                # sampled Fisher of the Bernoulli classifier: labels drawn from the discriminator itself
-                pos, neg = self.discriminator.classification_batches(expert, gen, self._policy_sampler)
-                logits = th.cat([self.discriminator.logits(pos), self.discriminator.logits(neg)])
-                with self.disc_optimizer.accumulate_stats():
-                    sampled = th.bernoulli(th.sigmoid(logits.detach()))
-                    th.nn.functional.binary_cross_entropy_with_logits(logits, sampled).backward()
-                self.disc_optimizer.zero_grad()
-            loss.backward()
-            self.disc_optimizer.step()
-            metrics_all.append(metrics)
-        self.discriminator.eval()
-        if not metrics_all:
-            return {}
-        return {k: float(np.mean([m[k] for m in metrics_all])) for k in metrics_all[0]}
-
     def _relabel_rewards(self) -> None:
         """Rewards of the rollout from the updated discriminator (or, with ``reward="env"``, the environment's own),
         plus the time-limit bootstrap; new returns. Logs the Pearson correlation of the two per-slot rewards."""
@@ -640,11 +420,6 @@ class MAGAIL(MACK):
         buf.rewards[:] = rewards.reshape(buf.rewards.shape) + self._rollout_bootstrap
         last_values, dones = self._rollout_last
         buf.compute_returns_and_advantage(last_values=last_values, dones=dones)
-
-    def _actor_parameters(self, nets) -> list[th.nn.Parameter]:
-        """What behaviour cloning trains and the KL bound steps back: a group's actor, action head and log-std."""
-        params = [*nets.actor.parameters(), *nets.action_head.parameters()]
-        return params if nets.log_std is None else [*params, nets.log_std]
 
     def _policy_kl(self, old: th.distributions.Distribution, nets, group_obs: th.Tensor) -> float:
         """Mean KL(old || current) of a group's action distributions over ``group_obs``."""

@@ -23,12 +23,29 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import safe_mean
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 
 from sb3_magail.envs import get_agent_layout
 from sb3_magail.magail.discriminators import JointSamples, MultiAgentDiscriminator
 
 RewardFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def refuse_normalization(env: VecEnv) -> None:
+    """MAGAIL compares the generator's samples with raw demonstrations (BC, the discriminator and its reward), so
+    an observation-normalizing wrapper would make the two trivially separable; and the discriminator's reward
+    replaces the environment's outside any wrapper, so reward normalization would not touch it."""
+    wrapper = env
+    while isinstance(wrapper, VecEnvWrapper):
+        if isinstance(wrapper, VecNormalize):
+            raise TypeError(
+                "MAGAIL does not train under VecNormalize: the demonstrations are raw observations, so BC and the "
+                "discriminator would compare normalized generator samples with raw expert ones (the discriminator "
+                "then separates them perfectly and its reward stops being informative), and the discriminator's "
+                "reward replaces the environment's reward outside VecNormalize, so norm_reward would not apply to "
+                "it. Pass the multi-agent VecEnv without VecNormalize"
+            )
+        wrapper = wrapper.venv
 
 
 def discriminator_reward_fn(discriminator: MultiAgentDiscriminator, transform: str = "logd", device="cpu") -> RewardFn:
