@@ -17,10 +17,10 @@ from stable_baselines3.common.callbacks import BaseCallback, EventCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_magail.envs import AgentLayout, get_agent_layout, make_vec_env
+from sb3_magail.envs.sides import game_sides
 from sb3_magail.policy_adapters import (
     PolicyLike,
     RandomPolicy,
-    agents_and_roles,
     as_policy_fn,
     check_same_game,
     policy_owners,
@@ -209,36 +209,6 @@ class CrossPlayResult:
         )
 
 
-def _sides_of(layout: AgentLayout, sides: Any) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    if sides is None:
-        from sb3_magail.envs import get_task
-
-        task_sides = get_task(layout.task_id).sides if layout.task_id is not None else None
-        if task_sides is None:
-            which = (
-                f"task {layout.task_id!r} declares no sides"
-                if layout.task_id is not None
-                else "this game is not a registered task, so nothing declares its sides"
-            )
-            raise ValueError(
-                f"cross-play needs a two-sided game: {which}; pass sides=((adversary roles or agent ids...), "
-                f"(agent roles or agent ids...)) naming this game's {agents_and_roles(layout)}"
-            )
-        sides = task_sides
-    if len(sides) != 2:
-        raise ValueError(f"sides must be (adversary side, agent side), got {sides!r}")
-    adversary, agent = (tuple(side) for side in sides)
-    roles = set(layout.roles) | set(layout.agent_ids)
-    unknown = [r for r in (*adversary, *agent) if r not in roles]
-    if unknown:
-        raise ValueError(f"sides name {unknown}, which are neither roles nor agent ids: {agents_and_roles(layout)}")
-    return adversary, agent
-
-
-def _side_members(layout: AgentLayout, side: tuple[str, ...]) -> list[int]:
-    return [i for i, (a, r) in enumerate(zip(layout.agent_ids, layout.roles)) if a in side or r in side]
-
-
 def cross_play(
     agent_model: PolicyLike,
     adversary_model: PolicyLike,
@@ -272,8 +242,9 @@ def cross_play(
     :param references: also measure the agent side's return with the expert on both sides and with random
         policies on both sides (same episodes; cached per configuration within the process); skipped for a game
         that is not a registered task
-    :param sides: ``(adversary roles, agent roles)``; default the task registry's (the first side is the
-        adversary: keep-away's adversary, predator-prey's predators)
+    :param sides: ``(adversary side, agent side)``, each named by roles, agent ids or agent indices; default the
+        task registry's (:mod:`sb3_magail.envs.sides`: the first side is the adversary, keep-away's adversary and
+        predator-prey's predators)
     :param env_kwargs: ``make_vec_env`` keywords (``roles=``, game keywords) when a task id or a factory is given
     """
     if isinstance(task, str):
@@ -302,10 +273,10 @@ def cross_play(
             "cross_play takes what evaluate takes: a task id, a callable returning a PettingZoo ParallelEnv, or a "
             f"multi-agent VecEnv; got {type(task).__name__}"
         )
-    adversary, agent = _sides_of(layout, sides)
-    agent_idx, adversary_idx = _side_members(layout, agent), _side_members(layout, adversary)
-    if set(agent_idx) & set(adversary_idx) or sorted(agent_idx + adversary_idx) != list(range(layout.n_agents)):
-        raise ValueError(f"sides {adversary} and {agent} must split the agents {list(layout.agent_ids)} in two")
+    two = game_sides(layout, sides, needed_by="cross-play", how_to_pass="sides=((adversary side...), (agent side...))")
+    # the mapping keys are the sides' names (an index stands for its agent id)
+    adversary, agent = (tuple(layout.agent_ids[k] if isinstance(k, int) else k for k in side) for side in two[:2])
+    agent_idx, adversary_idx = list(two.agent_members), list(two.adversary_members)
 
     def resolve(model: PolicyLike) -> PolicyLike:
         if isinstance(model, str) and model == "expert":

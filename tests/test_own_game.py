@@ -123,7 +123,7 @@ def test_cross_play_takes_your_own_game():
     venv.close()
     assert cell.agent_return == same.agent_return == pytest.approx(5.0)
     assert cell.expert_return is None  # no registered task, no references
-    with pytest.raises(ValueError, match=r"not a registered task, so nothing declares its sides; pass sides="):
+    with pytest.raises(ValueError, match=r"not a registered task, so nothing declares its sides: pass sides="):
         cross_play(Constant(1), Constant(0), TugGame, n_episodes=2)
     with pytest.raises(TypeError, match="cross_play takes what evaluate takes"):
         cross_play(Constant(1), Constant(0), 3.5)
@@ -162,7 +162,7 @@ def test_an_unknown_key_lists_agent_ids_and_roles():
 def test_zero_sum_without_sides_says_how_to_pass_them():
     venv = make_vec_env(adversary_game, n_envs=2)
     with pytest.raises(
-        ValueError, match=r"not a registered task, so nothing declares them: pass disc_kwargs=\{\"sides"
+        ValueError, match=r"not a registered task, so nothing declares its sides: pass disc_kwargs=\{\"sides"
     ):
         MAGAIL("MlpPolicy", venv, discriminator="zero-sum")
     with pytest.raises(ValueError, match=r"roles \['adversary', 'agent'\]"):

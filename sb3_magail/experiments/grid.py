@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sb3_magail.envs import get_task
+from sb3_magail.envs.sides import declared_sides
 from sb3_magail.errors import UsageError
 from sb3_magail.experiments.configs import (
     MAGAIL_BC,
@@ -179,7 +180,7 @@ def _centralized(registry: Mapping[str, Method] | None) -> Method:
 # ---------------------------------------------------------------------------------------------------------
 # the grid
 def is_competitive(task: str) -> bool:
-    return get_task(task).sides is not None
+    return declared_sides(task) is not None
 
 
 def is_control(task: str) -> bool:

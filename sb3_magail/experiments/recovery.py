@@ -136,17 +136,6 @@ def reward_recovery(
     return out
 
 
-def agent_side(task: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(agent-side roles, adversary-side roles) of a two-sided task: the task registry's sides are (adversary,
-    agent), as :func:`sb3_magail.evaluation.cross_play` reads them (keep-away's agent, predator-prey's prey)."""
-    from sb3_magail.envs import get_task
-
-    sides = get_task(task).sides
-    if sides is None or len(sides) != 2:
-        raise ValueError(f"cross-play needs a two-sided task; {task!r} has sides {sides}")
-    return tuple(sides[1]), tuple(sides[0])
-
-
 def cross_play_score(agent_model: Any, adversary_model: Any, task: str, n_episodes: int, seed: int) -> dict[str, Any]:
     """One cross-play cell (:func:`sb3_magail.evaluation.cross_play`, stochastic actions, batched backend): the agent
     side's mean episode return when ``agent_model`` plays the agent side and ``adversary_model`` the adversary."""

@@ -59,10 +59,11 @@ def random_scores_page(data: Mapping[str, Any], episodes: int, command: str) -> 
 def _cross_play(task_id: str, expert: Any, rand: Mapping[str, Any], episodes: int, seed: int, backend: str):
     """Each side's expert against uniformly random opponents, next to random against random (competitive tasks)."""
     from sb3_magail.envs import get_task
+    from sb3_magail.envs.sides import declared_sides
     from sb3_magail.evaluation import evaluate
 
     spec = get_task(task_id)
-    sides = spec.sides or ()
+    sides = declared_sides(task_id) or ()
     roles = {r for side in sides for r in side}
     results = {}
     for side in sides:

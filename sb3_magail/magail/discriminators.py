@@ -32,6 +32,7 @@ from torch.nn import functional as F
 
 from sb3_magail.common.joint import joint_rows
 from sb3_magail.envs.layout import AgentLayout
+from sb3_magail.envs.sides import game_sides, task_sides
 from sb3_magail.mack.policies import mlp
 
 REWARD_TRANSFORMS = ("gail", "logd", "2d-1", "logit")
@@ -314,14 +315,7 @@ class ZeroSumDiscriminator(CentralizedDiscriminator):
     ):
         # no use_actions here: the zero-sum labels are defined by whose actions are paired on expert states
         super().__init__(layout, hidden, activation_fn)
-        given = sides
-        sides = [sorted({i for key in _side_keys(side) for i in layout.agents_matching(key)}) for side in sides]
-        if len(sides) != 2 or sorted(sides[0] + sides[1]) != list(range(layout.n_agents)) or not all(sides):
-            raise ValueError(
-                f"a zero-sum discriminator needs two non-empty sides that partition the game's agents, got {given!r} "
-                f"(agents {sides}); name each side's members by role {sorted(set(layout.roles))}, agent id "
-                f"{list(layout.agent_ids)} or index 0..{layout.n_agents - 1}, e.g. sides=[[{layout.roles[0]!r}], [...]]"
-            )
+        sides = game_sides(layout, sides, needed_by="a zero-sum discriminator", how_to_pass="sides=").members
         self.sides = sides
         signs = th.ones(layout.n_agents)
         signs[sides[1]] = -1.0
@@ -348,11 +342,6 @@ class ZeroSumDiscriminator(CentralizedDiscriminator):
         return JointSamples(expert.obs, positives), JointSamples(expert.obs, negatives)
 
 
-def _side_keys(side: str | int | Sequence[str | int]) -> Sequence[str | int]:
-    """One side's members: a single role, agent id or index, or a sequence of them."""
-    return [side] if isinstance(side, str) or not isinstance(side, Sequence) else list(side)
-
-
 DISCRIMINATORS = {
     "centralized": CentralizedDiscriminator,
     "decentralized": DecentralizedDiscriminator,
@@ -370,31 +359,12 @@ def make_discriminator(
     if kind not in DISCRIMINATORS:
         raise ValueError(f"unknown discriminator {kind!r}; expected one of {sorted(DISCRIMINATORS)}")
     if kind == "zero-sum":
-        if sides is None:
-            where = (
-                f"the task declares none ({layout.task_id!r} has no sides)"
-                if layout.task_id is not None
-                else "this game is not a registered task, so nothing declares them"
-            )
-            raise ValueError(
-                f"the zero-sum discriminator needs the game's two sides, and {where}: pass "
-                'disc_kwargs={"sides": [[...], [...]]}, each side a list of roles, agent ids or agent indices '
-                f"(this game: agents {list(layout.agent_ids)}, roles {list(dict.fromkeys(layout.roles))})"
-            )
+        if sides is None:  # the task's declaration, or the message that says how to pass them
+            sides = game_sides(
+                layout, needed_by="the zero-sum discriminator", how_to_pass='disc_kwargs={"sides": [[...], [...]]}'
+            ).members
         return ZeroSumDiscriminator(layout, sides, **kwargs)
     return DISCRIMINATORS[kind](layout, **kwargs)
-
-
-def task_sides(layout: AgentLayout) -> list[list[int]] | None:
-    """Agent indices of the two sides a registered task declares (``None`` when it declares none)."""
-    if layout.task_id is None:
-        return None
-    from sb3_magail.envs import get_task
-
-    spec = get_task(layout.task_id)
-    if spec.sides is None:
-        return None
-    return [[i for i, r in enumerate(layout.roles) if r in side] for side in spec.sides]
 
 
 __all__ = [

@@ -33,7 +33,6 @@ from sb3_magail.magail.discriminators import (
     MultiAgentDiscriminator,
     make_discriminator,
     reward_from_logits,
-    task_sides,
 )
 from sb3_magail.magail.persistence import add_demonstrations, read_demonstrations
 from sb3_magail.magail.reward_wrapper import DiscriminatorRewardWrapper, refuse_normalization
@@ -275,9 +274,7 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
     # set-up
     def _setup_model(self) -> None:
         super()._setup_model()
-        kwargs = dict(self.disc_kwargs)
-        if self.discriminator_kind == "zero-sum":
-            kwargs.setdefault("sides", task_sides(self.agent_layout))
+        kwargs = dict(self.disc_kwargs)  # zero-sum without "sides": the task's (sb3_magail.envs.sides)
         self.discriminator = make_discriminator(self.discriminator_kind, self.agent_layout, **kwargs).to(self.device)
         if self.disc_optimizer_name == "kfac":
             self.disc_optimizer = KFAC(self.discriminator, lr=self.disc_learning_rate, kl_clip=None)

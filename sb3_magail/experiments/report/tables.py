@@ -97,10 +97,10 @@ def paired_table(results: Results) -> list[str]:
 
 def _agent_return(task: str, per_agent: dict[str, float]) -> float:
     from sb3_magail.envs import get_task
-    from sb3_magail.experiments.recovery import agent_side
+    from sb3_magail.envs.sides import declared_sides
 
     roles = get_task(task).roles
-    agent_roles = agent_side(task)[0]
+    agent_roles = declared_sides(task)[1]  # (adversary, agent)
     values = [v for a, v in per_agent.items() if roles.get(a, a) in agent_roles]
     return float(np.mean(values))
 
