@@ -286,12 +286,8 @@ class CoopNavExpert(AnalyticExpert):
     travelling, the other agents' current positions are soft obstacles (``avoid_weight``), since their
     velocities are not observed.
 
-    Tuned on mpe2 (200 episodes, seed 123; ``docs/experts.md`` has the final numbers): the assignment on
-    *squared* distances scores better than on distances (team -8.16 vs -8.39): an agent travelling ``d`` at
-    bounded speed accumulates a distance cost of about ``d**2 / (2 v)``, so squared distances are the cost the
-    reward actually integrates. Spreading targets of close landmarks is worth about 1 point (-9.17 without),
-    soft avoidance while travelling about 0.06 (-8.10 with it); the horizon (2-4) and coast weight (1-4)
-    change the score by less than 0.1.
+    The defaults' tuning (squared distances in the assignment, spread targets, soft avoidance):
+    ``docs/experts.md``, "How the coop-nav expert was tuned".
 
     :param layout: the coop-nav layout
     :param horizon: controller horizon (``5**horizon`` candidate sequences)

@@ -1,9 +1,8 @@
 """Symmetry augmentation of joint samples: the task's exact symmetries applied to demonstrations.
 
-A few hundred expert episodes are few for a network to generalize from: behaviour cloning on cooperative
-navigation reaches 0.59 of the expert after 100000 steps with its training NLL at 0.09, and MAGAIL's
-discriminator memorizes the expert's episodes (``benchmarks/disc_generalization.py``). When the game is
-symmetric, every transformed sample is as valid a demonstration as the original, so each minibatch can be
+A few hundred expert episodes are few for a network to generalize from (behaviour cloning memorizes them and
+MAGAIL's discriminator too: ``docs/magail.md``, "Conventions" and "Why MAGAIL stalls on coop-nav"). When the game
+is symmetric, every transformed sample is as valid a demonstration as the original, so each minibatch can be
 drawn from the whole orbit of the data instead of the data alone.
 
 ``MAGAIL(..., augment="symmetries")`` applies a fresh random element of the task's group to every joint
