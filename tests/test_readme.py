@@ -35,6 +35,27 @@ def test_every_number_of_the_readme_results_is_on_a_generated_page():
     assert not missing, f"README numbers found on no generated report (docs/reproduction/*/report.md): {missing}"
 
 
+#: any measured-looking decimal of the prose (a version after "Python" is not one)
+MEASURED = re.compile(r"(?<![\w.])(?<!Python )[+-]?\d+\.\d+(?![\w.])")
+#: a paragraph that carries the command its numbers come from
+COMMAND = re.compile(r"`(sb3-magail |python -m benchmarks\.|python benchmarks/|make )[^`]*`")
+GUIDES = [README, ROOT / "docs" / "your-own-game.md", *sorted((ROOT / "docs" / "api" / "guide").glob("*.rst"))]
+
+
+def test_every_number_of_the_readme_and_the_guides_is_generated_or_carries_its_command():
+    """Outside code, a paragraph's numbers are all on a generated report, or the paragraph names its command."""
+    generated = "\n".join(path.read_text() for path in REPORTS)
+    for page in GUIDES:
+        text = re.sub(r"^```.*?^```|^\.\. code-block::.*?(?=^\S)", "", page.read_text(), flags=re.M | re.S)
+        for paragraph in re.split(r"\n\s*\n", text):
+            prose = re.sub(r"``[^`]*``|`[^`]*`", "", paragraph)
+            numbers = [n for n in MEASURED.findall(prose) if n not in generated]
+            assert not numbers or COMMAND.search(paragraph), (
+                f"{page.relative_to(ROOT)}: {numbers} are on no generated report and the paragraph names no "
+                f"command: {paragraph[:200]!r}"
+            )
+
+
 def test_the_number_pattern_reads_the_reports_way_of_writing_them():
     assert NUMBER.findall("MAGAIL - BC -0.072 [-0.104, -0.040], 0.912 +- 0.026, 5 seeds, 2e5 steps") == [
         "-0.072",
