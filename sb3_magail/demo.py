@@ -21,8 +21,7 @@ import time
 import warnings
 from dataclasses import dataclass
 
-import torch as th
-
+from sb3_magail.common.scoped import torch_threads
 from sb3_magail.evaluation import EvaluationResult, evaluate, normalized_score
 
 #: the folder ``sb3-magail demo`` writes into by default (git-ignored in a checkout, with its numbered siblings)
@@ -38,6 +37,7 @@ class DemoRow:
     normalized: float
 
 
+@torch_threads(1)  # the demo's networks are small; the caller's thread count is restored afterwards
 def run_demo(
     task: str = "coop-comm",
     timesteps: int = 300_000,
@@ -73,7 +73,6 @@ def run_demo(
                 "replace them"
             )
 
-    th.set_num_threads(1)
     t0 = time.time()
 
     def say(msg: str) -> None:
@@ -102,9 +101,9 @@ def run_demo(
         n_games = model.agent_layout.n_games
         log_interval = max(timesteps // (model.n_steps * n_games) // 100, 1)  # about 100 points on the curve
     # SB3's progress bar, in joint environment steps (tqdm and rich are in the core install)
-    if verbose:
+    with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="rich is experimental")
-    model.learn(timesteps, log_interval=log_interval, progress_bar=bool(verbose))
+        model.learn(timesteps, log_interval=log_interval, progress_bar=bool(verbose))
     magail = score(model)
     say(f"done: team score {magail.team_mean:.2f}")
     if out_dir is not None:

@@ -25,6 +25,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from sb3_magail.common.scoped import environment_defaults
 from sb3_magail.errors import UsageError
 from sb3_magail.experiments.cells import execute
 from sb3_magail.experiments.grid import Cell, Method
@@ -109,7 +110,8 @@ class LocalBackend:
                 args=(child, str(self.store.root), self.registry, os.getpid(), self.run),
                 daemon=True,
             )
-            process.start()
+            with environment_defaults(WORKER_ENV):  # the workers' environment, not the driver's
+                process.start()
             child.close()
         conn.send(cell)
         self._busy[conn] = (process, cell)

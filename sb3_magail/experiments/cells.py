@@ -2,7 +2,9 @@
 
 :func:`execute` never raises for an error of the cell itself: the returned record then has ``status="failed"``
 and the traceback, so that the grid goes on. Everything a result depends on is seeded by the cell's seed, and
-torch runs on one thread, so the same cell gives the same numbers in a local worker and on a Ray worker.
+torch runs on one thread, so the same cell gives the same numbers in a local worker and on a Ray worker. The
+thread count and the global generators the cell sets are restored when it ends (:mod:`sb3_magail.common.scoped`),
+so a caller's process is left as it was.
 """
 
 from __future__ import annotations
@@ -19,10 +21,9 @@ from typing import Any
 import numpy as np
 
 from sb3_magail.common.config import split_env_keys
+from sb3_magail.common.scoped import global_random_state, torch_threads
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, MAGAIL_BC, METHODS, RECOVERY_SEED_OFFSET, Cell, Method
 from sb3_magail.experiments.provenance import git_commit, versions
-
-#: environment keys of a zoo entry (the rest are the algorithm's keywords)
 
 
 def execute(
@@ -40,9 +41,6 @@ def execute(
         record so that the report credits the cell to its command without comparing clocks
     :return: the JSON record and ``{name: bytes}`` files to store next to it (a trained model)
     """
-    import torch as th
-
-    th.set_num_threads(1)
     registry = METHODS if registry is None else registry
     start = time.perf_counter()
     record: dict[str, Any] = {
@@ -59,14 +57,15 @@ def execute(
         record["run"] = run
     artifacts: dict[str, bytes] = {}
     try:
-        if cell.kind == "reference":
-            result = run_reference(cell)
-        elif cell.kind == "train":
-            result, artifacts = run_train(cell, registry[cell.method], inputs)
-        elif cell.kind == "crossplay":
-            result = run_crossplay(cell, inputs or {}, registry)
-        else:
-            raise ValueError(f"unknown cell kind {cell.kind!r}")
+        with torch_threads(1), global_random_state():  # the cell's own settings, restored when it ends
+            if cell.kind == "reference":
+                result = run_reference(cell)
+            elif cell.kind == "train":
+                result, artifacts = run_train(cell, registry[cell.method], inputs)
+            elif cell.kind == "crossplay":
+                result = run_crossplay(cell, inputs or {}, registry)
+            else:
+                raise ValueError(f"unknown cell kind {cell.kind!r}")
         record.update(status="done", result=result, env_steps=int(result.pop("env_steps", 0)))
     except Exception as exc:  # the grid records the failure and goes on
         record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())

@@ -253,8 +253,6 @@ def reproduce(
         "machine": machine(),
         "load_average": load_average(),
     }
-    for key, value in {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}.items():
-        os.environ.setdefault(key, value)
     store.log_session({**session, "status": "running"})  # so that a report drawn mid-run names its command
     start = time.perf_counter()
     try:
