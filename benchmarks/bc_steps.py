@@ -22,12 +22,15 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch as th
-from _common import json_object  # sibling module of the benchmark scripts
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
+from benchmarks._common import json_object
 from sb3_magail import MAGAIL
 from sb3_magail.common.kfac import KFAC
 from sb3_magail.common.stats import mean_interval, paired_difference, verdict

@@ -19,14 +19,16 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
-from speaker_information import goal_observations, information, policy_table  # sibling benchmark module
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
+from benchmarks.speaker_information import goal_observations, information, policy_table
 from sb3_magail.evaluation import evaluate
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET
 from sb3_magail.training import load_hyperparams, train_mack

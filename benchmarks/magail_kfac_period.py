@@ -32,13 +32,12 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_magail import MAGAIL  # noqa: E402
+from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
-from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate  # noqa: E402
 from sb3_magail.experiments.cells import demonstrations, expert_policy  # noqa: E402
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, METHODS, method_hyperparams  # noqa: E402
 from sb3_magail.experts import expert_spec  # noqa: E402
-from sb3_magail.training import _ENV_KEYS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -50,18 +49,17 @@ def _team_mean(policy, task: str, seed: int, episodes: int) -> float:
 def run_seed(task: str, seed: int, n_demos: int, periods: list[int], budget: int | None, episodes: int) -> dict:
     expert = expert_spec(task).kind
     demos = demonstrations(task, expert, n_demos)
-    hp = method_hyperparams(METHODS["centralized"], task, quick=False)
-    env = {k: hp.pop(k) for k in _ENV_KEYS if k in hp}
-    steps = int(budget or env["n_timesteps"])
+    env, hp = split_env_keys(method_hyperparams(METHODS["centralized"], task, quick=False))
+    steps = int(budget or env.n_timesteps)
 
     def build(tf: int) -> MAGAIL:
         th.manual_seed(seed)
         np.random.seed(seed)  # noqa: NPY002  (as the grid's cells)
-        venv = make_vec_env(task, n_envs=int(env["n_envs"]), seed=seed, backend=env["backend"])
+        venv = env.make_vec_env(task, seed=seed)
         kwargs = dict(hp)
         if tf != 1:
             kwargs["kfac_kwargs"] = {**kwargs.get("kfac_kwargs", {}), "Tf": tf}
-        return MAGAIL(env.get("policy", "MlpPolicy"), venv, demonstrations=demos, seed=seed, **kwargs)
+        return MAGAIL(env.policy, venv, demonstrations=demos, seed=seed, **kwargs)
 
     start = time.perf_counter()
     bc_model = build(1)

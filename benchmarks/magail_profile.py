@@ -31,12 +31,11 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 import torch as th  # noqa: E402
 
 from sb3_magail import MAGAIL  # noqa: E402
+from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.common.kfac import KFAC  # noqa: E402
-from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.experiments.cells import demonstrations  # noqa: E402
 from sb3_magail.experiments.grid import METHODS, method_hyperparams  # noqa: E402
 from sb3_magail.experts import expert_spec  # noqa: E402
-from sb3_magail.training import _ENV_KEYS  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -52,12 +51,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rounds", type=int, default=50, help="rounds of --eigh-dtypes")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
-    hp = method_hyperparams(METHODS["centralized"], args.task, quick=False)
-    env = {k: hp.pop(k) for k in _ENV_KEYS if k in hp}
+    env, hp = split_env_keys(method_hyperparams(METHODS["centralized"], args.task, quick=False))
     hp["bc_pretrain_steps"] = 0
     if args.kfac_tf > 1:
         hp["kfac_kwargs"] = {**hp.get("kfac_kwargs", {}), "Tf": args.kfac_tf}
-    venv = make_vec_env(args.task, n_envs=int(env["n_envs"]), seed=0, backend=env["backend"])
+    venv = env.make_vec_env(args.task, seed=0)
     demos = demonstrations(args.task, expert_spec(args.task).kind, 200)
     model = MAGAIL("MlpPolicy", venv, demonstrations=demos, seed=0, **hp)
     if args.after > 0:

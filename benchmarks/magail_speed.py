@@ -38,16 +38,14 @@ def worker(task: str, steps: int) -> dict:
     th.set_num_threads(1)
     import sb3_magail
     from sb3_magail import MAGAIL
-    from sb3_magail.envs import make_vec_env
+    from sb3_magail.common.config import split_env_keys
     from sb3_magail.experiments.cells import demonstrations
     from sb3_magail.experiments.grid import METHODS, method_hyperparams
     from sb3_magail.experts import expert_spec
-    from sb3_magail.training import _ENV_KEYS
 
-    hp = method_hyperparams(METHODS["centralized"], task, quick=False)
-    env = {k: hp.pop(k) for k in _ENV_KEYS if k in hp}
+    env, hp = split_env_keys(method_hyperparams(METHODS["centralized"], task, quick=False))
     hp["bc_pretrain_steps"] = 0
-    venv = make_vec_env(task, n_envs=int(env["n_envs"]), seed=0, backend=env["backend"])
+    venv = env.make_vec_env(task, seed=0)
     model = MAGAIL("MlpPolicy", venv, demonstrations=demonstrations(task, expert_spec(task).kind, 200), seed=0, **hp)
     warmup = model.vf_warmup_updates * model.n_steps * model.n_games
     start = time.perf_counter()

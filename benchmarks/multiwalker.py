@@ -48,9 +48,10 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from _common import exit_with_parent  # noqa: E402  (sibling module of the benchmark scripts)
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
+from benchmarks._common import exit_with_parent  # noqa: E402
 from sb3_magail.data import collect_demonstrations, load_demonstrations, save_demonstrations  # noqa: E402
 from sb3_magail.data.io import bundled_path  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402

@@ -24,9 +24,6 @@ from sb3_magail.common.config import (
     split_env_keys,
 )
 
-#: the env keys under their old private name (benchmarks import it)
-_ENV_KEYS = ENV_KEYS
-
 
 class CurveRecorder(BaseCallback):
     """Records per-agent mean episode returns every ``every`` joint steps (a learning curve).
