@@ -5,11 +5,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import sys
-import threading
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -18,7 +15,7 @@ sys.path.insert(0, str(ROOT))  # run as a script (python benchmarks/X.py) too, n
 from sb3_magail.common import pages  # noqa: E402
 from sb3_magail.experiments.provenance import cpu_name, stamp  # noqa: E402
 
-__all__ = ["ROOT", "cpu_name", "exit_with_parent", "json_object", "replace_section", "run_stamp"]
+__all__ = ["ROOT", "cpu_name", "json_object", "replace_section", "run_stamp"]
 
 
 def json_object(text: str) -> dict:
@@ -30,22 +27,6 @@ def json_object(text: str) -> dict:
     if not isinstance(value, dict):
         raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
     return value
-
-
-def exit_with_parent(parent_pid: int, period: float = 5.0) -> None:
-    """Process-pool initializer: the worker exits once the benchmark that started it is gone.
-
-    A killed benchmark otherwise leaves its workers running as orphans: they hold the cores, and nobody
-    records what they compute.
-    """
-
-    def watch() -> None:
-        while True:
-            time.sleep(period)
-            if os.getppid() != parent_pid:
-                os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="exit-with-parent").start()
 
 
 def run_stamp(script: str, argv: list[str] | None) -> dict[str, str]:

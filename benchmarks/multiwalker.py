@@ -1,33 +1,15 @@
-"""The paper's cooperative-control experiment (section 5.2): imitation on multiwalker-hard from easy-ground demos.
+"""The record of the paper's cooperative-control experiment (section 5.2) before it joined the grid.
 
-Writes ``docs/multiwalker.md`` (+ ``docs/multiwalker.json``, curves and GIFs under ``docs/multiwalker/``)::
+Writes ``docs/multiwalker.md`` from ``docs/multiwalker.json`` (curves and GIFs under ``docs/multiwalker/``)::
 
-    python benchmarks/multiwalker.py collect     # 50 demonstrations of the bundled expert on multiwalker-easy (bundled)
-    python benchmarks/multiwalker.py run         # expert reference + BC / MAGAIL grid, resumable; renders the doc
-    python benchmarks/multiwalker.py render      # the doc from the JSON only
-    python benchmarks/multiwalker.py gifs        # the three GIFs (expert on easy, BC and MAGAIL seed 0 on hard)
+    python -m benchmarks.multiwalker collect     # 50 demonstrations of the bundled expert on multiwalker-easy (bundled)
+    python -m benchmarks.multiwalker render      # the doc from the recorded JSON
+    python -m benchmarks.multiwalker gifs        # the three GIFs (expert on easy, BC and MAGAIL seed 0 on hard)
 
-Protocol (``run``):
-
-- demonstrations: the first ``--demos`` (10, the paper's number) episodes of the bundled ``multiwalker-easy`` set,
-  recorded from the expert (``make_expert("multiwalker-easy")``, a parameter-shared PPO policy, see
-  ``docs/experts.md``) on flat ground with the heavy package;
-- every method trains on ``make_vec_env("multiwalker-hard", n_envs=--games, seed=seed)`` (bumpy ground, package
-  of half the density), seeds ``--seeds``;
-- ``BC``: ``MAGAIL(...).pretrain_bc()`` alone (``--bc-steps`` Adam steps, maximum likelihood of each walker's
-  action given its observation; the walkers share one actor);
-- ``centralized MAGAIL``: the same model after BC, then ``learn(--budget)`` joint steps with the centralized
-  discriminator (continuous actions: the discriminator scores the env-applied, clipped actions);
-- ``decentralized MAGAIL``: a second model of the same seed (hence the same BC actors) with
-  ``discriminator="decentralized"``;
-- ``expert``: the expert itself on hard ground (the imperfect expert's own failure rate), and on easy ground;
-- evaluation: ``evaluate(policy, task, n_episodes=--episodes, seed=10_000 + seed, deterministic=True)``: the
-  actors' mean actions, the same initial states for every method of a seed; failure = a walker or the package
-  fell (``EvaluationResult.failure_rate``).
-
-Tables give mean +- std over seeds (population std) and the paired per-seed MAGAIL - BC differences with a 95%
-t-interval. Learning curves are the training episodes' true team return and failure share per rollout batch
-(stochastic actions, on hard ground). Results are written to the JSON after every run (``run`` resumes).
+The experiment itself is the grid's multiwalker family, ``sb3-magail reproduce --tasks multiwalker-hard``
+(``docs/reproduction/multiwalker/report.md``, protocol in ``docs/reproduction.md``). This script's own ``run``
+repeated it and was removed (:data:`RUN_REMOVED`); ``docs/multiwalker.json`` and the models under ``--models`` are
+that command's record, and the page says so.
 """
 
 from __future__ import annotations
@@ -37,8 +19,6 @@ import datetime
 import json
 import math
 import os
-import shlex
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -47,15 +27,10 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
-from benchmarks._common import exit_with_parent  # noqa: E402
-from sb3_magail.data import collect_demonstrations, load_demonstrations, save_demonstrations  # noqa: E402
+from sb3_magail.data import collect_demonstrations, save_demonstrations  # noqa: E402
 from sb3_magail.data.io import bundled_path  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
-from sb3_magail.evaluation import evaluate  # noqa: E402
 from sb3_magail.experiments.paper import MULTIWALKER as MULTIWALKER_PAPER  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
@@ -68,6 +43,8 @@ METHODS = ("BC", "centralized MAGAIL", "decentralized MAGAIL")
 #: the paper's figures with 10 demonstrations (failure rate, reward), as the reproduction grid has them
 PAPER = {"BC": MULTIWALKER_PAPER["bc"], "centralized MAGAIL": MULTIWALKER_PAPER["centralized"]}
 EVAL_SEED = 10_000
+#: the commit whose ``benchmarks/multiwalker.py`` still has ``run`` (``git show <commit>:benchmarks/multiwalker.py``)
+RUN_REMOVED = "7983255"
 #: what the rendered document says about the conditions of the recorded run (kept with the generator)
 NOTES = [
     "- **CPU.** The recorded run had two worker processes on the machine's otherwise idle 2 cores (about 4 min); "
@@ -115,71 +92,6 @@ def paired_interval(a: list[float], b: list[float]) -> tuple[float, float, float
 
 
 # ------------------------------------------------------------------------------------------------------
-# results file
-class Results:
-    def __init__(self, path: Path, config: dict[str, Any]):
-        self.path = path
-        self.data: dict[str, Any] = {"config": config, "runs": {}, "curves": {}}
-        if path.exists():
-            old = json.loads(path.read_text())
-            if old.get("config") == config:
-                self.data = old
-            else:
-                print(f"{path}: recorded with another configuration; starting afresh")
-                if old.get("config", {}).get("expert_episodes") == config.get("expert_episodes"):
-                    # the expert's evaluation does not depend on the imitation settings: keep it
-                    self.data["runs"] = {k: v for k, v in old["runs"].items() if k.startswith("expert on")}
-
-    def has(self, key: str) -> bool:
-        return key in self.data["runs"]
-
-    def add(self, key: str, record: dict[str, Any], curve: list | None = None) -> None:
-        self.data["runs"][key] = record
-        if curve is not None:
-            self.data["curves"][key] = curve
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.path.write_text(json.dumps(self.data, indent=1))
-
-
-def record(result, seconds: float, **extra: Any) -> dict[str, Any]:
-    return {
-        "failure_rate": result.failure_rate,
-        "team_mean": result.team_mean,
-        "team_std": result.team_std,
-        "mean_length": float(result.episode_lengths.mean()),
-        "episodes": result.n_episodes,
-        "seconds": round(seconds, 1),
-        **extra,
-    }
-
-
-class Curve(BaseCallback):
-    """Training episodes' true team return and failure per rollout (every slot's ``info["episode"]``)."""
-
-    def __init__(self, n_agents: int):
-        super().__init__()
-        self.n_agents = n_agents
-        self.rows: list[list[float]] = []
-        self._returns: list[float] = []
-        self._fails: list[float] = []
-
-    def _on_step(self) -> bool:
-        infos, dones = self.locals.get("infos", []), self.locals.get("dones")
-        if dones is None:
-            return True
-        for slot in np.flatnonzero(np.asarray(dones)):
-            if slot % self.n_agents == 0 and "episode" in infos[slot]:
-                self._returns.append(float(infos[slot]["episode"]["r"]))
-                self._fails.append(float(bool(infos[slot].get("failure", False))))
-        return True
-
-    def _on_rollout_end(self) -> None:
-        if len(self._returns) >= 10:
-            self.rows.append([int(self.num_timesteps), float(np.mean(self._returns)), float(np.mean(self._fails))])
-            self._returns, self._fails = [], []
-
-
-# ------------------------------------------------------------------------------------------------------
 # commands
 def round_mantissa(x: np.ndarray, bits: int) -> np.ndarray:
     """float32 values rounded to ``bits`` mantissa bits (of 23): relative error below ``2**-bits``; the zeroed
@@ -214,107 +126,6 @@ def cmd_collect(args: argparse.Namespace) -> None:
         f"{np.mean([e.length for e in demos]):.0f}, team return {demos.team_returns().mean():.2f}, "
         f"falls {fails:.2f} ({time.time() - start:.0f} s)"
     )
-
-
-def magail_model(seed: int, demos, discriminator: str, args: argparse.Namespace):
-    from sb3_magail.magail import MAGAIL
-
-    venv = make_vec_env(HARD, n_envs=args.games, seed=seed)
-    kwargs = dict(json.loads(args.magail_kwargs))
-    return MAGAIL(
-        "MlpPolicy",
-        venv,
-        demonstrations=demos,
-        discriminator=discriminator,
-        bc_pretrain_steps=args.bc_steps,
-        seed=seed,
-        **kwargs,
-    )
-
-
-def score(policy, task: str, seed: int, args: argparse.Namespace):
-    start = time.time()
-    result = evaluate(policy, task, n_episodes=args.episodes, seed=EVAL_SEED + seed, n_envs=10, deterministic=True)
-    return result, time.time() - start
-
-
-def expert_job(task: str, args: argparse.Namespace) -> list[tuple[str, dict, Any]]:
-    torch.set_num_threads(1)
-    expert = make_expert(EASY, checkpoint=args.expert)
-    start = time.time()
-    result = evaluate(expert, task, n_episodes=args.expert_episodes, seed=EVAL_SEED, n_envs=10, deterministic=True)
-    rec = record(result, time.time() - start, seed=0, method=f"expert on {task}")
-    rec["episode_failures"] = result.episode_failures.tolist()
-    rec["episode_team_returns"] = result.team_returns.tolist()
-    return [(f"expert on {task}", rec, None)]
-
-
-def cell_job(seed: int, discriminator: str, need_bc: bool, args: argparse.Namespace) -> list[tuple[str, dict, Any]]:
-    """BC (when ``need_bc``) and one MAGAIL run of a seed; models are saved under ``--models``."""
-    torch.set_num_threads(1)
-    out = []
-    demos = load_demonstrations(args.demo_file or EASY, n_episodes=args.demos)
-    model = magail_model(seed, demos, discriminator, args)
-    start = time.time()
-    nll = model.pretrain_bc()
-    bc_seconds = time.time() - start
-    args.models.mkdir(parents=True, exist_ok=True)
-    if need_bc:
-        state = torch.get_rng_state()
-        result, eval_seconds = score(model, HARD, seed, args)
-        torch.set_rng_state(state)  # the MAGAIL run trains as if BC had not been evaluated
-        rec = record(result, bc_seconds, eval_seconds=round(eval_seconds, 1), seed=seed, method="BC", bc_nll=nll)
-        out.append((f"BC/{seed}", rec, None))
-        model.save(args.models / f"bc-{seed}.zip")
-    curve = Curve(model.agent_layout.n_agents)
-    start = time.time()
-    model.learn(args.budget, callback=curve)
-    train_seconds = time.time() - start
-    result, eval_seconds = score(model, HARD, seed, args)
-    method = f"{discriminator} MAGAIL"
-    rec = record(result, train_seconds, eval_seconds=round(eval_seconds, 1), seed=seed, method=method, bc_nll=nll)
-    out.append((f"{method}/{seed}", rec, curve.rows))
-    model.save(args.models / f"{discriminator}-magail-{seed}.zip")
-    model.get_env().close()
-    return out
-
-
-def cmd_run(args: argparse.Namespace) -> None:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    config = {
-        "demos": args.demos,
-        "bc_steps": args.bc_steps,
-        "budget": args.budget,
-        "games": args.games,
-        "episodes": args.episodes,
-        "expert_episodes": args.expert_episodes,
-        "magail_kwargs": json.loads(args.magail_kwargs),
-    }
-    results = Results(args.out, config)
-    results.data["command"] = f"python benchmarks/multiwalker.py {args.argv}"
-    jobs = [(expert_job, (task, args)) for task in (EASY, HARD) if not results.has(f"expert on {task}")]
-    for discriminator in args.discriminators:  # BC and centralized MAGAIL of every seed first
-        for seed in args.seeds:
-            if not results.has(f"{discriminator} MAGAIL/{seed}"):
-                need_bc = discriminator == "centralized" and not results.has(f"BC/{seed}")
-                jobs.append((cell_job, (seed, discriminator, need_bc, args)))
-    print(f"{len(jobs)} jobs on {args.jobs} processes", flush=True)
-    context = multiprocessing.get_context("fork")
-    # workers exit when this process is killed (they would otherwise run on as orphans)
-    with ProcessPoolExecutor(
-        args.jobs, mp_context=context, initializer=exit_with_parent, initargs=(os.getpid(),)
-    ) as pool:
-        futures = [pool.submit(fn, *fn_args) for fn, fn_args in jobs]
-        for future in as_completed(futures):
-            for key, rec, curve in future.result():
-                results.add(key, rec, curve)
-                print(
-                    f"{key}: failure {rec['failure_rate']:.3f}, return {rec['team_mean']:.2f} ({rec['seconds']:.0f} s)",
-                    flush=True,
-                )
-    cmd_render(args)
 
 
 def summary(results: dict[str, Any], method: str) -> dict[str, Any] | None:
@@ -438,6 +249,13 @@ def cmd_render(args: argparse.Namespace) -> None:
         "do not edit by hand (`python benchmarks/multiwalker.py render` rewrites it from the JSON). "
         f"{os.cpu_count()} CPUs shared with other jobs; rendered "
         f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC.",
+        "",
+        "**A record, not a current result.** `benchmarks/multiwalker.py run` repeated the reproduction grid's "
+        "multiwalker family and was removed (read it with "
+        f"`git show {RUN_REMOVED}:benchmarks/multiwalker.py`); the experiment is "
+        "`sb3-magail reproduce --tasks multiwalker-hard`, whose generated report is "
+        "[reproduction/multiwalker/report.md](reproduction/multiwalker/report.md). The tables below are that "
+        "command's recorded run.",
         "",
         "## The expert",
         "",
@@ -620,7 +438,9 @@ def cmd_gifs(args: argparse.Namespace) -> None:
     for name, saved in (("bc-hard.gif", "bc-0.zip"), ("magail-hard.gif", "centralized-magail-0.zip")):
         path = args.models / saved
         if not path.exists():
-            raise FileNotFoundError(f"{path} is missing: `python benchmarks/multiwalker.py run` saves it")
+            raise FileNotFoundError(
+                f"{path} is missing: the removed `run` saved it (`git show {RUN_REMOVED}:benchmarks/multiwalker.py`)"
+            )
         clips.append((name, MAGAIL.load(path, device="cpu"), HARD))
     for name, policy, task in clips:
         venv = make_vec_env(task, n_envs=1, seed=EVAL_SEED, render_mode="rgb_array")
@@ -642,34 +462,24 @@ def cmd_gifs(args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("command", choices=("collect", "run", "render", "gifs"))
+    parser.add_argument("command", choices=("collect", "render", "gifs"))
     parser.add_argument("--n", type=int, default=50, help="collect: episodes to record")
     parser.add_argument("--seed", type=int, default=0, help="collect: seed of the recorded games")
     parser.add_argument("--overwrite", action="store_true", help="collect: replace the bundled set")
     parser.add_argument("--mantissa-bits", type=int, default=7, help="collect: observation precision (23: exact)")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    parser.add_argument("--demos", type=int, default=10)
-    parser.add_argument("--bc-steps", type=int, default=5000)
-    parser.add_argument("--budget", type=int, default=50_000, help="MAGAIL joint steps after BC")
-    parser.add_argument("--games", type=int, default=8)
-    parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per seed and method")
-    parser.add_argument("--expert-episodes", type=int, default=100, help="evaluation episodes of the expert")
-    parser.add_argument("--magail-kwargs", default="{}", help="JSON object of MAGAIL keywords")
     parser.add_argument("--gif-steps", type=int, default=300)
     parser.add_argument("--gif-every", type=int, default=4, help="keep every k-th frame")
     parser.add_argument(
-        "--out", type=Path, default=DEFAULT_OUT, help="results JSON (another path: the markdown goes next to it)"
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        help="render: the recorded JSON (elsewhere: the markdown goes next to it)",
     )
-    parser.add_argument(
-        "--discriminators", nargs="+", default=["centralized", "decentralized"], help="run: MAGAIL variants"
-    )
-    parser.add_argument("--jobs", type=int, default=1, help="run: worker processes")
-    parser.add_argument("--models", type=Path, default=ROOT / "runs" / "multiwalker", help="run: saved models")
+    parser.add_argument("--models", type=Path, default=ROOT / "runs" / "multiwalker", help="gifs: the recorded models")
     parser.add_argument("--demo-file", type=Path, help="demonstrations file instead of the bundled set")
     parser.add_argument("--expert", type=Path, help="PPO expert checkpoint stem instead of the bundled one")
     args = parser.parse_args(argv)
-    args.argv = shlex.join(sys.argv[1:] if argv is None else argv)
-    {"collect": cmd_collect, "run": cmd_run, "render": cmd_render, "gifs": cmd_gifs}[args.command](args)
+    {"collect": cmd_collect, "render": cmd_render, "gifs": cmd_gifs}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ from sb3_magail.experiments.configs import (
     zoo_entry,
 )
 
-#: the multiwalker experiment's protocol (``benchmarks/multiwalker.py run``'s, in the grid). The demonstrations are the
+#: the multiwalker experiment's protocol (once also ``benchmarks/multiwalker.py run``'s). The demonstrations are the
 #: first ``n`` episodes of the bundled set its zoo_configs/magail.yml entry names (``demonstrations:``,
 #: ``multiwalker-easy``), recorded by that task's expert, which the references also evaluate on both grounds.
 #: Evaluation is deterministic (the actors' mean actions) and scored by failure rate and team return.
