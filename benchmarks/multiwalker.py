@@ -462,7 +462,7 @@ def cmd_gifs(args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("command", choices=("collect", "render", "gifs"))
+    parser.add_argument("command", nargs="?", default="render", choices=("collect", "render", "gifs"))
     parser.add_argument("--n", type=int, default=50, help="collect: episodes to record")
     parser.add_argument("--seed", type=int, default=0, help="collect: seed of the recorded games")
     parser.add_argument("--overwrite", action="store_true", help="collect: replace the bundled set")
