@@ -328,6 +328,39 @@ def test_vf_warmup_freezes_actors_only():
     )
 
 
+def test_critic_updates_refit_the_critics_and_leave_the_actors_step_alone():
+    """critic_updates=4: the actors take the same step as with 1 (their K-FAC state is untouched by the refits), the
+    critics take three more steps on the same rollout and fit its returns better."""
+
+    def one_update(critic_updates):
+        venv = make_vec_env("coop-comm", n_envs=4, seed=0)
+        model = MACK(
+            "MlpPolicy",
+            venv,
+            n_steps=10,
+            seed=0,
+            critic_updates=critic_updates,
+            lr_decay="constant",
+            kfac_kwargs={"cold_iters": 0},
+        )
+        model.set_logger(configure(None, [""]))
+        model.learn(40)
+        buf = model.rollout_buffer
+        obs, actions = model.rollout_samples()
+        with th.no_grad():
+            values = model.policy.values(obs, actions).numpy().reshape(buf.returns.shape)
+        actor = th.cat([p.detach().flatten() for nets in model.policy.group_nets for p in nets.actor_parameters()])
+        return actor, float(((values - buf.returns) ** 2).mean()), model.logger.name_to_value
+
+    actor_1, error_1, logs_1 = one_update(1)
+    actor_4, error_4, logs_4 = one_update(4)
+    th.testing.assert_close(actor_1, actor_4)
+    assert error_4 < 0.9 * error_1
+    assert "train/value_loss_refit" in logs_4 and "train/value_loss_refit" not in logs_1
+    with pytest.raises(ValueError, match="critic_updates"):
+        MACK("MlpPolicy", make_vec_env("coop-comm", n_envs=2, seed=0), critic_updates=0)
+
+
 @pytest.mark.parametrize("continuous", [False, True])
 def test_fast_sampling_matches_the_distribution(continuous):
     """The rollout's sampler (no torch Distribution) draws from, and scores with, the actor's distribution."""

@@ -132,6 +132,10 @@ class MACK(OnPolicyAlgorithm):
     :param normalize_advantage: normalize advantages per group (the authors did not)
     :param vf_warmup_updates: number of first updates that train only the critics (policy loss weight 0);
         useful after pretraining the actors (MAGAIL's BC), so that the first policy steps use a fitted baseline
+    :param critic_updates: K-FAC steps of the critics per rollout: the joint actor-critic step and
+        ``critic_updates - 1`` more on the value loss alone, over the same rollout (the actors untouched). A batch of
+        hundreds of games gives few updates per budget, and one natural-gradient step per batch leaves the
+        critics under-fitted (docs/generator.md)
     :param stats_window_size: episodes averaged in ``rollout/`` logs
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: extra policy arguments (``net_arch=dict(pi=..., vf=...)``, ``activation_fn``, ...)
@@ -166,6 +170,7 @@ class MACK(OnPolicyAlgorithm):
         fisher_batch_size: int | None = 1024,
         normalize_advantage: bool = False,
         vf_warmup_updates: int = 0,
+        critic_updates: int = 1,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -201,6 +206,9 @@ class MACK(OnPolicyAlgorithm):
         self.fisher_batch_size = fisher_batch_size
         self.normalize_advantage = normalize_advantage
         self.vf_warmup_updates = vf_warmup_updates
+        if int(critic_updates) != critic_updates or critic_updates < 1:
+            raise ValueError(f"critic_updates must be an integer >= 1 (1: the joint step only), got {critic_updates}")
+        self.critic_updates = int(critic_updates)
         super().__init__(
             policy,
             env,
@@ -541,12 +549,15 @@ class MACK(OnPolicyAlgorithm):
             stats["actor_kl"].append(opt.last_group_kl[0])  # the actor's block (the joint one unless separate)
             stats["actor_scale"].append(opt.last_group_scale[0])
 
+        refits = [self._critic_step(obs, actions, returns) for _ in range(getattr(self, "critic_updates", 1) - 1)]
         self._n_updates += 1
         ev = explained_variance(buf.values.flatten(), buf.returns.flatten())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/explained_variance", ev)
         self.logger.record("train/policy_loss", float(np.mean(stats["policy"])))
         self.logger.record("train/value_loss", float(np.mean(stats["value"])))
+        if refits:
+            self.logger.record("train/value_loss_refit", refits[-1])
         self.logger.record("train/entropy_loss", float(np.mean(stats["entropy"])))
         kls = [k for k in stats["kl"] if np.isfinite(k)]
         if kls:  # NaN during K-FAC's cold-start SGD steps
@@ -558,6 +569,30 @@ class MACK(OnPolicyAlgorithm):
                 self.logger.record("train/actor_kl", float(np.mean(actor_kls)))
             self.logger.record("train/actor_step_scale", float(np.mean(stats["actor_scale"])))
         self.logger.record("train/grad_norm", float(np.nanmean(stats["grad_norm"])))
+
+    def _critic_step(self, obs: th.Tensor, actions: th.Tensor, returns: th.Tensor) -> float:
+        """One more K-FAC step of every group's critic on the rollout's value loss (``critic_updates``); the actors'
+        parameters get no gradient, so K-FAC leaves them (and their momentum) as they are. Returns the mean loss."""
+        losses = []
+        for g, (members, nets, opt) in enumerate(
+            zip(self.policy.groups, self.policy.group_nets, self.policy.optimizer.optimizers)
+        ):
+            critic_in = self.policy.critic_inputs(obs, actions, g)
+            ret = returns[:, list(members)].reshape(-1)
+            if opt.stats_due:
+                rows = self._fisher_rows(critic_in.shape[0], critic_in.device)
+                sub = critic_in if rows is None else critic_in[rows]
+                with opt.accumulate_stats():
+                    values = nets.value(sub)
+                    with th.no_grad():
+                        target = values + th.randn_like(values)
+                    (-self.vf_fisher_coef * ((values - target) ** 2).mean()).backward()
+            value_loss = 0.5 * F.mse_loss(nets.value(critic_in), ret)
+            opt.zero_grad(set_to_none=True)
+            (self.vf_coef * value_loss).backward()
+            opt.step()
+            losses.append(value_loss.item())
+        return float(np.mean(losses))
 
     def predict(
         self,
