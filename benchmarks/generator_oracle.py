@@ -110,6 +110,18 @@ VARIANTS: dict[str, dict] = {
     "huge-kl01-own": {"bc_coef": 0.0, **HUGE},
     # the 25600-sample batch with steps five times larger (measured KL bound 0.05)
     "huge-kl05-own": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05},
+    # the 25600-sample batch with GAE lambda below 1: with lambda 1 two independent 25600-sample policy gradients at the
+    # BC start are nearly orthogonal (cosine 0.03), with 0.9 their cosine is 0.42 (benchmarks/generator_snr.py)
+    "huge-l95": {"bc_coef": 0.0, **HUGE, "gae_lambda": 0.95},
+    "huge-l9": {"bc_coef": 0.0, **HUGE, "gae_lambda": 0.9},
+    "huge-l9-kl03": {"bc_coef": 0.0, **HUGE, "gae_lambda": 0.9, "kfac_kwargs": {"kl_clip": 0.03}, "max_policy_kl": 0.03},
+    # K-FAC's damping (0.01 in the entry, Baselines' value): larger damping keeps the step nearer the plain gradient in
+    # the directions where the policy's Fisher is small, which the natural gradient amplifies
+    "huge-d1": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.01, "damping": 0.1}},
+    "huge-d10": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.01, "damping": 1.0}},
+    # critics refitted on every rollout (critic_updates: the joint step and 4 more value-only steps), with lambda 1 and 0.9
+    "huge-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5},
+    "huge-l9-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9},
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
     "huge-kl01-own-bc": HUGE,
     # from scratch: no BC, no BC term, no critic-only warm-up
