@@ -74,6 +74,7 @@ from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
 from benchmarks._common import cpu_name  # noqa: E402
+from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
@@ -148,10 +149,8 @@ MACK_OVERRIDES: dict = {}
 
 def mack_kwargs() -> tuple[int, dict]:
     """The zoo's coop-nav games per VecEnv and MACK keywords (environment keys removed), with ``MACK_OVERRIDES``."""
-    hp = load_hyperparams("mack", TASK)
-    n_envs = int(hp.pop("n_envs", 64))
-    for key in ("backend", "n_timesteps", "policy", "env_kwargs"):
-        hp.pop(key, None)
+    env, hp = split_env_keys(load_hyperparams("mack", TASK))
+    n_envs = env.n_envs
     for key, value in MACK_OVERRIDES.items():
         if key in ("kfac_kwargs", "policy_kwargs") and isinstance(value, dict):
             hp[key] = {**hp.get(key, {}), **value}
