@@ -24,7 +24,6 @@ import argparse
 import csv
 import json
 import shlex
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -36,6 +35,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_magail import MACK
 from sb3_magail.envs import make_vec_env
 from sb3_magail.evaluation import evaluate, normalized_score
+from sb3_magail.experiments.provenance import git_commit
 from sb3_magail.experts import make_expert
 
 FIELDS = [
@@ -58,13 +58,6 @@ FIELDS = [
     "commit",
     "command",
 ]
-
-
-def commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    except OSError:
-        return "?"
 
 
 class CurveCallback(BaseCallback):
@@ -158,7 +151,7 @@ def main(argv: list[str] | None = None) -> None:
             seed=seed,
             random_score=round(random_score, 3),
             expert_score=round(expert_score, 3),
-            commit=commit(),
+            commit=git_commit(),
             command=command,
         )
         venv = make_vec_env(args.task, n_envs=args.n_envs, seed=seed, backend="batched")

@@ -54,7 +54,6 @@ import json
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -78,6 +77,7 @@ from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
+from sb3_magail.experiments.provenance import git_commit  # noqa: E402
 from sb3_magail.mack import MACK  # noqa: E402
 from sb3_magail.training import load_hyperparams  # noqa: E402
 
@@ -347,26 +347,8 @@ def machine() -> str:
 
 
 def code_version() -> str:
-    """The commit the library code comes from, naming any uncommitted changes to the code the run uses."""
-    import sb3_magail
-
-    root = Path(sb3_magail.__file__).resolve().parents[1]
-
-    def git(*args: str) -> str:
-        try:
-            out = subprocess.run(["git", *args], capture_output=True, text=True, cwd=root, check=False)
-        except OSError:
-            return ""
-        return out.stdout.strip()
-
-    commit = git("rev-parse", "--short", "HEAD") or "unknown"
-    dirty = git(
-        "status", "--porcelain", "--", "sb3_magail", "zoo_configs", "docs/random-scores.json", "docs/experts.json"
-    )
-    if dirty:
-        files = ", ".join(line.split(maxsplit=1)[-1] for line in dirty.splitlines())
-        return f"commit {commit} with uncommitted changes to {files}"
-    return f"commit {commit}"
+    """The commit the library code comes from (``+dirty`` with uncommitted changes to ``sb3_magail/``)."""
+    return f"commit {git_commit()}"
 
 
 def load_average() -> str:

@@ -26,7 +26,6 @@ import argparse
 import json
 import os
 import shlex
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -38,6 +37,7 @@ import torch as th
 from sb3_magail import MAGAIL
 from sb3_magail.common.stats import paired_difference, verdict
 from sb3_magail.evaluation import evaluate, normalized_score
+from sb3_magail.experiments.provenance import git_commit
 from sb3_magail.experts import make_expert
 
 
@@ -47,14 +47,6 @@ def _score(policy, args) -> float:
         return evaluate(policy, args.task, n_episodes=args.episodes, seed=args.eval_seed, backend="batched").team_mean
     finally:
         th.set_rng_state(state)
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True)
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def table(records: list[dict], margin: float) -> str:
@@ -97,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"{args.out} exists; choose another --out")
     th.set_num_threads(1)
     command = "python benchmarks/magail_bc_start.py " + shlex.join(argv if argv is not None else sys.argv[1:])
-    commit = _commit()  # the code this run imported (HEAD may move while it runs)
+    commit = git_commit()  # the code this run imported (HEAD may move while it runs)
     expert = _score(make_expert(args.task, backend="batched"), args)
     random = _score("random", args)
     records: list[dict] = []

@@ -19,8 +19,6 @@ import argparse
 import copy
 import json
 import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -37,6 +35,7 @@ from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.evaluation import evaluate  # noqa: E402
 from sb3_magail.experiments.cells import demonstrations, expert_policy  # noqa: E402
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, METHODS, method_hyperparams  # noqa: E402
+from sb3_magail.experiments.provenance import git_commit, machine  # noqa: E402
 from sb3_magail.experts import expert_spec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -96,11 +95,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", default=None, help="JSON file rewritten after every seed")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
     report = {
         "command": "python benchmarks/magail_kfac_period.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        "commit": commit.stdout.strip(),
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
+        "commit": git_commit(),
+        "machine": machine(),
         "task": args.task,
         "demos": args.demos,
         "tf": args.tf,

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -29,6 +28,7 @@ from sb3_magail.common.stats import paired_difference, verdict
 from sb3_magail.data import load_demonstrations
 from sb3_magail.envs import make_vec_env
 from sb3_magail.evaluation import evaluate, normalized_score
+from sb3_magail.experiments.provenance import git_commit
 from sb3_magail.experts import make_expert
 from sb3_magail.magail import REWARD_TRANSFORMS
 
@@ -81,12 +81,7 @@ def main(argv: list[str] | None = None) -> str:
             f"| `{transform}` | {np.mean(scores):.2f} +- {np.std(scores):.2f} | {np.mean(normalized):.3f} +- "
             f"{np.std(normalized):.3f} | {', '.join(f'{n:.3f}' for n in normalized)} | {versus} |"
         )
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=DOC.parent, capture_output=True, text=True, check=True
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
+    commit = git_commit()
     command = "python benchmarks/reward_transforms.py " + " ".join(argv if argv is not None else sys.argv[1:])
     doc = "\n".join(
         [

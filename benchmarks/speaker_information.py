@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--model", nargs="*", default=None, help="MACK or MAGAIL .zip files: their speakers' policies")
     args = parser.parse_args(argv)
     if args.model:
-        from sb3_magail.cli import load_model
+        from sb3_magail.models import load_model
 
         print(f"ln 3 = {np.log(3):.4f} nats")
         goals = goal_observations()
