@@ -1,21 +1,20 @@
 """Helpers shared by the benchmark scripts (``python -m benchmarks.<script>``, or imported as a sibling module by
-``python benchmarks/<script>.py``). Provenance and page splicing are the package's own, re-exported here."""
+``python benchmarks/<script>.py``). Provenance is the package's own (:func:`run_stamp` wraps it); pages are
+spliced with :mod:`sb3_magail.common.pages`."""
 
 from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run as a script (python benchmarks/X.py) too, not only as python -m benchmarks.X
 
-from sb3_magail.common import pages  # noqa: E402
 from sb3_magail.experiments.provenance import cpu_name, stamp  # noqa: E402
 
-__all__ = ["ROOT", "cpu_name", "json_object", "replace_section", "run_stamp"]
+__all__ = ["ROOT", "cpu_name", "json_object", "run_stamp"]
 
 
 def json_object(text: str) -> dict:
@@ -34,14 +33,3 @@ def run_stamp(script: str, argv: list[str] | None) -> dict[str, str]:
     (:func:`sb3_magail.experiments.provenance.stamp`, the one provenance of the project)."""
     record = stamp(f"python benchmarks/{script} " + " ".join(argv if argv is not None else sys.argv[1:]))
     return {key: record[key] for key in ("command", "date", "commit", "machine")}
-
-
-def replace_section(doc: Path, begin: str, end: str, block: str) -> None:
-    """Write ``block`` (which starts with ``begin`` and ends with ``end``) over the page's section between those
-    markers, or append it when the page has none; the rest of the page is kept
-    (:func:`sb3_magail.common.pages.replace_section`, the one splicer; ``begin`` is ``<!-- NAME: begin -->``)."""
-    match = re.fullmatch(r"<!-- ?(?P<name>[\w-]+): ?begin\b.*-->", begin)
-    if match is None or not block.startswith(begin) or not block.rstrip().endswith(end):
-        raise ValueError(f"a section is written between '<!-- NAME: begin -->' and '<!-- NAME: end -->', got {begin!r}")
-    body = block[len(begin) : block.rstrip().rindex(end)]
-    pages.replace_section(doc, match.group("name"), body)
