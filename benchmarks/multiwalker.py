@@ -469,12 +469,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--mantissa-bits", type=int, default=7, help="collect: observation precision (23: exact)")
     parser.add_argument("--gif-steps", type=int, default=300)
     parser.add_argument("--gif-every", type=int, default=4, help="keep every k-th frame")
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=DEFAULT_OUT,
-        help="render: the recorded JSON (elsewhere: the markdown goes next to it)",
-    )
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="render: the recorded JSON (page beside it)")
     parser.add_argument("--models", type=Path, default=ROOT / "runs" / "multiwalker", help="gifs: the recorded models")
     parser.add_argument("--demo-file", type=Path, help="demonstrations file instead of the bundled set")
     parser.add_argument("--expert", type=Path, help="PPO expert checkpoint stem instead of the bundled one")
