@@ -51,7 +51,7 @@ from rl_zoo3.exp_manager import ExperimentManager  # noqa: E402
 from sb3_magail.common.hyperparams import parse_hyperparams  # noqa: E402
 from sb3_magail.envs import TASKS, get_agent_layout, get_task, make_vec_env  # noqa: E402
 from sb3_magail.evaluation import TeamEvalCallback  # noqa: E402
-from sb3_magail.mack.mack import JointStepProgressBar  # noqa: E402
+from sb3_magail.mack.callbacks import JointStepProgressBar  # noqa: E402
 
 #: seed offset of the evaluation games (distinct from the training games' seeds)
 EVAL_SEED_OFFSET = 10_000

@@ -4,10 +4,7 @@ An SB3 ``OnPolicyAlgorithm`` over a multi-agent VecEnv (:func:`sb3_magail.envs.m
 actors, centralized critics ``V_i(s, a_-i)``, K-FAC natural-gradient updates (:mod:`sb3_magail.common.kfac`)
 with one optimizer per policy group, and a linear learning-rate decay (the paper's replacement for ACKTR's
 trust-region schedule).
-
-``collect_rollouts`` is overridden because the critic needs the other agents' *same-step* actions: the
-policy samples every slot's action first and then evaluates each agent's value given the others' sampled
-actions; at a time-limit end the terminal state is valued the same way, jointly for the whole game.
+Rollouts (``collect_rollouts``, the same-step centralized values): :mod:`sb3_magail.mack.rollouts`.
 """
 
 from __future__ import annotations
@@ -18,19 +15,20 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import RolloutBuffer
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback, ProgressBarCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import LinearSchedule, explained_variance, obs_as_tensor, safe_mean
+from stable_baselines3.common.utils import LinearSchedule, explained_variance, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_magail.common.checkpoints import _read_data, check_checkpoint
 from sb3_magail.common.config import task_config
 from sb3_magail.envs import AgentLayout, get_agent_layout
+from sb3_magail.mack.callbacks import JointStepProgressBar
 from sb3_magail.mack.policies import MACKPolicy
+from sb3_magail.mack.rollouts import JointRollouts
 
 SelfMACK = TypeVar("SelfMACK", bound="MACK")
 
@@ -38,27 +36,7 @@ SelfMACK = TypeVar("SelfMACK", bound="MACK")
 DEFAULT_CRITIC_KL_CLIP = 0.1
 
 
-class JointStepProgressBar(ProgressBarCallback):
-    """SB3's progress bar, advanced by joint environment steps (games), not by VecEnv slots.
-
-    Its total is what ``learn`` runs: whole rollouts of ``n_steps * n_games`` joint steps, so a budget that is not
-    a multiple of the rollout ends on the next multiple (1,000 more steps in 80-step rollouts run 1,040), and the
-    bar ends full at that count instead of running past its total.
-    """
-
-    def _on_training_start(self) -> None:
-        from stable_baselines3.common import callbacks as sb3_callbacks
-
-        remaining = self.locals["total_timesteps"] - self.model.num_timesteps
-        rollout = self.model.n_steps * get_agent_layout(self.training_env).n_games
-        self.pbar = sb3_callbacks.tqdm(total=max(-(-remaining // rollout), 0) * rollout)
-
-    def _on_step(self) -> bool:
-        self.pbar.update(get_agent_layout(self.training_env).n_games)
-        return True
-
-
-class MACK(OnPolicyAlgorithm):
+class MACK(JointRollouts, OnPolicyAlgorithm):
     """Multi-agent ACKTR with centralized critics and role-based parameter sharing.
 
     Paper: https://arxiv.org/abs/1807.09936 (section 4.3; ACKTR: https://arxiv.org/abs/1708.05144)
@@ -67,33 +45,9 @@ class MACK(OnPolicyAlgorithm):
     many agents it has), so budgets compare with the paper's and with single-policy SB3 baselines on the same
     games; ``time/fps`` is joint steps per second.
 
-    Shared groups. In the authors' release (``irl/mack/gail.py`` and ``sandbox/mack`` of
-    ermongroup/multiagent-gail), a network shared by ``k`` agents is trained on its members' rows concatenated
-    (``k`` times the batch), its losses are means over those rows, *and* its K-FAC learning rate is divided by
-    ``k`` (``PG_LR = lr / scale``). MACK takes the same means over the concatenated rows (policy, value and
-    sampled-Fisher losses) but does not divide the learning rate. While the KL clip binds, the two are the same
-    step: the clipped step ``sqrt(kl_clip / <nat, g>) * nat`` does not depend on the learning rate. When it does
-    not bind, the authors' shared group moves ``k`` times less than an unshared agent with the same gradient;
-    MACK gives every group the same step size for the same mean loss, so that whether agents share a network
-    does not change how fast each learns (``tests/test_mack.py`` checks the mean and the undivided rate).
-
-    Value loss: ``(V - R)^2 / 2`` averaged (the authors' and Baselines ACKTR's ``mse``), times ``vf_coef``.
-
-    Defaults that differ from the authors' release, and why (measurements and commands: ``docs/mack.md``):
-
-    - ``critic_kl_clip=0.1``: each critic has a KL block of its own with bound 0.1, and each actor keeps
-      ``kl_clip`` (0.001, the authors' value) for itself. The authors clip actor and critic jointly. With the
-      joint clip the critic holds almost all of the KL estimate (``vFv`` 33 against the bound 0.001 after 20k
-      coop-nav steps), the whole step is scaled by ~0.006 and the actor does not move (its entropy is still
-      ``log 5`` after 40k steps; with the gradient clip that used to precede it, the class defaults scored -55.9
-      after 5e5 steps, random -58.2). With the critic's own block the actor's entropy falls from the first
-      updates, and the same call scores 0.40 normalized at 1e5 steps. An unclipped critic (``None``) diverges
-      (gradient norm 95 to 9,265 in 16k steps): the damped K-FAC inverse amplifies low-curvature directions.
-    - ``lr_decay="linear"`` to 0 over ``learn()``; the authors' schedule was constant in effect.
-    - ``gamma=0.99`` with ``gae_lambda=1.0`` (n-step returns, as the authors' MAGAIL generator); the authors'
-      MACK ``learn`` used 0.995 and GAE 0.95.
-    - ``n_steps=50`` and ``fisher_batch_size=1024``; the authors used 1000-sample batches (4 envs x 250 steps)
-      and the whole batch for the sampled Fisher.
+    Value loss: ``(V - R)^2 / 2`` averaged (the authors' and Baselines ACKTR's ``mse``), times ``vf_coef``. How shared
+    groups are trained, and each default that differs from the authors' release with the measurement behind it, are
+    in ``docs/mack.md`` ("Shared groups and the defaults, against the authors' release").
 
     :param policy: ``"MlpPolicy"`` or a :class:`~sb3_magail.mack.policies.MACKPolicy` subclass
     :param env: a multi-agent VecEnv (``make_vec_env``), which gets the class defaults below, or a registered task
@@ -261,17 +215,6 @@ class MACK(OnPolicyAlgorithm):
         self._rollout_applied: np.ndarray | None = None
         self._agent_ep_info = {agent: deque(maxlen=self._stats_window_size) for agent in self.agent_layout.agent_ids}
 
-    def _make_rollout_buffer(self) -> RolloutBuffer:
-        return RolloutBuffer(
-            self.n_steps,
-            self.observation_space,  # type: ignore[arg-type]
-            self.action_space,
-            device=self.device,
-            gamma=self.gamma,
-            gae_lambda=self.gae_lambda,
-            n_envs=self.n_envs,
-        )
-
     @property
     def n_games(self) -> int:
         return self.n_envs // self.agent_layout.n_agents
@@ -335,102 +278,6 @@ class MACK(OnPolicyAlgorithm):
         callback.init_callback(self)
         return callback
 
-    # -------------------------------------------------------------------------------------------------
-    # rollouts
-    def _update_info_buffer(self, infos: list[dict[str, Any]], dones: np.ndarray | None = None) -> None:
-        super()._update_info_buffer(infos, dones)
-        for info in infos:
-            episode = info.get("episode")
-            if episode is not None and "agent" in episode:
-                self._agent_ep_info[episode["agent"]].append(episode["r"])
-
-    def _terminal_values(self, infos: list[dict[str, Any]], dones: np.ndarray) -> np.ndarray:
-        """Per-slot ``V(terminal state)`` for slots truncated by a time limit (0 elsewhere).
-
-        The critic needs the whole game's terminal observation and the other agents' actions there, so the
-        terminal state of each ended game is evaluated jointly, with actions sampled from the policy.
-        """
-        values = np.zeros(len(infos), dtype=np.float32)
-        if not np.any(dones):
-            return values
-        layout = self.agent_layout
-        n = layout.n_agents
-        truncated = np.array(
-            [
-                bool(d and info.get("TimeLimit.truncated", False) and info.get("terminal_observation") is not None)
-                for d, info in zip(dones, infos)
-            ]
-        )
-        games = np.unique(np.flatnonzero(truncated) // n)
-        if len(games) == 0:
-            return values
-        slots = (games[:, None] * n + np.arange(n)[None, :]).reshape(-1)
-        terminal_obs = np.stack([infos[s]["terminal_observation"] for s in slots]).astype(np.float32)
-        with th.no_grad():
-            v = self.policy.predict_values(obs_as_tensor(terminal_obs, self.device)).cpu().numpy().reshape(-1)
-        values[slots] = v
-        return np.where(truncated, values, 0.0)
-
-    def collect_rollouts(
-        self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
-    ) -> bool:
-        """Collect ``n_rollout_steps`` steps of every game; values use the other agents' same-step actions."""
-        assert self._last_obs is not None, "No previous observation was provided"
-        self.policy.set_training_mode(False)
-        n_steps = 0
-        rollout_buffer.reset()
-        self._rollout_tensors = None
-        callback.on_rollout_start()
-        n_games = self.n_games
-        # gamma * V(terminal) added to each step's reward at time-limit ends; kept apart so that a subclass
-        # relabelling the rewards (MAGAIL) can add it back
-        self._rollout_bootstrap = np.zeros((n_rollout_steps, env.num_envs), dtype=np.float32)
-        self._rollout_applied = (
-            None
-            if isinstance(self.action_space, spaces.Discrete)
-            else np.zeros((n_rollout_steps, env.num_envs, self.action_space.shape[0]), dtype=np.float32)
-        )
-        no_values = th.zeros(env.num_envs)
-        while n_steps < n_rollout_steps:
-            with th.no_grad():
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)
-                actions, log_probs = self.policy.sample_actions(obs_tensor)
-                # what the env applies (Box: clipped to each agent's bounds); critics and discriminators see these,
-                # the log-probabilities stay those of the sampled actions (SB3 stores unclipped actions too)
-                clipped_actions = self.policy.applied_actions(actions).cpu().numpy()
-            actions = actions.cpu().numpy()
-            if self._rollout_applied is not None:
-                self._rollout_applied[n_steps] = clipped_actions
-            new_obs, rewards, dones, infos = env.step(clipped_actions)
-            self.num_timesteps += n_games  # joint environment steps
-            callback.update_locals(locals())
-            if not callback.on_step():
-                return False
-            self._update_info_buffer(infos, dones)
-            n_steps += 1
-            if isinstance(self.action_space, spaces.Discrete):
-                actions = actions.reshape(-1, 1)
-            # time-limit ends bootstrap from the terminal state's value (SB3 issue #633), evaluated jointly
-            self._rollout_bootstrap[n_steps - 1] = self.gamma * self._terminal_values(infos, dones)
-            rewards = rewards + self._rollout_bootstrap[n_steps - 1]
-            # values are filled in below, for the whole rollout at once
-            rollout_buffer.add(self._last_obs, actions, rewards, self._last_episode_starts, no_values, log_probs)
-            self._last_obs = new_obs
-            self._last_episode_starts = dones
-        with th.no_grad():
-            # V_i(s_t, a_-i,t) of every step in one batched pass per group (the parameters do not change
-            # during the rollout, so this equals evaluating them step by step)
-            obs_all, actions_all = self.rollout_samples()
-            rollout_buffer.values[:] = (
-                self.policy.values(obs_all, actions_all).cpu().numpy().reshape(rollout_buffer.values.shape)
-            )
-            values = self.policy.predict_values(obs_as_tensor(new_obs, self.device))
-        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
-        self._rollout_last = (values, dones)
-        callback.update_locals(locals())
-        callback.on_rollout_end()
-        return True
-
     def dump_logs(self, iteration: int = 0) -> None:
         for agent, returns in self._agent_ep_info.items():
             if returns:
@@ -439,34 +286,6 @@ class MACK(OnPolicyAlgorithm):
 
     # -------------------------------------------------------------------------------------------------
     # update
-    def rollout_samples(self) -> tuple[th.Tensor, th.Tensor]:
-        """The rollout's observations and the actions *the env applied* (Box actions clipped to each agent's
-        bounds) as flat slot tensors, (n_steps * n_slots, ...): each block of ``n_agents`` rows is one joint
-        sample. Critics and discriminators see these. Converted once per rollout."""
-        return self._rollout_views()[:2]
-
-    def rollout_policy_actions(self) -> th.Tensor:
-        """The rollout's actions as sampled by the policy (before clipping), aligned with
-        :meth:`rollout_samples`; the policy-gradient log-probabilities use these."""
-        return self._rollout_views()[2]
-
-    def _rollout_views(self) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        if self._rollout_tensors is None:
-            buf = self.rollout_buffer
-            obs = th.as_tensor(buf.observations.reshape(-1, buf.observations.shape[-1]), device=self.device)
-            if isinstance(self.action_space, spaces.Discrete):
-                actions = th.as_tensor(buf.actions.reshape(-1), device=self.device).long()
-                applied = actions
-            else:
-                actions = th.as_tensor(buf.actions.reshape(obs.shape[0], -1), device=self.device)
-                applied_np = getattr(self, "_rollout_applied", None)
-                if applied_np is None:  # a buffer filled elsewhere: apply the bounds here
-                    applied = self.policy.applied_actions(actions)
-                else:
-                    applied = th.as_tensor(applied_np.reshape(obs.shape[0], -1), device=self.device)
-            self._rollout_tensors = (obs, applied, actions)
-        return self._rollout_tensors
-
     def _fisher_rows(self, n: int, device: th.device) -> th.Tensor | None:
         """The rows of a group's ``n`` rollout samples that K-FAC's sampled-Fisher pass uses (``None``: all)."""
         if self.fisher_batch_size is not None and self.fisher_batch_size < n:
