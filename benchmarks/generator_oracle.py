@@ -39,11 +39,10 @@ import torch as th  # noqa: E402
 from stable_baselines3.common.logger import configure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT))  # python benchmarks/X.py and python -m benchmarks.X
 
-import magail_curve  # noqa: E402  (the sibling benchmark whose evaluation schedule this reuses)
-from _common import json_object, run_stamp  # noqa: E402
-
+from benchmarks import magail_curve  # noqa: E402  (the benchmark whose evaluation schedule this reuses)
+from benchmarks._common import json_object, run_stamp  # noqa: E402
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.common.config import ENV_KEYS, load_hyperparams  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
@@ -114,12 +113,18 @@ VARIANTS: dict[str, dict] = {
     # BC start are nearly orthogonal (cosine 0.03), with 0.9 their cosine is 0.42 (benchmarks/generator_snr.py)
     "huge-l95": {"bc_coef": 0.0, **HUGE, "gae_lambda": 0.95},
     "huge-l9": {"bc_coef": 0.0, **HUGE, "gae_lambda": 0.9},
-    "huge-l9-kl03": {"bc_coef": 0.0, **HUGE, "gae_lambda": 0.9, "kfac_kwargs": {"kl_clip": 0.03}, "max_policy_kl": 0.03},
+    "huge-l9-kl03": {
+        "bc_coef": 0.0,
+        **HUGE,
+        "gae_lambda": 0.9,
+        "kfac_kwargs": {"kl_clip": 0.03},
+        "max_policy_kl": 0.03,
+    },
     # K-FAC's damping (0.01 in the entry, Baselines' value): larger damping keeps the step nearer the plain gradient in
     # the directions where the policy's Fisher is small, which the natural gradient amplifies
     "huge-d1": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.01, "damping": 0.1}},
     "huge-d10": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.01, "damping": 1.0}},
-    # critics refitted on every rollout (critic_updates: the joint step and 4 more value-only steps), with lambda 1 and 0.9
+    # critics refitted on every rollout (critic_updates: the joint step and 4 more value-only steps), lambda 1 and 0.9
     "huge-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5},
     "huge-l9-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9},
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
@@ -135,6 +140,27 @@ VARIANTS: dict[str, dict] = {
         "vf_warmup_updates": 0,
         "kfac_kwargs": {"kl_clip": 0.1},
         "max_policy_kl": 0.1,
+    },
+    # from scratch at 128 games x 25 steps with GAE lambda 0.95, KL 0.01 steps and the critics' own block, without and
+    # with critic refits (far from the optimum the gradient's signal is large, and lambda's bias is cheap there)
+    "scratch-mid-l95": {
+        "bc_coef": 0.0,
+        "bc_pretrain_steps": 0,
+        **HUGE,
+        "n_envs": 128,
+        "n_steps": 25,
+        "vf_warmup_updates": 0,
+        "gae_lambda": 0.95,
+    },
+    "scratch-mid-l95-c3": {
+        "bc_coef": 0.0,
+        "bc_pretrain_steps": 0,
+        **HUGE,
+        "n_envs": 128,
+        "n_steps": 25,
+        "vf_warmup_updates": 0,
+        "gae_lambda": 0.95,
+        "critic_updates": 3,
     },
     "scratch-big-own": {
         "bc_coef": 0.0,

@@ -46,12 +46,13 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUME
 
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
-from _common import json_object  # noqa: E402  (sibling module of the benchmark scripts)
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
+from benchmarks._common import json_object  # noqa: E402
 from sb3_magail import MACK, MAGAIL  # noqa: E402
-from sb3_magail.cli import BUNDLED_SEEDS  # noqa: E402
 from sb3_magail.data import collect_demonstrations, load_demonstrations  # noqa: E402
+from sb3_magail.data.bundled import BUNDLED_SEEDS  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402

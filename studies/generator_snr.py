@@ -42,12 +42,11 @@ import torch as th  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from stable_baselines3.common.callbacks import CallbackList  # noqa: E402
 from stable_baselines3.common.logger import configure  # noqa: E402
 
-import generator_oracle as oracle  # noqa: E402  (its variants and its BC cache)
+from benchmarks import generator_oracle as oracle  # noqa: E402  (its variants and its BC cache)
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.common.config import ENV_KEYS, load_hyperparams  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
@@ -140,7 +139,9 @@ def directions(model: MAGAIL) -> dict[str, th.Tensor]:
     optimizer = copy.deepcopy(model.policy.optimizer.state_dict())
     n_updates = model._n_updates
     model.train()
-    out[f"K-FAC step (lambda {model.gae_lambda:g})"] = th.cat([(p.detach() - b).flatten() for p, b in zip(params, before)])
+    out[f"K-FAC step (lambda {model.gae_lambda:g})"] = th.cat(
+        [(p.detach() - b).flatten() for p, b in zip(params, before)]
+    )
     model.policy.load_state_dict(state)
     model.policy.optimizer.load_state_dict(optimizer)
     model._n_updates = n_updates
@@ -194,9 +195,16 @@ def table() -> str:
         "mean of the others | mean direction vs lambda 1's |",
         "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: |",
     ]
+    seen = set()
     for r in records:
         a = r["args"]
         for name, v in r["results"]["estimators"].items():
+            # the plain gradients depend only on the rollouts: a record whose rollouts repeat an earlier one's (a
+            # K-FAC keyword that acts after the warm-up's cold steps) shows its own K-FAC row only
+            key = (a["task"], a["seed"], a["samples_per_rollout"], a["rollouts"], name, json.dumps(v, sort_keys=True))
+            if key in seen:
+                continue
+            seen.add(key)
             lines.append(
                 f"| {a['task']} | {a['variant']} | {a['samples_per_rollout']} | {a['rollouts']} | {name} "
                 f"| {v['pairwise']:+.3f} | {v['leave_one_out']:+.3f} | {v['mean_vs_lambda1']:+.3f} |"
