@@ -44,7 +44,7 @@ sys.path.insert(0, str(ROOT))  # python benchmarks/X.py and python -m benchmarks
 from benchmarks import magail_curve  # noqa: E402  (the benchmark whose evaluation schedule this reuses)
 from benchmarks._common import json_object, run_stamp  # noqa: E402
 from sb3_magail import MAGAIL  # noqa: E402
-from sb3_magail.common.config import ENV_KEYS, load_hyperparams  # noqa: E402
+from sb3_magail.common.config import load_hyperparams, split_env_keys  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
@@ -230,15 +230,13 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     hp = load_hyperparams("magail", args.task)
     over = {**VARIANTS[variant], **args.kwargs}
     hp.update(over)
-    env_kw = {k: hp.pop(k) for k in ENV_KEYS if k in hp}
+    env, hp = split_env_keys(hp)
     hp.pop("demonstrations", None)
-    budget = int(args.budget or float(env_kw.get("n_timesteps", 3e5)))
+    budget = int(args.budget or env.n_timesteps or 3e5)
     eval_seed = EVAL_SEED_OFFSET + seed
     random_score, expert_score = references(args.task, args.episodes, eval_seed, args.cache)
     demos = load_demonstrations(args.task, n_episodes=args.demos)
-    venv = make_vec_env(
-        args.task, n_envs=int(env_kw.get("n_envs", 20)), seed=seed, backend=env_kw.get("backend", "batched")
-    )
+    venv = make_vec_env(args.task, n_envs=env.n_envs, seed=seed, backend=env.backend)
     reward = "env" if args.reward == "env" else None
     cls = TeamRewardMAGAIL if hp.pop("team_reward", False) else MAGAIL
     model = cls("MlpPolicy", venv, demonstrations=demos, reward=reward, seed=seed, **hp)

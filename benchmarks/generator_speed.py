@@ -32,15 +32,16 @@ def worker(algo: str, task: str, steps: int, skip: int, magail_kwargs: dict) -> 
 
     th.set_num_threads(1)
     from sb3_magail import MACK, MAGAIL
-    from sb3_magail.common.config import ENV_KEYS, load_hyperparams
+    from sb3_magail.common.config import load_hyperparams, split_env_keys
     from sb3_magail.data import load_demonstrations
     from sb3_magail.envs import make_vec_env
 
     hp = load_hyperparams(algo, task)
     if algo == "magail":
         hp.update(magail_kwargs)
-    env = {k: hp.pop(k) for k in (*ENV_KEYS, "demonstrations") if k in hp}
-    venv = make_vec_env(task, n_envs=int(env.get("n_envs", 8)), seed=0, backend=env.get("backend", "batched"))
+    env, hp = split_env_keys(hp)
+    hp.pop("demonstrations", None)
+    venv = make_vec_env(task, n_envs=env.n_envs, seed=0, backend=env.backend)
     if algo == "mack":
         model = MACK("MlpPolicy", venv, seed=0, **hp)
         first = skip

@@ -48,7 +48,7 @@ from stable_baselines3.common.logger import configure  # noqa: E402
 
 from benchmarks import generator_oracle as oracle  # noqa: E402  (its variants and its BC cache)
 from sb3_magail import MAGAIL  # noqa: E402
-from sb3_magail.common.config import ENV_KEYS, load_hyperparams  # noqa: E402
+from sb3_magail.common.config import load_hyperparams, split_env_keys  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
@@ -69,10 +69,10 @@ SECTION = "generator-snr"
 def build(args) -> MAGAIL:
     hp = load_hyperparams("magail", args.task)
     hp.update(oracle.VARIANTS[args.variant])
-    env_kw = {k: hp.pop(k) for k in ENV_KEYS if k in hp}
+    env, hp = split_env_keys(hp)
     hp.pop("demonstrations", None)
     demos = load_demonstrations(args.task, n_episodes=args.demos)
-    venv = make_vec_env(args.task, n_envs=int(env_kw.get("n_envs", 20)), seed=args.seed, backend="batched")
+    venv = make_vec_env(args.task, n_envs=env.n_envs, seed=args.seed, backend=env.backend)
     model = MAGAIL("MlpPolicy", venv, demonstrations=demos, reward="env", seed=args.seed, **hp)
     model.set_logger(configure(None, [""]))
     if model.bc_pretrain_steps > 0:
