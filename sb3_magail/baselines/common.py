@@ -29,6 +29,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_magail.common.optional import require
 from sb3_magail.data.bundled import DEFAULT_DEMO_EPISODES, resolve_demonstrations
+from sb3_magail.data.transforms import require_actions
 from sb3_magail.envs import AgentLayout, get_agent_layout, get_task
 
 #: bundled demonstration episodes used when none are given (as MAGAIL)
@@ -141,6 +142,8 @@ class MultiAgentBaseline:
     # demonstrations
     def _resolve_demonstrations(self):
         demos, _ = resolve_demonstrations(self.demonstrations, self.agent_layout, type(self).__name__, self.verbose)
+        # both baselines clone the demonstrated actions (GAIL starts from BC and its discriminator reads actions)
+        require_actions(demos, f"the {type(self).__name__} baseline")
         return demos
 
     # ----------------------------------------------------------------------------------------------

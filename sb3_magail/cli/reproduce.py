@@ -16,6 +16,7 @@ from sb3_magail.experiments.grid import (
     DEMOS,
     EXPERTS,
     GRID_ALIASES,
+    LOW_DEMOS,
     METHODS,
     MULTIWALKER,
     SEEDS,
@@ -56,7 +57,15 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
         default=None,
         help=f"demonstration counts (default: each task's own, {' '.join(map(str, DEMOS))} for the particle tasks "
         f"and the paper's {' '.join(map(str, MULTIWALKER['demos']))} for multiwalker-hard, whose bundled set holds "
-        "50 episodes)",
+        f"50 episodes; the low counts where BC is not saturated: {' '.join(map(str, LOW_DEMOS))})",
+    )
+    p.add_argument(
+        "--demo-subsample",
+        type=int,
+        default=1,
+        metavar="K",
+        help="keep every K-th transition of each demonstration episode (Ho & Ermon 2016: 20; default 1: all; "
+        "recorded in the cells: use a results directory of its own)",
     )
     p.add_argument("--methods", nargs="+", default=None, choices=sorted(METHODS), help="methods (default: all)")
     p.add_argument("--seeds", nargs="+", type=int, default=None, help=f"seeds (default {SEEDS})")
@@ -143,6 +152,7 @@ def reproduce_cmd(args: argparse.Namespace) -> int:
         dry_run=args.dry_run,
         time_limit=None if args.time_limit is None else args.time_limit * 60,
         method_kwargs=args.method_kwargs,
+        demo_subsample=args.demo_subsample,
     )
     if args.doc and not args.dry_run:
         update_doc(args.doc, out)

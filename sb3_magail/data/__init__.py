@@ -22,6 +22,7 @@ from sb3_magail.data.demonstrations import (
     space_to_json,
 )
 from sb3_magail.data.io import BUNDLED_DIR, bundled_path, check_compatible, load_demonstrations, save_demonstrations
+from sb3_magail.data.transforms import subsample_demonstrations, without_actions
 
 __all__ = [
     "BUNDLED_DIR",
@@ -37,7 +38,9 @@ __all__ = [
     "save_demonstrations",
     "space_from_json",
     "space_to_json",
+    "subsample_demonstrations",
     "to_flat_arrays",
     "to_imitation_trajectories",
     "to_imitation_transitions",
+    "without_actions",
 ]

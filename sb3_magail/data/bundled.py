@@ -13,6 +13,7 @@ from typing import Any
 
 from sb3_magail.data.demonstrations import Demonstrations
 from sb3_magail.data.io import check_compatible, load_demonstrations
+from sb3_magail.data.transforms import subsample_demonstrations
 from sb3_magail.envs.layout import AgentLayout
 from sb3_magail.errors import UsageError
 
@@ -29,7 +30,7 @@ _log = logging.getLogger(__name__)
 
 
 def resolve_demonstrations(
-    demonstrations: Any, layout: AgentLayout, owner: str, verbose: int = 0
+    demonstrations: Any, layout: AgentLayout, owner: str, verbose: int = 0, subsample: int = 1
 ) -> tuple[Demonstrations, str | None]:
     """What a model's ``demonstrations=`` names, loaded and checked against the model's game.
 
@@ -38,6 +39,9 @@ def resolve_demonstrations(
     :param layout: the model's agent layout (the set must fit it: :func:`~sb3_magail.data.check_compatible`)
     :param owner: the model's class name, for messages
     :param verbose: ``>= 1`` prints the fallback to the bundled set
+    :param subsample: keep every ``K``-th transition of each episode of whichever set it is (1: all of them;
+        :func:`~sb3_magail.data.transforms.subsample_demonstrations`); a set that is already subsampled is
+        subsampled again (factors multiply)
     :return: ``(demonstrations, bundled task)``: the task id when the bundled set was taken for ``None``
     :raises ValueError: ``None`` for a game outside the registry (there is no bundled set to fall back on)
     :raises TypeError: anything else than the kinds above
@@ -65,7 +69,7 @@ def resolve_demonstrations(
             f"{type(demonstrations).__name__}"
         )
     check_compatible(demonstrations, layout)
-    return demonstrations, fallback
+    return subsample_demonstrations(demonstrations, subsample), fallback
 
 
 __all__ = [

@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from sb3_magail.common.optional import require
-from sb3_magail.data.demonstrations import Demonstrations
+from sb3_magail.data.demonstrations import DemonstrationError, Demonstrations
+from sb3_magail.data.transforms import require_actions
 from sb3_magail.envs import AgentLayout
 
 
@@ -39,6 +40,7 @@ def to_imitation_trajectories(demos: Demonstrations, agent: str | int) -> list[A
     :return: one trajectory per episode: ``obs`` (T + 1, d_i), ``acts`` (T,) or (T, k_i), ``infos=None``,
         ``terminal`` (the episode's flag) and ``rews`` (T,) float32
     """
+    require_actions(demos, "converting demonstrations to imitation trajectories")
     types = _imitation_types()
     a = _agent_id(demos, agent)
     return [
@@ -63,6 +65,7 @@ def to_imitation_transitions(demos: Demonstrations, agent: str | int, with_rewar
     :param agent: agent id or index
     :param with_rewards: return ``TransitionsWithRew`` including the true rewards
     """
+    require_actions(demos, "converting demonstrations to imitation transitions")
     rollout = require("imitation.data.rollout", "baselines", "converting demonstrations to imitation types")
     trajectories = to_imitation_trajectories(demos, agent)
     if with_rewards:
@@ -77,7 +80,8 @@ class FlatDemonstrations:
     :param agent_ids: the agents, in layout order
     :param layout: the agents' layout (one game), for padding and one-hot actions
     :param observations: per agent, (N, d_i) float32 observations before each step
-    :param actions: per agent, (N,) int64 or (N, k_i) float32 applied actions
+    :param actions: per agent, (N,) int64 or (N, k_i) float32 applied actions; ``None`` for an observation-only
+        set (then the action views raise a :class:`~sb3_magail.data.DemonstrationError`)
     :param next_observations: per agent, (N, d_i) float32 observations after each step (the final
         observation for an episode's last step)
     :param rewards: per agent, (N,) float32 true rewards
@@ -89,7 +93,7 @@ class FlatDemonstrations:
     agent_ids: tuple[str, ...]
     layout: AgentLayout
     observations: dict[str, np.ndarray]
-    actions: dict[str, np.ndarray]
+    actions: dict[str, np.ndarray] | None
     next_observations: dict[str, np.ndarray]
     rewards: dict[str, np.ndarray]
     dones: np.ndarray
@@ -111,15 +115,27 @@ class FlatDemonstrations:
         """(N, n_agents, d_max) observations zero-padded as in the VecEnv (:meth:`AgentLayout.pad_observation`)."""
         return np.stack([self.layout.pad_observation(i, self.observations[a]) for i, a in enumerate(self.agent_ids)], 1)
 
+    @property
+    def has_actions(self) -> bool:
+        return self.actions is not None
+
+    def _require_actions(self) -> dict[str, np.ndarray]:
+        if self.actions is None:
+            raise DemonstrationError(
+                "these flattened demonstrations are observation-only (no actions): only observations can be read"
+            )
+        return self.actions
+
     def joint_actions(self) -> np.ndarray:
         """(N, n_agents) int64 Discrete actions, or (N, n_agents, k_max) padded Box actions."""
+        self._require_actions()
         return np.stack([self.layout.pad_action(i, self.actions[a]) for i, a in enumerate(self.agent_ids)], axis=1)
 
     def one_hot_actions(self) -> dict[str, np.ndarray]:
         """Per agent, (N, n_i) float32 one-hot Discrete actions (Box actions as they are)."""
-        out = {}
+        out, actions = {}, self._require_actions()
         for i, a in enumerate(self.agent_ids):
-            act = self.actions[a]
+            act = actions[a]
             out[a] = np.eye(self.layout.action_dims[i], dtype=np.float32)[act] if self.layout.discrete else act
         return out
 
@@ -132,14 +148,14 @@ class FlatDemonstrations:
 def to_flat_arrays(demos: Demonstrations) -> FlatDemonstrations:
     """Flatten every transition of every agent (episode-major, time-minor).
 
-    :param demos: the dataset
+    :param demos: the dataset (an observation-only one gives ``actions=None``)
     """
     if len(demos) == 0:
         raise ValueError("cannot flatten an empty demonstration set")
     ids = demos.agent_ids
     obs = {a: np.concatenate([e.observations[a][:-1] for e in demos]) for a in ids}
     next_obs = {a: np.concatenate([e.observations[a][1:] for e in demos]) for a in ids}
-    acts = {a: np.concatenate([e.actions[a] for e in demos]) for a in ids}
+    acts = {a: np.concatenate([e.actions[a] for e in demos]) for a in ids} if demos.has_actions else None
     rews = {a: np.concatenate([e.rewards[a] for e in demos]) for a in ids}
     lengths = np.array([e.length for e in demos])
     ends = np.cumsum(lengths) - 1

@@ -88,7 +88,8 @@ class MultiAgentEpisode:
     :param observations: per agent, ``(T + 1, d_i)`` float32 observations; row ``t`` is the observation
         before step ``t`` and the last row the final observation
     :param actions: per agent, the action actually applied at each step: ``(T,)`` int64 for Discrete
-        spaces or ``(T, k_i)`` float32 for Box spaces
+        spaces or ``(T, k_i)`` float32 for Box spaces; ``None`` for an observation-only episode
+        (:func:`~sb3_magail.data.transforms.without_actions`)
     :param rewards: per agent, ``(T,)`` float32 true rewards
     :param terminal: ``True`` when the episode ended by termination for every agent, ``False`` when a time
         limit (truncation) ended it; learners bootstrap the final observation only when ``False``
@@ -98,7 +99,7 @@ class MultiAgentEpisode:
 
     agent_ids: tuple[str, ...]
     observations: Mapping[str, np.ndarray]
-    actions: Mapping[str, np.ndarray]
+    actions: Mapping[str, np.ndarray] | None
     rewards: Mapping[str, np.ndarray]
     terminal: bool
     info: Mapping[str, Any] = field(default_factory=dict)
@@ -113,7 +114,8 @@ class MultiAgentEpisode:
         if not isinstance(self.terminal, (bool, np.bool_)):
             raise DemonstrationError(f"terminal must be a bool, got {type(self.terminal).__name__}")
         set_(self, "terminal", bool(self.terminal))
-        for name in ("observations", "actions", "rewards"):
+        observation_only = self.actions is None
+        for name in ("observations", "rewards") if observation_only else ("observations", "actions", "rewards"):
             mapping = getattr(self, name)
             if not isinstance(mapping, Mapping):
                 raise DemonstrationError(f"{name} must be a mapping from agent id to array, got {type(mapping)}")
@@ -130,7 +132,7 @@ class MultiAgentEpisode:
         for agent in self.agent_ids:
             # private read-only copies: the episode is immutable and never freezes the caller's arrays
             obs = np.array(self.observations[agent])
-            act = np.array(self.actions[agent])
+            act = np.zeros((obs.shape[0] - 1,), np.int64) if observation_only else np.array(self.actions[agent])
             rew = np.array(self.rewards[agent])
             where = f"agent {agent!r}"
             if obs.dtype != np.float32 or obs.ndim != 2:
@@ -175,7 +177,7 @@ class MultiAgentEpisode:
                 arr.flags.writeable = False
             obs_out[agent], act_out[agent], rew_out[agent] = obs, act, rew
         set_(self, "observations", _freeze(obs_out))
-        set_(self, "actions", _freeze(act_out))
+        set_(self, "actions", None if observation_only else _freeze(act_out))
         set_(self, "rewards", _freeze(rew_out))
         try:
             json.dumps(dict(self.info))
@@ -187,6 +189,11 @@ class MultiAgentEpisode:
     def length(self) -> int:
         """Number of joint steps ``T``."""
         return int(next(iter(self.rewards.values())).shape[0])
+
+    @property
+    def has_actions(self) -> bool:
+        """``False`` for an observation-only episode (``actions is None``)."""
+        return self.actions is not None
 
     @property
     def returns(self) -> dict[str, float]:
@@ -204,10 +211,12 @@ class MultiAgentEpisode:
             self.agent_ids == other.agent_ids
             and self.terminal == other.terminal
             and dict(self.info) == dict(other.info)
+            and self.has_actions == other.has_actions
             and all(
                 np.array_equal(getattr(self, f)[a], getattr(other, f)[a])
                 and getattr(self, f)[a].dtype == getattr(other, f)[a].dtype
                 for f in ("observations", "actions", "rewards")
+                if self.has_actions or f != "actions"
                 for a in self.agent_ids
             )
         )
@@ -346,6 +355,11 @@ class Demonstrations(Sequence[MultiAgentEpisode]):
             if not isinstance(episode, MultiAgentEpisode):
                 raise DemonstrationError(f"episode {k} is a {type(episode).__name__}, not a MultiAgentEpisode")
             _check_episode(k, episode, metadata.agent_ids, obs_spaces, act_spaces)
+            if episode.has_actions != episodes[0].has_actions:
+                raise DemonstrationError(
+                    f"episode {k} {'has' if episode.has_actions else 'lacks'} actions and episode 0 does not: a set "
+                    "is observation-only throughout or has actions throughout"
+                )
         self._episodes = episodes
         self.metadata = replace(metadata, n_episodes=len(episodes))
 
@@ -372,6 +386,23 @@ class Demonstrations(Sequence[MultiAgentEpisode]):
     @property
     def agent_ids(self) -> tuple[str, ...]:
         return self.metadata.agent_ids
+
+    @property
+    def has_actions(self) -> bool:
+        """``False`` for an observation-only set (:meth:`without_actions`)."""
+        return not self._episodes or self._episodes[0].has_actions
+
+    @property
+    def subsample(self) -> int:
+        """The time-subsampling factor ``K`` of these episodes (1: every transition; ``load_demonstrations(...,
+        subsample=K)``, :func:`~sb3_magail.data.transforms.subsample_demonstrations`)."""
+        return int(self._episodes[0].info.get("subsample", 1)) if self._episodes else 1
+
+    def without_actions(self) -> Demonstrations:
+        """The same set without actions, for learning from observation (:mod:`sb3_magail.data.transforms`)."""
+        from sb3_magail.data.transforms import without_actions
+
+        return without_actions(self)
 
     @property
     def n_transitions(self) -> int:
@@ -402,7 +433,8 @@ class Demonstrations(Sequence[MultiAgentEpisode]):
         m = self.metadata
         return (
             f"Demonstrations(task_id={m.task_id!r}, n_episodes={len(self)}, n_transitions={self.n_transitions}, "
-            f"agents={list(m.agent_ids)}, expert={m.expert!r})"
+            f"agents={list(m.agent_ids)}, expert={m.expert!r}{'' if self.has_actions else ', observation-only'}"
+            f"{'' if self.subsample == 1 else f', subsample={self.subsample}'})"
         )
 
 
@@ -422,11 +454,13 @@ def _check_episode(
         )
     for agent, obs_space, act_space in zip(agent_ids, obs_spaces, act_spaces):
         obs = episode.observations[agent]
-        act = episode.actions[agent]
         if obs.shape[1:] != obs_space.shape:
             raise DemonstrationError(
                 f"episode {k}, agent {agent!r}: observations have size {obs.shape[1:]}, the space is {obs_space}"
             )
+        if not episode.has_actions:
+            continue
+        act = episode.actions[agent]
         if isinstance(act_space, spaces.Discrete):
             if act.ndim != 1 or act.dtype != np.int64:
                 raise DemonstrationError(

@@ -90,11 +90,12 @@ def expert_policy(task: str, expert: str) -> Any:
     return make_expert(task, backend="batched", expert=_expert_keyword(task, expert))
 
 
-def demonstrations(task: str, expert: str, n_episodes: int):
-    """The first ``n_episodes`` bundled demonstrations of the protocol's expert (nested: 100 of 200 of 400)."""
+def demonstrations(task: str, expert: str, n_episodes: int, subsample: int = 1):
+    """The first ``n_episodes`` bundled demonstrations of the protocol's expert (nested: 100 of 200 of 400), every
+    ``subsample``-th transition of each (a cell configuration's ``demo_subsample``)."""
     from sb3_magail.data import load_demonstrations
 
-    return load_demonstrations(task, n_episodes=n_episodes, expert=_expert_keyword(task, expert))
+    return load_demonstrations(task, n_episodes=n_episodes, expert=_expert_keyword(task, expert), subsample=subsample)
 
 
 def _score(result) -> dict[str, Any]:
@@ -286,7 +287,8 @@ def run_train(
 
     th.manual_seed(cell.seed)
     np.random.seed(cell.seed)  # noqa: NPY002  (code that draws from numpy's global generator)
-    demos = demonstrations(str(cell.config.get("demo_set", cell.task)), cell.expert, int(cell.demos))
+    subsample = int(cell.config.get("demo_subsample", 1))
+    demos = demonstrations(str(cell.config.get("demo_set", cell.task)), cell.expert, int(cell.demos), subsample)
     bc_actors = None if cell.bc_from is None else (inputs or {}).get(bc_input_key(cell.bc_from))
     start = time.perf_counter()
     hyperparams = dict(cell.config.get("hyperparams", {}))

@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from sb3_magail.data.transforms import check_subsample
 from sb3_magail.envs import get_task
 from sb3_magail.envs.sides import declared_sides
 from sb3_magail.errors import UsageError
@@ -38,6 +39,8 @@ TASKS = COOPERATIVE_TASKS + COMPETITIVE_TASKS + CONTROL_TASKS
 GRID_ALIASES = {"multiwalker": "multiwalker-hard"}
 #: nested demonstration counts of the particle tasks (their bundled sets hold 400 episodes)
 DEMOS = (100, 200, 300, 400)
+#: the low counts where BC is not saturated (issue 37), run with ``--demos 5 10 25 50`` (any count in 1..400 is valid)
+LOW_DEMOS = (5, 10, 25, 50)
 #: episodes of each particle task's bundled demonstration sets
 PARTICLE_BUNDLED_EPISODES = 400
 SEEDS = (0, 1, 2, 3, 4)
@@ -248,6 +251,7 @@ def build_grid(
     registry: Mapping[str, Method] | None = None,
     crossplay_demos: Sequence[int] | None = None,
     method_kwargs: Mapping[str, Mapping[str, Any]] | None = None,
+    demo_subsample: int = 1,
 ) -> list[Cell]:
     """Every cell of a grid, references first, then training runs, then cross-play.
 
@@ -264,6 +268,10 @@ def build_grid(
     :param method_kwargs: ``{method: {keyword: value}}`` laid over each method's zoo hyperparameters in every cell
         (a budget, MAGAIL's class defaults for a keyword, ...); recorded in the cells' configurations, so such cells
         are other cells than the default grid's (give them their own ``--out``)
+    :param demo_subsample: every training cell keeps every ``K``-th transition of its demonstration episodes
+        (``load_demonstrations(..., subsample=K)``); 1 (default) keeps all. ``K > 1`` is recorded in the cells'
+        configurations (``demo_subsample``), so, as with ``method_kwargs``, such cells want a results directory of
+        their own (the cell paths and the report's rows do not name it)
     :raises ValueError: an unknown method, expert protocol or task, a demonstration count outside a task's bundled
         set, or ``quick`` with the multiwalker experiment (it has no quick budgets)
     """
@@ -286,6 +294,10 @@ def build_grid(
             "sb3-magail reproduce --tasks multiwalker-hard"
         )
     counts = {task: task_demos(task, demos) for task in task_ids}
+    try:
+        demo_subsample = check_subsample(demo_subsample)
+    except (TypeError, ValueError) as exc:
+        raise UsageError(f"demo_subsample (--demo-subsample): {exc}") from None
     episodes = QUICK["eval_episodes"] if quick else EVAL_EPISODES
     recovery = QUICK["recovery_episodes"] if quick else RECOVERY_EPISODES
     particle_eval = {"eval_episodes": episodes, "eval_backend": "batched", "quick": quick}
@@ -319,6 +331,10 @@ def build_grid(
             for table in (configs, pool):
                 if name in table:
                     table[name] = {**table[name], "hyperparams": {**table[name]["hyperparams"], **keywords}}
+        if demo_subsample != 1:  # not recorded at 1: the default grid's configurations (and hashes) stay as they were
+            for table in (configs, pool):
+                for name in table:
+                    table[name] = {**table[name], "demo_subsample": demo_subsample}
         donors = share_bc({n: registry[n] for n in registry if n in pool}, {n: pool[n] for n in registry if n in pool})
         plays_at = crossplay_demos
         if plays_at is None:

@@ -187,6 +187,7 @@ def reproduce(
     dry_run: bool = False,
     time_limit: float | None = None,
     method_kwargs: Mapping[str, Mapping[str, Any]] | None = None,
+    demo_subsample: int = 1,
 ) -> dict[str, Any]:
     """Run (or resume) a grid into ``out`` and regenerate its report.
 
@@ -196,7 +197,8 @@ def reproduce(
     :func:`~sb3_magail.experiments.backends.run_cells`).
 
     ``method_kwargs`` (``{method: {keyword: value}}``) is laid over the methods' zoo hyperparameters
-    (:func:`~sb3_magail.experiments.grid.build_grid`).
+    (:func:`~sb3_magail.experiments.grid.build_grid`), and ``demo_subsample`` (every ``K``-th demonstrated
+    transition) applies to every training cell (the same function).
 
     :return: ``{"done", "failed", "skipped", "deferred", "expected_seconds", "report"}``
     """
@@ -215,6 +217,7 @@ def reproduce(
         quick=quick,
         registry=registry,
         method_kwargs=method_kwargs,
+        demo_subsample=demo_subsample,
     )
     if backend not in BACKENDS:
         raise UsageError(f"unknown runner {backend!r}; expected one of {BACKENDS}")
