@@ -3,6 +3,8 @@
 A mixin of :class:`~sb3_magail.MAGAIL` (it reads the model's policy, layout, device, seed and BC keywords): the
 demonstrations resolved once into joint samples, :meth:`BehaviourCloning.pretrain_bc` (the actors' start, the
 paper following InfoGAIL) and the optional ``bc_coef`` term added to every actor's loss in MACK's step.
+Observation-only demonstrations (``demos.without_actions()``) need a state-only discriminator and no BC: anything
+else is refused with a :class:`~sb3_magail.errors.UsageError` that names the keywords, when they are resolved.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from typing import Any
 import torch as th
 
 from sb3_magail.data.bundled import resolve_demonstrations
+from sb3_magail.errors import UsageError
 from sb3_magail.magail.discriminators import JointSamples
 
 
@@ -33,10 +36,35 @@ class BehaviourCloning:
         from sb3_magail.data import to_flat_arrays
 
         demos, bundled = resolve_demonstrations(self.demonstrations, self.agent_layout, "MAGAIL", self.verbose)
+        if not demos.has_actions:
+            self._check_observation_only()
         if bundled is not None:
             self.demonstrations = bundled
         self._expert = JointSamples.from_flat(to_flat_arrays(demos), device=self.device)
         return self._expert
+
+    def _check_observation_only(self) -> None:
+        """Refuse, before any training, what would read the actions an observation-only set does not have."""
+        fix = "MAGAIL learns from observation-only demonstrations with "
+        fix += 'disc_kwargs={"use_actions": False} (centralized or decentralized), bc_pretrain_steps=0 and bc_coef=0'
+        if self.discriminator.kind == "zero-sum":
+            raise UsageError(
+                "the zero-sum discriminator pairs the expert's actions with the policy's, so it cannot learn from the "
+                f"observation-only demonstrations (no actions); {fix}"
+            )
+        if self.discriminator.use_actions:
+            raise UsageError(
+                f"the {self.discriminator.kind} discriminator reads (observation, action) pairs but these "
+                f'demonstrations are observation-only (no actions): pass disc_kwargs={{"use_actions": False}} for a '
+                f"state-only discriminator; {fix}"
+            )
+        bc_steps = 0 if self.bc_done else self.bc_pretrain_steps
+        for name, value in (("bc_pretrain_steps", bc_steps), ("bc_coef", self.bc_coef)):
+            if value > 0:
+                raise UsageError(
+                    f"{name}={value}: behaviour cloning needs the demonstrated actions, but these demonstrations are "
+                    f"observation-only (no actions); pass {name}=0. {fix}"
+                )
 
     def pretrain_bc(
         self, n_steps: int | None = None, batch_size: int | None = None, learning_rate: float | None = None
@@ -46,6 +74,11 @@ class BehaviourCloning:
         :return: the final mean negative log-likelihood per policy group
         """
         expert = self._resolve_demonstrations()
+        if not expert.has_actions:
+            raise UsageError(
+                "pretrain_bc: behaviour cloning needs the demonstrated actions, but these demonstrations are "
+                "observation-only (no actions); train MAGAIL without BC (bc_pretrain_steps=0) or on a set with actions"
+            )
         n_steps = self.bc_pretrain_steps if n_steps is None else n_steps
         batch_size = batch_size or self.bc_batch_size
         lr = learning_rate or self.bc_learning_rate

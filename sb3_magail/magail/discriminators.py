@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch as th
 from torch import nn
 from torch.nn import functional as F
@@ -82,10 +83,14 @@ class JointSamples:
     :param obs: (n_samples * n_agents, d_max) padded observations, game-major (each block of ``n_agents``
         rows is one joint sample)
     :param actions: the slots' padded actions: (n_samples * n_agents,) int64 or (n_samples * n_agents, A)
+    :param has_actions: ``False`` for observation-only demonstrations, whose ``actions`` are zero placeholders of the
+        right shape that nothing may read: a state-only discriminator (``use_actions=False``) selects no action
+        column, and BC and the other discriminators refuse such samples (:mod:`sb3_magail.magail.bc`)
     """
 
     obs: th.Tensor
     actions: th.Tensor
+    has_actions: bool = True
 
     def __len__(self) -> int:
         return int(self.obs.shape[0])
@@ -95,16 +100,23 @@ class JointSamples:
         """Slot-form samples of flattened demonstrations (:func:`~sb3_magail.data.to_flat_arrays`): each
         transition becomes ``n_agents`` rows of padded observations and actions, as the VecEnv holds them."""
         n_slots = len(flat) * len(flat.agent_ids)
-        actions = flat.joint_actions()
+        if flat.has_actions:
+            actions = flat.joint_actions()
+            actions = actions.reshape(n_slots, *actions.shape[2:])
+        elif flat.layout.discrete:
+            actions = np.zeros(n_slots, np.int64)
+        else:
+            actions = np.zeros((n_slots, flat.layout.action_feature_size), np.float32)
         return cls(
             th.as_tensor(flat.padded_observations().reshape(n_slots, -1), device=device),
-            th.as_tensor(actions.reshape(n_slots, *actions.shape[2:]), device=device),
+            th.as_tensor(actions, device=device),
+            flat.has_actions,
         )
 
     def select(self, rows: th.Tensor, n_agents: int) -> JointSamples:
         """The joint samples ``rows`` (indices of joint samples, not slots)."""
         slots = (rows[:, None] * n_agents + th.arange(n_agents, device=rows.device)[None, :]).reshape(-1)
-        return JointSamples(self.obs[slots], self.actions[slots])
+        return JointSamples(self.obs[slots], self.actions[slots], self.has_actions)
 
 
 class MultiAgentDiscriminator(nn.Module):

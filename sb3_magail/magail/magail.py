@@ -64,7 +64,8 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
         same with ``zoo_configs/mack.yml``
     :param demonstrations: a :class:`~sb3_magail.data.Demonstrations`, a path to a saved set, or a bundled
         task name; ``None`` uses the task's bundled set (first ``DEFAULT_DEMO_EPISODES`` episodes) for a
-        registered task and raises at ``learn()`` otherwise
+        registered task and raises at ``learn()`` otherwise. An observation-only set (``demos.without_actions()``)
+        needs a state-only discriminator (``disc_kwargs``) and ``bc_pretrain_steps=0``: ``learn()`` says so otherwise
     :param discriminator: ``"centralized"``, ``"decentralized"`` or ``"zero-sum"``
     :param reward: reward transform of the logits (:func:`~sb3_magail.magail.discriminators.reward_from_logits`):
         ``"logd"`` (log D), ``"gail"`` (-log(1-D)), ``"2d-1"`` (2D - 1) or ``"logit"`` (the raw logit). ``None``
