@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch as th
 from conftest import record_discriminator_actions
+from test_magail import rewards_collected_and_trained
 
 from sb3_magail import MAGAIL
 from sb3_magail.common.joint import joint_rows
@@ -17,6 +18,12 @@ from sb3_magail.data import collect_demonstrations, load_demonstrations, subsamp
 from sb3_magail.envs import make_vec_env
 from sb3_magail.envs.toy import CoordinationGame
 from sb3_magail.errors import UsageError
+from sb3_magail.magail import (
+    CentralizedDiscriminator,
+    DecentralizedDiscriminator,
+    DiscriminatorRewardWrapper,
+    JointSamples,
+)
 
 STATE_ONLY = {"use_actions": False}
 SMALL = dict(n_steps=5, seed=0, disc_batch_size=64, n_disc_updates=2, vf_warmup_updates=0)
@@ -27,9 +34,13 @@ def toy_factory():
 
 
 @pytest.fixture(scope="module")
-def obs_only():
-    demos = collect_demonstrations(lambda obs: np.argmax(obs[:, :3], axis=1), toy_factory, n_episodes=20, seed=0)
-    return demos.without_actions()
+def toy_demos():
+    return collect_demonstrations(lambda obs: np.argmax(obs[:, :3], axis=1), toy_factory, n_episodes=20, seed=0)
+
+
+@pytest.fixture(scope="module")
+def obs_only(toy_demos):
+    return toy_demos.without_actions()
 
 
 def _model(demos, **kwargs):
@@ -116,3 +127,110 @@ def test_subsampled_demonstrations_train_magail_with_bc():
     assert len(model._resolve_demonstrations()) == 5 * 3 * 2  # 5 episodes of ceil(5 / 2) steps, 2 agents
     model.learn(50)
     assert model.bc_done
+
+
+# ---------------------------------------------------------------------------------------------------------
+# (s, s') discriminators
+S_NEXT = {"use_actions": False, "use_next_observations": True}
+
+
+@pytest.mark.parametrize("cls", [CentralizedDiscriminator, DecentralizedDiscriminator])
+def test_next_observation_discriminator_reads_s_and_s_prime_only(cls):
+    layout = make_vec_env("coop-comm").agent_layout
+    disc = cls(layout, **S_NEXT)
+    first = disc.nets[0][0][0] if cls is DecentralizedDiscriminator else disc.net[0][0]
+    assert first.in_features == (2 * 3 if cls is DecentralizedDiscriminator else 2 * (3 + 11))
+    rng = np.random.default_rng(0)
+    n, d = 8 * layout.n_agents, layout.observation_space.shape[0]
+    obs, nxt = (th.as_tensor(rng.normal(size=(n, d)).astype(np.float32)) for _ in range(2))
+    batch = JointSamples(obs, th.zeros(n, dtype=th.int64), next_obs=nxt)
+    other_actions = JointSamples(obs, th.full((n,), 2, dtype=th.int64), next_obs=nxt)
+    th.testing.assert_close(disc.logits(batch), disc.logits(other_actions))  # actions are not an input
+    assert not th.allclose(disc.logits(batch), disc.logits(JointSamples(obs, batch.actions, next_obs=nxt + 1.0)))
+    with pytest.raises(ValueError, match="reads next observations .* the samples carry none"):
+        disc.logits(JointSamples(obs, batch.actions))
+    loss, _ = disc.loss(batch, JointSamples(obs, batch.actions, next_obs=-nxt), gradient_penalty=1.0)
+    assert th.isfinite(loss)
+
+
+def test_the_wrapper_keeps_next_observations_with_the_terminal_one_at_episode_ends():
+    venv = make_vec_env(toy_factory, n_envs=2, seed=0)
+    wrapper = DiscriminatorRewardWrapper(venv, lambda obs, actions, next_obs: next_obs[:, 0], keep_next_obs=True)
+    obs = wrapper.reset()
+    for _ in range(6):  # episodes of 5 steps: one ends on the way
+        nxt, rewards, dones, infos = wrapper.step(np.zeros(len(obs), dtype=np.int64))
+        for i, done in enumerate(dones):
+            expected = infos[i]["terminal_observation"] if done else nxt[i]
+            np.testing.assert_array_equal(wrapper.last_next_obs[i], expected)
+        np.testing.assert_array_equal(rewards, wrapper.last_next_obs[:, 0])
+        obs = nxt
+    assert not DiscriminatorRewardWrapper(venv, lambda o, a: o[:, 0]).keep_next_obs  # off unless asked
+
+
+@pytest.mark.parametrize("discriminator", ["centralized", "decentralized"])
+def test_next_observation_discriminator_learns_and_its_rollout_samples_line_up(monkeypatch, obs_only, discriminator):
+    model = _model(obs_only, discriminator=discriminator, disc_kwargs=S_NEXT, bc_pretrain_steps=0, n_disc_updates=0)
+    with th.no_grad():  # a discriminator that varies, so equal rewards below are not a coincidence
+        for p in model.discriminator.parameters():
+            p.mul_(5.0)
+    # no discriminator step between collection and relabelling: the wrapper's rewards (computed from the games' next
+    # observations at each step) equal the relabelled ones (from the rollout's kept next observations)
+    collected, relabelled = rewards_collected_and_trained(model, monkeypatch, 60)
+    for before, after in zip(collected, relabelled):
+        np.testing.assert_allclose(after, before, rtol=1e-5, atol=1e-6)
+        assert np.std(before) > 1e-4
+    samples = model._generator_samples()
+    n_slots = model.env.num_envs
+    obs, nxt = samples.obs.reshape(5, n_slots, -1), samples.next_obs.reshape(5, n_slots, -1)
+    starts = model.rollout_buffer.episode_starts  # (n_steps, n_slots): 1 where a new episode began
+    same = ~starts[1:].astype(bool)
+    th.testing.assert_close(nxt[:-1][same], obs[1:][same])  # inside an episode, s' of step t is s of step t + 1
+    model.n_disc_updates = 2
+    model.learn(200, reset_num_timesteps=False)
+    expert = model._resolve_demonstrations()
+    assert expert.next_obs is not None and not expert.has_actions
+
+
+def test_next_observation_discriminator_saves_and_loads(tmp_path, obs_only):
+    model = _model(obs_only, disc_kwargs=S_NEXT, bc_pretrain_steps=0)
+    model.learn(100)
+    model.save(tmp_path / "magail.zip")
+    venv = make_vec_env(toy_factory, n_envs=4, seed=0)
+    loaded = MAGAIL.load(tmp_path / "magail.zip", env=venv)
+    assert loaded.discriminator.use_next_observations and loaded.env.keep_next_obs is not None
+    for a, b in zip(model.discriminator.state_dict().values(), loaded.discriminator.state_dict().values()):
+        th.testing.assert_close(a, b)
+    loaded.learn(100, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 200
+
+
+def test_next_observation_discriminator_refuses_subsampled_or_augmented_demonstrations(obs_only):
+    with pytest.raises(UsageError, match="one step in 2 .subsample=2., so their next observations are 2 steps later"):
+        _model(subsample_demonstrations(obs_only, 2), disc_kwargs=S_NEXT, bc_pretrain_steps=0).learn(10)
+    nav = load_demonstrations("coop-nav", n_episodes=2).without_actions()
+    model = MAGAIL("MlpPolicy", make_vec_env("coop-nav"), demonstrations=nav, augment="symmetries")
+    model.disc_kwargs, model.bc_pretrain_steps = S_NEXT, 0
+    model._setup_model()
+    with pytest.raises(UsageError, match="augment='symmetries' does not transform next observations"):
+        model.learn(10)
+
+
+@pytest.mark.parametrize("disc_kwargs", [{}, S_NEXT])
+def test_the_generator_fifo_and_the_gradient_penalty_carry_next_observations(obs_only, toy_demos, disc_kwargs):
+    """``gen_buffer_freshness < 1`` mixes earlier rollouts' samples in (``JointSamples.cat``), with their next
+    observations for an (s, s') discriminator; the gradient penalty reads the same rows as the logits."""
+    demos = obs_only if disc_kwargs else toy_demos
+    model = _model(demos, disc_kwargs=disc_kwargs, bc_pretrain_steps=0, gen_buffer_freshness=0.5)
+    model.learn(100)
+    assert len(model._gen_fifo) > 1
+    assert all((s.next_obs is not None) == bool(disc_kwargs) for s in model._gen_fifo)
+    disc = model.discriminator
+    pos = model._resolve_demonstrations().select(th.arange(8), 2)
+    neg = model._generator_samples().select(th.arange(8), 2)
+    th.manual_seed(0)
+    penalty = disc._gradient_penalty(pos, neg)
+    th.manual_seed(0)
+    alpha = th.rand(8, 1)
+    mixed = (alpha * disc.rows(pos) + (1 - alpha) * disc.rows(neg)).requires_grad_(True)
+    (grad,) = th.autograd.grad(disc._logits_from_rows(mixed).sum(), mixed)
+    th.testing.assert_close(penalty, (grad.norm(dim=1) ** 2).mean())

@@ -400,9 +400,8 @@ class Demonstrations(Sequence[MultiAgentEpisode]):
 
     def without_actions(self) -> Demonstrations:
         """The same set without actions, for learning from observation (:mod:`sb3_magail.data.transforms`)."""
-        from sb3_magail.data.transforms import without_actions
-
-        return without_actions(self)
+        episodes = [MultiAgentEpisode(e.agent_ids, e.observations, None, e.rewards, e.terminal, e.info) for e in self]
+        return Demonstrations(episodes, self.metadata)
 
     @property
     def n_transitions(self) -> int:

@@ -81,9 +81,9 @@ def subsample_demonstrations(demos: Demonstrations, subsample: int) -> Demonstra
 
 
 def without_actions(demos: Demonstrations) -> Demonstrations:
-    """The same episodes without their actions (``episode.actions is None``): observation-only demonstrations."""
-    episodes = [MultiAgentEpisode(e.agent_ids, e.observations, None, e.rewards, e.terminal, e.info) for e in demos]
-    return Demonstrations(episodes, demos.metadata)
+    """The same episodes without their actions (``episode.actions is None``): observation-only demonstrations
+    (:meth:`Demonstrations.without_actions <sb3_magail.data.Demonstrations.without_actions>`)."""
+    return demos.without_actions()
 
 
 def require_actions(demos: Demonstrations, needed_by: str) -> None:

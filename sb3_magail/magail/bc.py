@@ -38,10 +38,26 @@ class BehaviourCloning:
         demos, bundled = resolve_demonstrations(self.demonstrations, self.agent_layout, "MAGAIL", self.verbose)
         if not demos.has_actions:
             self._check_observation_only()
+        if self.discriminator.use_next_observations:
+            self._check_next_observations(demos.subsample)
         if bundled is not None:
             self.demonstrations = bundled
         self._expert = JointSamples.from_flat(to_flat_arrays(demos), device=self.device)
         return self._expert
+
+    def _check_next_observations(self, subsample: int) -> None:
+        """A discriminator over ``(s, s')`` needs one-step successors, unaugmented (the symmetries map ``s`` only)."""
+        if subsample > 1:
+            raise UsageError(
+                f"use_next_observations=True compares one-step transitions (s, s'), but these demonstrations keep one "
+                f"step in {subsample} (subsample={subsample}), so their next observations are {subsample} steps later; "
+                "use them without subsample=, or a discriminator without next observations"
+            )
+        if self._augment_fn is not None:
+            raise UsageError(
+                "augment='symmetries' does not transform next observations, so it cannot go with a discriminator over "
+                "(s, s') (use_next_observations=True); pass augment=None"
+            )
 
     def _check_observation_only(self) -> None:
         """Refuse, before any training, what would read the actions an observation-only set does not have."""

@@ -86,11 +86,14 @@ class JointSamples:
     :param has_actions: ``False`` for observation-only demonstrations, whose ``actions`` are zero placeholders of the
         right shape that nothing may read: a state-only discriminator (``use_actions=False``) selects no action
         column, and BC and the other discriminators refuse such samples (:mod:`sb3_magail.magail.bc`)
+    :param next_obs: the same slots' padded observations after the step (the final observation at an episode's
+        end), for a discriminator over ``(s, s')`` (``use_next_observations=True``); ``None`` when not collected
     """
 
     obs: th.Tensor
     actions: th.Tensor
     has_actions: bool = True
+    next_obs: th.Tensor | None = None
 
     def __len__(self) -> int:
         return int(self.obs.shape[0])
@@ -99,7 +102,7 @@ class JointSamples:
     def from_flat(cls, flat, device: th.device | str = "cpu") -> JointSamples:
         """Slot-form samples of flattened demonstrations (:func:`~sb3_magail.data.to_flat_arrays`): each
         transition becomes ``n_agents`` rows of padded observations and actions, as the VecEnv holds them."""
-        n_slots = len(flat) * len(flat.agent_ids)
+        n_slots, ids = len(flat) * len(flat.agent_ids), flat.agent_ids
         if flat.has_actions:
             actions = flat.joint_actions()
             actions = actions.reshape(n_slots, *actions.shape[2:])
@@ -107,16 +110,26 @@ class JointSamples:
             actions = np.zeros(n_slots, np.int64)
         else:
             actions = np.zeros((n_slots, flat.layout.action_feature_size), np.float32)
+        next_obs = np.stack([flat.layout.pad_observation(i, flat.next_observations[a]) for i, a in enumerate(ids)], 1)
         return cls(
             th.as_tensor(flat.padded_observations().reshape(n_slots, -1), device=device),
             th.as_tensor(actions, device=device),
             flat.has_actions,
+            th.as_tensor(next_obs.reshape(n_slots, -1), device=device),
         )
+
+    @classmethod
+    def cat(cls, parts: Sequence[JointSamples]) -> JointSamples:
+        """The joint samples of ``parts``, one after the other (next observations only if every part has them)."""
+        next_obs = None if any(p.next_obs is None for p in parts) else th.cat([p.next_obs for p in parts])
+        has_actions = all(p.has_actions for p in parts)
+        return cls(th.cat([p.obs for p in parts]), th.cat([p.actions for p in parts]), has_actions, next_obs)
 
     def select(self, rows: th.Tensor, n_agents: int) -> JointSamples:
         """The joint samples ``rows`` (indices of joint samples, not slots)."""
         slots = (rows[:, None] * n_agents + th.arange(n_agents, device=rows.device)[None, :]).reshape(-1)
-        return JointSamples(self.obs[slots], self.actions[slots], self.has_actions)
+        next_obs = None if self.next_obs is None else self.next_obs[slots]
+        return JointSamples(self.obs[slots], self.actions[slots], self.has_actions, next_obs)
 
 
 class MultiAgentDiscriminator(nn.Module):
@@ -128,12 +141,32 @@ class MultiAgentDiscriminator(nn.Module):
     """
 
     kind = "base"
+    #: whether the input holds every agent's next observation (the ``(s, s')`` discriminators)
+    use_next_observations = False
 
     def __init__(self, layout: AgentLayout, hidden: Sequence[int] = (128, 128), activation_fn=nn.ReLU):
         super().__init__()
         self.layout = layout.with_n_games(1)
         self.hidden = list(hidden)
         self.activation_fn = activation_fn
+
+    def _next_obs_index(self, agents: Sequence[int]) -> np.ndarray:
+        """Columns of ``agents``' next observations in :meth:`rows` (after the ``joint_rows`` part)."""
+        width = self.layout.n_agents * (self.layout.observation_space.shape[0] + self.layout.action_feature_size)
+        return self.layout.feature_index(agents, []) + width
+
+    def rows(self, samples: JointSamples) -> th.Tensor:
+        """One row per joint sample: :func:`~sb3_magail.common.joint.joint_rows`, then, for a discriminator over
+        next observations, every slot's padded next observation."""
+        rows = joint_rows(samples.obs, samples.actions, self.layout)
+        if not self.use_next_observations:
+            return rows
+        if samples.next_obs is None:
+            raise ValueError(
+                "this discriminator reads next observations (use_next_observations=True) but the samples carry none "
+                "(JointSamples.next_obs is None)"
+            )
+        return th.cat([rows, samples.next_obs.reshape(rows.shape[0], -1)], dim=1)
 
     # -- to implement ------------------------------------------------------------------------------
     def logits(self, samples: JointSamples) -> th.Tensor:
@@ -203,8 +236,8 @@ class MultiAgentDiscriminator(nn.Module):
     def _gradient_penalty(self, pos: JointSamples, neg: JointSamples) -> th.Tensor:
         n = min(len(pos), len(neg)) // self.layout.n_agents
         k = self.layout.n_agents
-        rows_p = joint_rows(pos.obs[: n * k], pos.actions[: n * k], self.layout)
-        rows_n = joint_rows(neg.obs[: n * k], neg.actions[: n * k], self.layout)
+        first = th.arange(n, device=pos.obs.device)
+        rows_p, rows_n = self.rows(pos.select(first, k)), self.rows(neg.select(first, k))
         alpha = th.rand(n, 1, device=rows_p.device)
         mixed = (alpha * rows_p + (1 - alpha) * rows_n).detach().requires_grad_(True)
         out = self._logits_from_rows(mixed)
@@ -225,17 +258,29 @@ class CentralizedDiscriminator(MultiAgentDiscriminator):
         occupancy from the expert's by *where* the agents are, not by which actions they take there (as in
         state-only adversarial imitation, e.g. Torabi et al. 2018's GAIfO); the actions then matter only
         through the states they lead to
+    :param use_next_observations: ``True`` adds every agent's next observation to the input: with
+        ``use_actions=False`` the ``(s, s')`` discriminator ``D(o_1..o_N, o'_1..o'_N)`` of state-only imitation
+        (GAIfO), which tells the policy from the expert by the transitions it causes; needs one-step successors
+        (no subsampled demonstrations)
     """
 
     kind = "centralized"
 
     def __init__(
-        self, layout: AgentLayout, hidden: Sequence[int] = (128, 128), activation_fn=nn.ReLU, use_actions: bool = True
+        self,
+        layout: AgentLayout,
+        hidden: Sequence[int] = (128, 128),
+        activation_fn=nn.ReLU,
+        use_actions: bool = True,
+        use_next_observations: bool = False,
     ):
         super().__init__(layout, hidden, activation_fn)
         n = layout.n_agents
         self.use_actions = bool(use_actions)
+        self.use_next_observations = bool(use_next_observations)
         index = layout.feature_index(range(n), range(n) if self.use_actions else [])
+        if self.use_next_observations:
+            index = np.concatenate([index, self._next_obs_index(range(n))])
         self.register_buffer("index", th.as_tensor(index), persistent=False)
         trunk, out = mlp(int(self.index.numel()), self.hidden, activation_fn)
         self.net = nn.Sequential(trunk, nn.Linear(out, 1))
@@ -244,7 +289,7 @@ class CentralizedDiscriminator(MultiAgentDiscriminator):
         return self.net(rows[:, self.index])
 
     def logits(self, samples: JointSamples) -> th.Tensor:
-        return self._logits_from_rows(joint_rows(samples.obs, samples.actions, self.layout))
+        return self._logits_from_rows(self.rows(samples))
 
     def slot_logits(self, samples: JointSamples) -> th.Tensor:
         return self.logits(samples).repeat(1, self.layout.n_agents).reshape(-1)
@@ -259,6 +304,8 @@ class DecentralizedDiscriminator(MultiAgentDiscriminator):
     :param sharing: ``"none"`` (one network per agent, the paper) or any policy-sharing mode of
         :meth:`AgentLayout.groups_for` (``"task"``, ``"role"``, ...)
     :param use_actions: ``False`` for state-only discriminators ``D_i(o_i)`` (see :class:`CentralizedDiscriminator`)
+    :param use_next_observations: ``True`` adds the agent's own next observation, ``D_i(o_i, o'_i)`` with
+        ``use_actions=False`` (see :class:`CentralizedDiscriminator`)
     """
 
     kind = "decentralized"
@@ -270,19 +317,23 @@ class DecentralizedDiscriminator(MultiAgentDiscriminator):
         activation_fn=nn.ReLU,
         sharing: str | Sequence[Sequence[int]] = "none",
         use_actions: bool = True,
+        use_next_observations: bool = False,
     ):
         super().__init__(layout, hidden, activation_fn)
         self.groups = layout.groups_for(sharing)
         self.use_actions = bool(use_actions)
+        self.use_next_observations = bool(use_next_observations)
         self.nets = nn.ModuleList()
         for g, members in enumerate(self.groups):
-            index = th.stack(
-                [th.as_tensor(layout.feature_index([i], [i] if self.use_actions else [])) for i in members]
-            )
+            index = th.stack([th.as_tensor(self._agent_index(layout, i)) for i in members])
             self.register_buffer(f"index_{g}", index, persistent=False)
             indicator = len(members) if len(members) > 1 else 0
             trunk, out = mlp(int(index.shape[1]) + indicator, self.hidden, activation_fn)
             self.nets.append(nn.Sequential(trunk, nn.Linear(out, 1)))
+
+    def _agent_index(self, layout: AgentLayout, i: int) -> np.ndarray:
+        index = layout.feature_index([i], [i] if self.use_actions else [])
+        return np.concatenate([index, self._next_obs_index([i])]) if self.use_next_observations else index
 
     def _logits_from_rows(self, rows: th.Tensor) -> th.Tensor:
         n_samples = rows.shape[0]
@@ -296,7 +347,7 @@ class DecentralizedDiscriminator(MultiAgentDiscriminator):
         return out
 
     def logits(self, samples: JointSamples) -> th.Tensor:
-        return self._logits_from_rows(joint_rows(samples.obs, samples.actions, self.layout))
+        return self._logits_from_rows(self.rows(samples))
 
     def slot_logits(self, samples: JointSamples) -> th.Tensor:
         return self.logits(samples).reshape(-1)

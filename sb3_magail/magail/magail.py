@@ -82,8 +82,9 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
     :param disc_learning_rate: discriminator learning rate
     :param disc_optimizer: ``"adam"`` or ``"kfac"``
     :param disc_kwargs: discriminator keywords (``hidden=[128, 128]``, ``use_actions=False`` for a state-only
-        centralized or decentralized discriminator, ``sharing`` for decentralized, ``sides`` for zero-sum: two lists
-        of roles, agent ids or agent indices such as ``[["adversary"], ["agent"]]``, by default the task's declaration)
+        centralized or decentralized discriminator, with ``use_next_observations=True`` for ``(s, s')``, ``sharing``
+        for decentralized, ``sides`` for zero-sum: two lists of roles, agent ids or agent indices such as
+        ``[["adversary"], ["agent"]]``, by default the task's declaration)
     :param gen_buffer_freshness: fraction of generator samples drawn from the current rollout; the rest come
         from a FIFO of earlier rollouts (the authors' code: 0.1; default 1.0 = current rollout only)
     :param gen_buffer_size: capacity of that FIFO in joint samples (default: 10 rollouts)
@@ -297,8 +298,11 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
             env = DiscriminatorRewardWrapper(env, self._reward_fn)
         self.env = env
 
-    def _reward_fn(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        samples = JointSamples(th.as_tensor(obs, device=self.device), th.as_tensor(actions, device=self.device))
+    def _reward_fn(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray | None = None) -> np.ndarray:
+        nxt = None if next_obs is None else th.as_tensor(next_obs, device=self.device)  # (s, s') discriminators
+        samples = JointSamples(
+            th.as_tensor(obs, device=self.device), th.as_tensor(actions, device=self.device), True, nxt
+        )
         return self.discriminator.reward(samples, self.reward_transform).cpu().numpy()
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:

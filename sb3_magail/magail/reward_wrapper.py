@@ -11,6 +11,10 @@ The environment's own reward is kept in ``info["original_env_rew"]``; the VecEnv
 and the wrapped return of each finished episode is reported as ``info["episode_wrapped"] = {"r", "l"}``
 (:class:`WrappedRewardLogger` logs it as ``rollout/ep_rew_wrapped_mean`` for any SB3 algorithm).
 
+With ``keep_next_obs=True`` the wrapper also keeps each step's next observations (``last_next_obs``: the returned
+observation, or ``info["terminal_observation"]`` where a game ended) and passes them to the reward function as
+``next_obs=``, for discriminators over ``(s, s')``.
+
 Usable on its own with any SB3 algorithm and a fixed discriminator (or any ``reward_fn``).
 """
 
@@ -56,8 +60,9 @@ def discriminator_reward_fn(discriminator: MultiAgentDiscriminator, transform: s
         default for the centralized and decentralized discriminators
     """
 
-    def reward_fn(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        samples = JointSamples(th.as_tensor(obs, device=device), th.as_tensor(actions, device=device))
+    def reward_fn(obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray | None = None) -> np.ndarray:
+        nxt = None if next_obs is None else th.as_tensor(next_obs, device=device)
+        samples = JointSamples(th.as_tensor(obs, device=device), th.as_tensor(actions, device=device), next_obs=nxt)
         return discriminator.reward(samples, transform).cpu().numpy().astype(np.float32)
 
     return reward_fn
@@ -73,10 +78,22 @@ class DiscriminatorRewardWrapper(VecEnvWrapper):
         the default of :class:`~sb3_magail.MAGAIL` for the centralized and decentralized discriminators;
         ``"gail"`` (-log(1 - D), at least 0) scored below it on coop-comm (``docs/reward-transforms.md``); a
         zero-sum discriminator's MAGAIL default is ``"2d-1"``
+    :param keep_next_obs: keep each step's next observations and pass them as ``reward_fn(..., next_obs=)``
+        (default: whether ``reward_fn`` is a discriminator over next observations)
     """
 
-    def __init__(self, venv: VecEnv, reward_fn: RewardFn | MultiAgentDiscriminator, transform: str = "logd"):
+    def __init__(
+        self,
+        venv: VecEnv,
+        reward_fn: RewardFn | MultiAgentDiscriminator,
+        transform: str = "logd",
+        keep_next_obs: bool | None = None,
+    ):
         super().__init__(venv)
+        if keep_next_obs is None:
+            keep_next_obs = bool(getattr(reward_fn, "use_next_observations", False))
+        self.keep_next_obs = keep_next_obs
+        self.last_next_obs: np.ndarray | None = None
         self.agent_layout = get_agent_layout(venv)
         if isinstance(reward_fn, MultiAgentDiscriminator):
             reward_fn = discriminator_reward_fn(reward_fn, transform)
@@ -101,7 +118,15 @@ class DiscriminatorRewardWrapper(VecEnvWrapper):
         if self._last_obs is None:
             raise RuntimeError("DiscriminatorRewardWrapper.step() called before reset()")
         obs, env_rewards, dones, infos = self.venv.step_wait()
-        rewards = np.asarray(self.reward_fn(self._last_obs, self._actions), dtype=np.float32).reshape(-1)
+        if self.keep_next_obs:
+            self.last_next_obs = np.array(obs, dtype=np.float32)
+            for i in np.flatnonzero(dones):
+                if infos[i].get("terminal_observation") is not None:
+                    self.last_next_obs[i] = infos[i]["terminal_observation"]
+            raw = self.reward_fn(self._last_obs, self._actions, next_obs=self.last_next_obs)
+        else:
+            raw = self.reward_fn(self._last_obs, self._actions)
+        rewards = np.asarray(raw, dtype=np.float32).reshape(-1)
         if rewards.shape != (self.num_envs,):
             raise ValueError(f"reward_fn returned shape {rewards.shape}, expected ({self.num_envs},)")
         # the environment's own rewards of the last step, (n_slots,), as in each info["original_env_rew"]
