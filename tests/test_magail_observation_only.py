@@ -234,3 +234,15 @@ def test_the_generator_fifo_and_the_gradient_penalty_carry_next_observations(obs
     mixed = (alpha * disc.rows(pos) + (1 - alpha) * disc.rows(neg)).requires_grad_(True)
     (grad,) = th.autograd.grad(disc._logits_from_rows(mixed).sum(), mixed)
     th.testing.assert_close(penalty, (grad.norm(dim=1) ** 2).mean())
+
+
+@pytest.mark.parametrize("disc_kwargs", [{}, S_NEXT])
+def test_reward_recovery_scores_next_observation_discriminators_too(disc_kwargs):
+    from sb3_magail.experiments.recovery import reward_recovery
+    from sb3_magail.experts import make_expert
+
+    demos = load_demonstrations("coop-comm", n_episodes=2)
+    demos = demos.without_actions() if disc_kwargs else demos
+    model = MAGAIL("MlpPolicy", make_vec_env("coop-comm", n_envs=2), demonstrations=demos, disc_kwargs=disc_kwargs)
+    out = reward_recovery(model, "coop-comm", make_expert("coop-comm"), n_episodes=2, seed=0)
+    assert set(out) >= {"expert", "policy"} and out["expert"]["step"]["per_agent"]["speaker_0"]["n"] == 100

@@ -28,7 +28,8 @@ def _rollouts(
 ):
     """(obs, actions, true rewards) of complete episodes, ``ceil(n_episodes / n_envs)`` per game, slot form per
     step: arrays of shape (steps, n_slots, ...), with the episode index of every (step, game), ``-1`` for the steps
-    a game takes after its last episode (episodes of different lengths)."""
+    a game takes after its last episode (episodes of different lengths), and the next observations (the terminal
+    one where an episode ended) for discriminators over ``(s, s')``."""
     from sb3_magail.envs import get_agent_layout, make_vec_env
     from sb3_magail.evaluation import as_policy_fn
 
@@ -39,19 +40,24 @@ def _rollouts(
         layout = get_agent_layout(venv)
         act = as_policy_fn(policy, layout, deterministic=deterministic, seed=seed)
         obs = venv.reset()
-        all_obs, all_actions, all_rewards, episode_ids = [], [], [], []
+        all_obs, all_actions, all_rewards, episode_ids, all_next = [], [], [], [], []
         finished = np.zeros(n_envs, dtype=int)  # complete episodes of each game
         games = np.arange(n_envs)
         while (finished < rounds).any():
             actions = np.asarray(act(obs))
-            next_obs, rewards, dones, _ = venv.step(actions)
+            next_obs, rewards, dones, infos = venv.step(actions)
+            after = np.array(next_obs, dtype=np.float32)
+            for i in np.flatnonzero(dones):
+                after[i] = infos[i].get("terminal_observation", after[i])
+            all_next.append(after)
             all_obs.append(obs)
             all_actions.append(actions)
             all_rewards.append(np.asarray(rewards, dtype=np.float64))
             episode_ids.append(np.where(finished < rounds, finished * n_envs + games, -1))
             finished += np.asarray(dones).reshape(n_envs, layout.n_agents).all(axis=1)
             obs = next_obs
-        return layout, np.stack(all_obs), np.stack(all_actions), np.stack(all_rewards), np.stack(episode_ids)
+        arrays = (all_obs, all_actions, all_rewards, episode_ids, all_next)
+        return (layout, *(np.stack(a) for a in arrays))
     finally:
         venv.close()
 
@@ -73,7 +79,7 @@ def _mean(values: list[float | None]) -> float | None:
     return float(np.mean(kept)) if kept else None
 
 
-def learned_rewards(model: Any, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+def learned_rewards(model: Any, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray | None = None) -> np.ndarray:
     """The model's per-slot generator reward of every (step, slot): shape (steps, n_slots)."""
     import torch as th
 
@@ -83,6 +89,7 @@ def learned_rewards(model: Any, obs: np.ndarray, actions: np.ndarray) -> np.ndar
     samples = JointSamples(
         th.as_tensor(obs.reshape(steps * n_slots, -1), dtype=th.float32),
         th.as_tensor(actions.reshape(steps * n_slots, *actions.shape[2:])),
+        next_obs=None if next_obs is None else th.as_tensor(next_obs.reshape(steps * n_slots, -1), dtype=th.float32),
     )
     return model.discriminator.reward(samples, model.reward_transform).cpu().numpy().reshape(steps, n_slots)
 
@@ -111,10 +118,10 @@ def reward_recovery(
     out: dict[str, Any] = {"episodes": n_episodes, "seed": seed, "transform": model.reward_transform}
     for source, policy in (("expert", expert), ("policy", model)):
         deterministic = expert_deterministic and source == "expert"
-        layout, obs, actions, true, episode_ids = _rollouts(
+        layout, obs, actions, true, episode_ids, next_obs = _rollouts(
             policy, task, n_episodes, seed, backend=backend, deterministic=deterministic
         )
-        learned = learned_rewards(model, obs, actions)
+        learned = learned_rewards(model, obs, actions, next_obs)
         n_agents = layout.n_agents
         kept = episode_ids >= 0  # (steps, n_games)
         per_level: dict[str, Any] = {}
