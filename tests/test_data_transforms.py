@@ -186,3 +186,17 @@ def test_the_bc_baseline_refuses_an_observation_only_set():
     obs_only = load_demonstrations("coop-comm", n_episodes=5).without_actions()
     with pytest.raises(DemonstrationError, match="the BC baseline needs the demonstrated actions"):
         BC("coop-comm", demonstrations=obs_only, n_batches=1).learn()
+
+
+def test_reproduce_demo_subsample_on_the_command_line(tmp_path, capsys):
+    from sb3_magail.cli import main
+    from sb3_magail.experiments.cells import demonstrations
+
+    out = str(tmp_path / "grid")
+    argv = ["reproduce", "--tasks", "coop-comm", "--demos", "5", "10", "--seeds", "0", "--dry-run", "--out", out]
+    assert main([*argv, "--demo-subsample", "20", "--jobs", "1"]) == 0
+    assert "cells, 0 already finished" in capsys.readouterr().out
+    assert main([*argv, "--demo-subsample", "0"]) != 0
+    assert "subsample must be a positive integer" in capsys.readouterr().err
+    # what a cell with demo_subsample=20 trains on
+    assert [e.length for e in demonstrations("coop-comm", "analytic", 5, 20)] == [3] * 5
