@@ -127,6 +127,8 @@ VARIANTS: dict[str, dict] = {
     # critics refitted on every rollout (critic_updates: the joint step and 4 more value-only steps), lambda 1 and 0.9
     "huge-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5},
     "huge-l9-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9},
+    # the same with 30 critic-only updates (150 critic steps) before the actors move, against the early dip
+    "huge-l9-c5-w30": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30},
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
     "huge-kl01-own-bc": HUGE,
     # from scratch: no BC, no BC term, no critic-only warm-up
@@ -148,6 +150,16 @@ VARIANTS: dict[str, dict] = {
         "bc_pretrain_steps": 0,
         **HUGE,
         "n_envs": 128,
+        "n_steps": 25,
+        "vf_warmup_updates": 0,
+        "gae_lambda": 0.95,
+    },
+    # from scratch at MACK's expert batch (64 games x 25 steps = 1600 joint samples): more, smaller updates
+    "scratch-1600-l95": {
+        "bc_coef": 0.0,
+        "bc_pretrain_steps": 0,
+        **HUGE,
+        "n_envs": 64,
         "n_steps": 25,
         "vf_warmup_updates": 0,
         "gae_lambda": 0.95,

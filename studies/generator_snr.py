@@ -87,6 +87,7 @@ def build(args) -> MAGAIL:
         model.policy.load_state_dict(th.load(path, weights_only=True))
         model.bc_done = True
     model.set_random_seed(args.seed)
+    model._setup_learn(total_timesteps=1)  # SB3's reset of the games; a variant without warm-up measures right here
     return model
 
 
