@@ -74,6 +74,15 @@ HUGE = {
     "max_policy_kl": 0.01,
     "critic_kl_clip": 0.1,
 }
+#: from scratch (no BC, no warm-up) at 25-step rollouts with GAE lambda 0.95 and the entry's KL 0.01 steps
+SCRATCH_L95 = {
+    "bc_coef": 0.0,
+    "bc_pretrain_steps": 0,
+    **HUGE,
+    "n_steps": 25,
+    "vf_warmup_updates": 0,
+    "gae_lambda": 0.95,
+}
 LONG = {"n_envs": 64, "n_steps": 50, "vf_warmup_updates": 12}
 KL05 = {"kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05}
 #: named keyword sets laid over the zoo entry; "n_envs" and "backend" go to the VecEnv
@@ -147,35 +156,10 @@ VARIANTS: dict[str, dict] = {
     },
     # from scratch at 128 games x 25 steps with GAE lambda 0.95, KL 0.01 steps and the critics' own block, without and
     # with critic refits (far from the optimum the gradient's signal is large, and lambda's bias is cheap there)
-    "scratch-mid-l95": {
-        "bc_coef": 0.0,
-        "bc_pretrain_steps": 0,
-        **HUGE,
-        "n_envs": 128,
-        "n_steps": 25,
-        "vf_warmup_updates": 0,
-        "gae_lambda": 0.95,
-    },
+    "scratch-mid-l95": {**SCRATCH_L95, "n_envs": 128},
+    "scratch-mid-l95-c3": {**SCRATCH_L95, "n_envs": 128, "critic_updates": 3},
     # from scratch at MACK's expert batch (64 games x 25 steps = 1600 joint samples): more, smaller updates
-    "scratch-1600-l95": {
-        "bc_coef": 0.0,
-        "bc_pretrain_steps": 0,
-        **HUGE,
-        "n_envs": 64,
-        "n_steps": 25,
-        "vf_warmup_updates": 0,
-        "gae_lambda": 0.95,
-    },
-    "scratch-mid-l95-c3": {
-        "bc_coef": 0.0,
-        "bc_pretrain_steps": 0,
-        **HUGE,
-        "n_envs": 128,
-        "n_steps": 25,
-        "vf_warmup_updates": 0,
-        "gae_lambda": 0.95,
-        "critic_updates": 3,
-    },
+    "scratch-1600-l95": {**SCRATCH_L95, "n_envs": 64},
     "scratch-big-own": {
         "bc_coef": 0.0,
         "bc_pretrain_steps": 0,
