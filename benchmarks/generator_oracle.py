@@ -348,7 +348,7 @@ def table(args) -> str:
             return f"{d.mean:+.3f} (1 seed)" if d.n < 2 else f"{d}: {verdict(d, **kw)}"
 
         lines.append(
-            f"| {variant} | {reward} | {budget:.0e} | {start_of} | {len(rs)} | {np.mean(start):.3f} | "
+            f"| {variant} | {reward} | {budget:.2g} | {start_of} | {len(rs)} | {np.mean(start):.3f} | "
             f"{np.mean(final):.3f} | "
             f"{shown(d_final)} | {shown(d_low, margin=0.02, passed='met (>= -0.02)')} | {kl} | "
             f"{np.median([r['steps_per_second'] for r in rs]):,.0f} |"
