@@ -89,7 +89,8 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
     :param critic_updates: K-FAC steps of the critics per rollout: the joint actor-critic step and
         ``critic_updates - 1`` more on the value loss alone, over the same rollout (the actors untouched). A batch of
         hundreds of games gives few updates per budget, and one natural-gradient step per batch leaves the
-        critics under-fitted (docs/generator.md)
+        critics under-fitted (docs/generator.md). Each refit is a K-FAC step: it counts towards ``cold_iters`` and the
+        ``Ts``/``Tf`` periods
     :param stats_window_size: episodes averaged in ``rollout/`` logs
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: extra policy arguments (``net_arch=dict(pi=..., vf=...)``, ``activation_fn``, ...)
