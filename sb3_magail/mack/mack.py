@@ -369,7 +369,12 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
             stats["actor_kl"].append(opt.last_group_kl[0])  # the actor's block (the joint one unless separate)
             stats["actor_scale"].append(opt.last_group_scale[0])
 
-        refits = [self._critic_step(obs, actions, returns) for _ in range(getattr(self, "critic_updates", 1) - 1)]
+        n_refits = getattr(self, "critic_updates", 1) - 1
+        # the critics' inputs do not change between refits: gathered once for all of them
+        critic_ins = (
+            [self.policy.critic_inputs(obs, actions, g) for g in range(len(self.policy.groups))] if n_refits else []
+        )
+        refits = [self._critic_step(critic_ins, returns) for _ in range(n_refits)]
         self._n_updates += 1
         ev = explained_variance(buf.values.flatten(), buf.returns.flatten())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
@@ -390,14 +395,14 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
             self.logger.record("train/actor_step_scale", float(np.mean(stats["actor_scale"])))
         self.logger.record("train/grad_norm", float(np.nanmean(stats["grad_norm"])))
 
-    def _critic_step(self, obs: th.Tensor, actions: th.Tensor, returns: th.Tensor) -> float:
+    def _critic_step(self, critic_ins: list[th.Tensor], returns: th.Tensor) -> float:
         """One more K-FAC step of every group's critic on the rollout's value loss (``critic_updates``); the actors'
         parameters get no gradient, so K-FAC leaves them (and their momentum) as they are. Returns the mean loss."""
         losses = []
         for g, (members, nets, opt) in enumerate(
             zip(self.policy.groups, self.policy.group_nets, self.policy.optimizer.optimizers)
         ):
-            critic_in = self.policy.critic_inputs(obs, actions, g)
+            critic_in = critic_ins[g]
             ret = returns[:, list(members)].reshape(-1)
             if opt.stats_due:
                 rows = self._fisher_rows(critic_in.shape[0], critic_in.device)
