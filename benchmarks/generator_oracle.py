@@ -138,8 +138,8 @@ VARIANTS: dict[str, dict] = {
     "huge-l9-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9},
     # the same with 30 critic-only updates (150 critic steps) before the actors move, against the early dip
     "huge-l9-c5-w30": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30},
-    # lambda 0.9 with critic refits and the entry's BC term, for the discriminator's reward
-    "huge-l9-c5-bc": {**HUGE, "critic_updates": 5, "gae_lambda": 0.9},
+    # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
+    "huge-l9-c5-w30-bc": {**HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30},
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
     "huge-kl01-own-bc": HUGE,
     # from scratch: no BC, no BC term, no critic-only warm-up
