@@ -140,6 +140,16 @@ VARIANTS: dict[str, dict] = {
     "huge-l9-c5-w30": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30},
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
     "huge-l9-c5-w30-bc": {**HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30},
+    # the same generator on the discriminator's reward with a zero-centred gradient penalty on interpolates
+    # (gradient_penalty=10), against a discriminator whose reward turns against the game's (docs/generator.md)
+    "huge-l9-c5-w30-gp10": {
+        "bc_coef": 0.0,
+        **HUGE,
+        "critic_updates": 5,
+        "gae_lambda": 0.9,
+        "vf_warmup_updates": 30,
+        "gradient_penalty": 10.0,
+    },
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
     "huge-kl01-own-bc": HUGE,
     # from scratch: no BC, no BC term, no critic-only warm-up
@@ -198,7 +208,17 @@ class Curve(magail_curve.Curve):
     def _on_rollout_start(self) -> None:
         values = self.model.logger.name_to_value
         if "train/entropy_loss" in values:
-            keep = ("entropy_loss", "reward_env_corr", "policy_kl", "kl", "actor_kl", "explained_variance")
+            keep = (
+                "entropy_loss",
+                "reward_env_corr",
+                "policy_kl",
+                "kl",
+                "actor_kl",
+                "explained_variance",
+                "disc_acc_expert",
+                "disc_acc_gen",
+                "disc_reward_mean",
+            )
             self.diagnostics.append(
                 {
                     "steps": int(self.model.num_timesteps),
@@ -326,11 +346,14 @@ def table(args) -> str:
         f"{args.task}, {'/'.join(sorted({str(r['demos']) for r in records}))} demonstrations: normalized scores (0 "
         "random, 1 the analytic expert; stochastic actions), per-seed differences with 95% t-intervals",
         "",
-        "| variant | reward | budget | BC start of | seeds | BC start | final | final - BC start "
-        "| lowest after warm-up - BC start | realized KL per update (median) | joint steps/s |",
-        "| --- | --- | ---: | --- | ---: | ---: | ---: | --- | --- | ---: | ---: |",
+        "| variant | demos | reward | budget | BC start of | seeds | BC start | final | final - BC start "
+        "| lowest after warm-up - BC start | realized KL per update (median) | reward-env Pearson, last 5 updates "
+        "| joint steps/s |",
+        "| --- | ---: | --- | ---: | --- | ---: | ---: | ---: | --- | --- | ---: | ---: | ---: |",
     ]
-    for (_, reward, variant, _, budget), rs in sorted(groups.items(), key=lambda kv: kv[0][1:3] + kv[0][4:]):
+    for (demos, reward, variant, _, budget), rs in sorted(
+        groups.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][0], kv[0][4])
+    ):
         rs = sorted(rs, key=lambda r: r["seed"])
         starts = {r.get("bc_seed", r["seed"]) for r in rs}
         if all(r.get("bc_seed", r["seed"]) == r["seed"] for r in rs) and len(rs) == len(starts):
@@ -343,14 +366,17 @@ def table(args) -> str:
         d_final, d_low = paired_difference(final, start), paired_difference(low, start)
         kls = [d["policy_kl"] for r in rs for d in r["diagnostics"] if "policy_kl" in d]
         kl = f"{np.median(kls):.4f}" if kls else "n/a"
+        # the discriminator's reward against the game's, per step, over each run's last 5 recorded updates
+        corrs = [d["reward_env_corr"] for r in rs for d in r["diagnostics"][-5:] if "reward_env_corr" in d]
+        corr = f"{np.mean(corrs):+.2f}" if corrs else "n/a"
 
         def shown(d, **kw) -> str:
             return f"{d.mean:+.3f} (1 seed)" if d.n < 2 else f"{d}: {verdict(d, **kw)}"
 
         lines.append(
-            f"| {variant} | {reward} | {budget:.2g} | {start_of} | {len(rs)} | {np.mean(start):.3f} | "
+            f"| {variant} | {demos} | {reward} | {budget:.2g} | {start_of} | {len(rs)} | {np.mean(start):.3f} | "
             f"{np.mean(final):.3f} | "
-            f"{shown(d_final)} | {shown(d_low, margin=0.02, passed='met (>= -0.02)')} | {kl} | "
+            f"{shown(d_final)} | {shown(d_low, margin=0.02, passed='met (>= -0.02)')} | {kl} | {corr} | "
             f"{np.median([r['steps_per_second'] for r in rs]):,.0f} |"
         )
     return "\n".join(lines)

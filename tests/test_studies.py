@@ -44,3 +44,40 @@ def test_generator_snr_directions_leave_the_model_as_it_was():
     assert not th.allclose(first["own, lambda 1"], second["own, lambda 1"])
     assert first["K-FAC step (lambda 1)"].abs().sum() > 0
     assert generator_snr.cosine(first["own, lambda 1"], first["own, lambda 1"]) == pytest.approx(1.0, abs=1e-5)
+
+
+def test_generator_oracle_table_keeps_demonstration_counts_apart_and_pairs_seeds(tmp_path):
+    """One row per (reward, variant, demonstrations, budget): the same variant at 10 and 200 demonstrations is two rows,
+    each with its paired interval and the discriminator's reward-env correlation over its last 5 updates."""
+    import argparse
+
+    from benchmarks import generator_oracle
+
+    def record(demos, seed, start, final, corr):
+        return {
+            "task": "coop-nav",
+            "demos": demos,
+            "reward": "discriminator",
+            "variant": "v",
+            "keywords": {},
+            "seed": seed,
+            "bc_seed": 0,
+            "budget": 1000,
+            "bc_start": start,
+            "final": final,
+            "lowest_after_warmup": min(start, final),
+            "steps_per_second": 100.0,
+            "diagnostics": [{"reward_env_corr": 0.0}] * 3 + [{"reward_env_corr": corr, "policy_kl": 0.001}] * 5,
+        }
+
+    for i, (demos, seed, start, final, corr) in enumerate(
+        [(10, 0, 0.4, 0.5, 0.6), (10, 1, 0.4, 0.52, 0.6), (10, 2, 0.4, 0.51, 0.6), (200, 0, 0.9, 0.8, -0.1)]
+    ):
+        (tmp_path / f"coop-nav-{demos}-{i}.json").write_text(json.dumps(record(demos, seed, start, final, corr)))
+    text = generator_oracle.table(argparse.Namespace(task="coop-nav", out=tmp_path))
+    rows = [line for line in text.splitlines() if line.startswith("| v |")]
+    assert len(rows) == 2
+    ten, two_hundred = (row.split(" | ") for row in rows)
+    assert ten[1] == "10" and ten[5] == "3" and ten[8].startswith("+0.110 [") and ten[8].endswith(": above")
+    assert ten[11] == "+0.60"
+    assert two_hundred[1] == "200" and two_hundred[8] == "-0.100 (1 seed)" and two_hundred[11] == "-0.10"
