@@ -39,6 +39,7 @@ from sb3_magail.common.stats import paired_difference, verdict
 from sb3_magail.evaluation import evaluate, normalized_score
 from sb3_magail.experiments.provenance import git_commit
 from sb3_magail.experts import make_expert
+from sb3_magail.magail.magail import policy_kl
 
 
 def _score(policy, args) -> float:
@@ -122,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
                     "seed": seed,
                     "update": update,
                     "joint_steps": model.num_timesteps,
-                    "measured_kl": [float(th.distributions.kl_divergence(b, a).mean()) for b, a in zip(before, after)],
+                    "measured_kl": [float(policy_kl(b, a).mean()) for b, a in zip(before, after)],
                     "kfac_kl": [o.last_kl * o.last_scale**2 for o in opts],
                     "entropy": [float(a.entropy().mean()) for a in after],
                     "normalized": normalized_score(_score(model, args), random, expert),

@@ -802,6 +802,30 @@ def test_zero_sum_learn_pays_opposite_bounded_rewards(monkeypatch, task):
     assert (rewards[:, side1] <= 0).all() and (rewards[:, side2] >= 0).all()
 
 
+def test_measured_policy_kl_stays_finite_when_a_probability_underflows():
+    """A near-deterministic actor (BC from a few demonstrations) has action probabilities near float32's smallest;
+    a small step can take one of them to exactly 0. torch's categorical ``kl_divergence`` calls that KL ``inf`` (which
+    made ``max_policy_kl`` undo every step); the measured KL is the float64 value, and Gaussians sum their dims."""
+    from sb3_magail.magail.magail import policy_kl
+
+    old_logits = th.tensor([[0.0, -103.0, -2.0], [0.0, -1.0, -2.0]])
+    new_logits = th.tensor([[0.0, -104.5, -2.1], [0.0, -1.1, -2.0]])
+    old = th.distributions.Categorical(logits=old_logits)
+    new = th.distributions.Categorical(logits=new_logits)
+    assert old.probs[0, 1] > 0 and new.probs[0, 1] == 0  # the underflow, in float32
+    assert th.isinf(th.distributions.kl_divergence(old, new)[0])
+    exact = th.distributions.kl_divergence(
+        th.distributions.Categorical(logits=old_logits.double()),
+        th.distributions.Categorical(logits=new_logits.double()),
+    )
+    measured = policy_kl(old, new)
+    assert th.isfinite(measured).all()
+    th.testing.assert_close(measured.double(), exact, rtol=1e-4, atol=1e-7)
+    mean, std = th.zeros(4, 2), th.ones(4, 2)
+    gauss = policy_kl(th.distributions.Normal(mean, std), th.distributions.Normal(mean + 1.0, std))
+    th.testing.assert_close(gauss, th.full((4,), 1.0))  # 0.5 per dimension, two dimensions
+
+
 def test_max_policy_kl_shrinks_a_step_along_its_segment(toy_demos):
     """K-FAC bounds a quadratic KL estimate; ``max_policy_kl`` bounds the KL measured on the rollout between the actors
     before and after an update: a step that moves a near-deterministic BC actor too far is shrunk along its own

@@ -44,6 +44,20 @@ SelfMAGAIL = TypeVar("SelfMAGAIL", bound="MAGAIL")
 DEFAULT_KL_CLIP = 0.01
 
 
+def policy_kl(old: th.distributions.Distribution, new: th.distributions.Distribution) -> th.Tensor:
+    """Per-sample KL(old || new) of two action distributions of the same kind.
+
+    Categorical distributions are compared through their log-probabilities, ``sum p_old (log p_old - log p_new)``:
+    torch's ``kl_divergence`` returns ``inf`` wherever a new probability underflows to 0 in float32 while the old one
+    is still above it (a near-deterministic policy, e.g. BC from a few demonstrations), which would make every step
+    look infinitely large. Diagonal Gaussians are summed over action dimensions.
+    """
+    if isinstance(old, th.distributions.Categorical):
+        return (old.probs * (old.logits - new.logits)).sum(-1)
+    kl = th.distributions.kl_divergence(old, new)
+    return kl.sum(-1) if kl.ndim > 1 else kl
+
+
 class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
     """Multi-agent GAIL with a MACK generator.
 
@@ -428,11 +442,7 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
 
     def _policy_kl(self, old: th.distributions.Distribution, nets, group_obs: th.Tensor) -> float:
         """Mean KL(old || current) of a group's action distributions over ``group_obs``."""
-        new = nets.distribution(group_obs).distribution
-        kl = th.distributions.kl_divergence(old, new)
-        if kl.ndim > 1:  # diagonal Gaussian: sum over action dimensions
-            kl = kl.sum(-1)
-        return float(kl.mean())
+        return float(policy_kl(old, nets.distribution(group_obs).distribution).mean())
 
     @th.no_grad()
     def _limit_policy_kl(self, snapshot: list[tuple[list[th.Tensor], th.distributions.Distribution]]) -> None:
