@@ -83,6 +83,9 @@ SCRATCH_L95 = {
     "vf_warmup_updates": 0,
     "gae_lambda": 0.95,
 }
+#: the generator that climbs from the BC start on the true reward (docs/generator.md): the HUGE batch with GAE lambda
+#: 0.9, five critic steps per rollout and 30 critic-only updates
+CLIMB = {**HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30}
 LONG = {"n_envs": 64, "n_steps": 50, "vf_warmup_updates": 12}
 KL05 = {"kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05}
 #: named keyword sets laid over the zoo entry; "n_envs" and "backend" go to the VecEnv
@@ -137,19 +140,12 @@ VARIANTS: dict[str, dict] = {
     "huge-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5},
     "huge-l9-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9},
     # the same with 30 critic-only updates (150 critic steps) before the actors move, against the early dip
-    "huge-l9-c5-w30": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30},
+    "huge-l9-c5-w30": {"bc_coef": 0.0, **CLIMB},
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
-    "huge-l9-c5-w30-bc": {**HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30},
+    "huge-l9-c5-w30-bc": CLIMB,
     # the same generator on the discriminator's reward with a zero-centred gradient penalty on interpolates
     # (gradient_penalty=10), against a discriminator whose reward turns against the game's (docs/generator.md)
-    "huge-l9-c5-w30-gp10": {
-        "bc_coef": 0.0,
-        **HUGE,
-        "critic_updates": 5,
-        "gae_lambda": 0.9,
-        "vf_warmup_updates": 30,
-        "gradient_penalty": 10.0,
-    },
+    "huge-l9-c5-w30-gp10": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 10.0},
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
     "huge-kl01-own-bc": HUGE,
     # from scratch: no BC, no BC term, no critic-only warm-up

@@ -39,7 +39,7 @@ from sb3_magail.common.stats import paired_difference, verdict
 from sb3_magail.evaluation import evaluate, normalized_score
 from sb3_magail.experiments.provenance import git_commit
 from sb3_magail.experts import make_expert
-from sb3_magail.magail.magail import policy_kl
+from sb3_magail.mack.policies import policy_kl
 
 
 def _score(policy, args) -> float:

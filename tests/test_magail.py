@@ -806,7 +806,7 @@ def test_measured_policy_kl_stays_finite_when_a_probability_underflows():
     """A near-deterministic actor (BC from a few demonstrations) has action probabilities near float32's smallest;
     a small step can take one of them to exactly 0. torch's categorical ``kl_divergence`` calls that KL ``inf`` (which
     made ``max_policy_kl`` undo every step); the measured KL is the float64 value, and Gaussians sum their dims."""
-    from sb3_magail.magail.magail import policy_kl
+    from sb3_magail.mack.policies import policy_kl
 
     old_logits = th.tensor([[0.0, -103.0, -2.0], [0.0, -1.0, -2.0]])
     new_logits = th.tensor([[0.0, -104.5, -2.1], [0.0, -1.1, -2.0]])

@@ -52,6 +52,20 @@ def mlp(in_dim: int, hidden: Sequence[int], activation_fn: type[nn.Module]) -> t
     return nn.Sequential(*layers), last
 
 
+def policy_kl(old: th.distributions.Distribution, new: th.distributions.Distribution) -> th.Tensor:
+    """Per-sample KL(old || new) of two action distributions of the same kind.
+
+    Categorical distributions are compared through their log-probabilities, ``sum p_old (log p_old - log p_new)``:
+    torch's ``kl_divergence`` returns ``inf`` wherever a new probability underflows to 0 in float32 while the old one
+    is still above it (a near-deterministic policy, e.g. BC from a few demonstrations), which would make every step
+    look infinitely large. Diagonal Gaussians are summed over action dimensions.
+    """
+    if isinstance(old, th.distributions.Categorical):
+        return (old.probs * (old.logits - new.logits)).sum(-1)
+    kl = th.distributions.kl_divergence(old, new)
+    return kl.sum(-1) if kl.ndim > 1 else kl
+
+
 class GroupNetworks(nn.Module):
     """Actor and centralized critic of one policy group.
 

@@ -23,7 +23,7 @@ from sb3_magail.common.config import task_config
 from sb3_magail.common.kfac import KFAC
 from sb3_magail.data.bundled import DEFAULT_DEMO_EPISODES
 from sb3_magail.mack.mack import MACK
-from sb3_magail.mack.policies import MACKPolicy
+from sb3_magail.mack.policies import MACKPolicy, policy_kl
 from sb3_magail.magail.adversary import DiscriminatorTraining
 from sb3_magail.magail.bc import BehaviourCloning
 from sb3_magail.magail.discriminators import (
@@ -42,20 +42,6 @@ SelfMAGAIL = TypeVar("SelfMAGAIL", bound="MAGAIL")
 
 #: MAGAIL's K-FAC KL clip unless ``kfac_kwargs`` sets one (MACK's, the authors', is 0.001)
 DEFAULT_KL_CLIP = 0.01
-
-
-def policy_kl(old: th.distributions.Distribution, new: th.distributions.Distribution) -> th.Tensor:
-    """Per-sample KL(old || new) of two action distributions of the same kind.
-
-    Categorical distributions are compared through their log-probabilities, ``sum p_old (log p_old - log p_new)``:
-    torch's ``kl_divergence`` returns ``inf`` wherever a new probability underflows to 0 in float32 while the old one
-    is still above it (a near-deterministic policy, e.g. BC from a few demonstrations), which would make every step
-    look infinitely large. Diagonal Gaussians are summed over action dimensions.
-    """
-    if isinstance(old, th.distributions.Categorical):
-        return (old.probs * (old.logits - new.logits)).sum(-1)
-    kl = th.distributions.kl_divergence(old, new)
-    return kl.sum(-1) if kl.ndim > 1 else kl
 
 
 class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
