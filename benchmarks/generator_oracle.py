@@ -146,6 +146,13 @@ VARIANTS: dict[str, dict] = {
     # the same generator on the discriminator's reward with a zero-centred gradient penalty on interpolates
     # (gradient_penalty=10), against a discriminator whose reward turns against the game's (docs/generator.md)
     "huge-l9-c5-w30-gp10": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 10.0},
+    # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (the 25600-sample
+    # rollout seen about once; the 20 x 10 entry's 200 samples were seen 25 times), a FIFO of the last 10 rollouts
+    # for half of each generator minibatch, and the generator's reward from the discriminator before this
+    # rollout's updates (relabel_rewards=False)
+    "huge-l9-c5-w30-d25": {"bc_coef": 0.0, **CLIMB, "n_disc_updates": 25},
+    "huge-l9-c5-w30-buf05": {"bc_coef": 0.0, **CLIMB, "gen_buffer_freshness": 0.5},
+    "huge-l9-c5-w30-norelabel": {"bc_coef": 0.0, **CLIMB, "relabel_rewards": False},
     # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
     "huge-kl01-own-bc": HUGE,
     # from scratch: no BC, no BC term, no critic-only warm-up
@@ -331,31 +338,71 @@ def record_path(args, variant: str, seed: int) -> Path:
     return args.out / f"{args.task}-{args.demos}-{args.reward}-{variant}{extra}-{budget}-s{seed}{start}.json"
 
 
-def table(args) -> str:
-    """The markdown table of every record of ``args.task`` under ``args.out``."""
-    records = [json.loads(p.read_text()) for p in sorted(args.out.glob(f"{args.task}-*.json"))]
-    groups: dict[tuple, list[dict]] = {}
+def start_of(record: dict) -> int:
+    """The seed whose BC start ``record``'s run began from."""
+    return record.get("bc_seed", record["seed"])
+
+
+def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
+    """The table's rows: ``(BC start of, (demos, reward, variant, keywords, budget), records)``.
+
+    Runs that began from their own seed's BC start form one row ("own"); runs that began from seed ``b``'s cached
+    start form another ("seed b"), with seed ``b``'s own run in it, so that a study of RL seeds from one start and a
+    study of seeds with their own starts never pool into one interval.
+    """
+    own: dict[tuple, list[dict]] = {}
+    shared: dict[tuple, list[dict]] = {}
     for r in records:
         key = (r["demos"], r["reward"], r["variant"], json.dumps(r["keywords"], sort_keys=True), r["budget"])
-        groups.setdefault(key, []).append(r)
+        if start_of(r) == r["seed"]:
+            own.setdefault(key, []).append(r)
+        else:
+            shared.setdefault((key, start_of(r)), []).append(r)
+    rows: list[tuple[str, tuple, list[dict]]] = []
+    in_shared: set[int] = set()
+    for (key, b), rs in shared.items():
+        base = [r for r in own.get(key, []) if r["seed"] == b]
+        in_shared.update(id(r) for r in base)
+        rows.append((f"seed {b}", key, base + rs))
+    for key, rs in own.items():
+        if len(rs) > 1:
+            rows.append(("own", key, rs))
+        elif id(rs[0]) not in in_shared:
+            rows.append((f"seed {rs[0]['seed']}", key, rs))
+    rows = [(label, key, sorted(rs, key=lambda r: r["seed"])) for label, key, rs in rows]
+    return sorted(rows, key=lambda row: (row[1][1], row[1][2], row[1][0], row[1][4], row[0] != "own", row[0]))
+
+
+def table(args) -> str:
+    """The markdown tables of every record of ``args.task`` under ``args.out``: scores, then diagnostics."""
+    records = [json.loads(p.read_text()) for p in sorted(args.out.glob(f"{args.task}-*.json"))]
+    rows = group_records(records)
     lines = [
-        f"{args.task}, {'/'.join(sorted({str(r['demos']) for r in records}))} demonstrations: normalized scores (0 "
-        "random, 1 the analytic expert; stochastic actions), per-seed differences with 95% t-intervals",
+        f"{args.task}, {'/'.join(sorted({str(r['demos']) for r in records}, key=int))} demonstrations: normalized "
+        "scores (0 random, 1 the analytic expert; stochastic actions), per-seed differences with 95% t-intervals",
         "",
         "| variant | demos | reward | budget | BC start of | seeds | BC start | final | final - BC start "
         "| lowest after warm-up - BC start | realized KL per update (median) | reward-env Pearson, last 5 updates "
         "| joint steps/s |",
         "| --- | ---: | --- | ---: | --- | ---: | ---: | ---: | --- | --- | ---: | ---: | ---: |",
     ]
-    for (demos, reward, variant, _, budget), rs in sorted(
-        groups.items(), key=lambda kv: (kv[0][1], kv[0][2], kv[0][0], kv[0][4])
-    ):
-        rs = sorted(rs, key=lambda r: r["seed"])
-        starts = {r.get("bc_seed", r["seed"]) for r in rs}
-        if all(r.get("bc_seed", r["seed"]) == r["seed"] for r in rs) and len(rs) == len(starts):
-            start_of = "own" if len(rs) > 1 or not starts else f"seed {next(iter(starts))}"
-        else:
-            start_of = f"seed {next(iter(starts))}" if len(starts) == 1 else "mixed"
+    diag = [
+        "Diagnostics of the same runs, from each record's logged updates (means over seeds unless said): the "
+        "discriminator's per-step reward-env Pearson at its peak and over the last 5 updates, K-FAC's predicted "
+        "actor KL per update (the step before the clip; median over the updates after the warm-up), the policy's "
+        "entropy at the end (nats per agent), and the critics' explained variance at the end of the warm-up and "
+        "at its lowest after it",
+        "",
+        "| variant | demos | reward | BC start of | seeds | reward-env Pearson, peak | reward-env Pearson, last 5 "
+        "| predicted actor KL per update | entropy at the end | explained variance after warm-up | "
+        "lowest explained variance after warm-up |",
+        "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+
+    def fmt(values: list[float], spec: str) -> str:
+        return format(float(np.mean(values)), spec) if values else "n/a"
+
+    for start_label, (demos, reward, variant, _, budget), rs in rows:
         start = [r["bc_start"] for r in rs]
         final = [r["final"] for r in rs]
         low = [r["lowest_after_warmup"] for r in rs]
@@ -363,19 +410,57 @@ def table(args) -> str:
         kls = [d["policy_kl"] for r in rs for d in r["diagnostics"] if "policy_kl" in d]
         kl = f"{np.median(kls):.4f}" if kls else "n/a"
         # the discriminator's reward against the game's, per step, over each run's last 5 recorded updates
-        corrs = [d["reward_env_corr"] for r in rs for d in r["diagnostics"][-5:] if "reward_env_corr" in d]
-        corr = f"{np.mean(corrs):+.2f}" if corrs else "n/a"
+        last5 = [
+            float(np.mean(c))
+            for r in rs
+            if (c := [d["reward_env_corr"] for d in r["diagnostics"][-5:] if "reward_env_corr" in d])
+        ]
+        peak = [max(c) for r in rs if (c := [d["reward_env_corr"] for d in r["diagnostics"] if "reward_env_corr" in d])]
 
         def shown(d, **kw) -> str:
             return f"{d.mean:+.3f} (1 seed)" if d.n < 2 else f"{d}: {verdict(d, **kw)}"
 
         lines.append(
-            f"| {variant} | {demos} | {reward} | {budget:.2g} | {start_of} | {len(rs)} | {np.mean(start):.3f} | "
+            f"| {variant} | {demos} | {reward} | {budget:.2g} | {start_label} | {len(rs)} | {np.mean(start):.3f} | "
             f"{np.mean(final):.3f} | "
-            f"{shown(d_final)} | {shown(d_low, margin=0.02, passed='met (>= -0.02)')} | {kl} | {corr} | "
-            f"{np.median([r['steps_per_second'] for r in rs]):,.0f} |"
+            f"{shown(d_final)} | {shown(d_low, margin=0.02, passed='met (>= -0.02)')} | {kl} | "
+            f"{fmt(last5, '+.2f')} | {np.median([r['steps_per_second'] for r in rs]):,.0f} |"
         )
-    return "\n".join(lines)
+        actor_kl = [
+            d["actor_kl"]
+            for r in rs
+            for d in r["diagnostics"]
+            if "actor_kl" in d and d.get("steps", 0) > r.get("warmup_steps", 0)
+        ]
+        entropy = [-r["diagnostics"][-1]["entropy_loss"] for r in rs if "entropy_loss" in r["diagnostics"][-1]]
+        ev_warm = [
+            d[-1]["explained_variance"]
+            for r in rs
+            if (
+                d := [
+                    x
+                    for x in r["diagnostics"]
+                    if x.get("steps", 0) <= r.get("warmup_steps", 0) and "explained_variance" in x
+                ]
+            )
+        ]
+        ev_low = [
+            min(d)
+            for r in rs
+            if (
+                d := [
+                    x["explained_variance"]
+                    for x in r["diagnostics"]
+                    if x.get("steps", 0) > r.get("warmup_steps", 0) and "explained_variance" in x
+                ]
+            )
+        ]
+        diag.append(
+            f"| {variant} | {demos} | {reward} | {start_label} | {len(rs)} | {fmt(peak, '+.2f')} | "
+            f"{fmt(last5, '+.2f')} | {f'{np.median(actor_kl):.4f}' if actor_kl else 'n/a'} | {fmt(entropy, '.2f')} | "
+            f"{fmt(ev_warm, '.2f')} | {fmt(ev_low, '.2f')} |"
+        )
+    return "\n".join([*lines, "", *diag])
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -75,9 +75,54 @@ def test_generator_oracle_table_keeps_demonstration_counts_apart_and_pairs_seeds
     ):
         (tmp_path / f"coop-nav-{demos}-{i}.json").write_text(json.dumps(record(demos, seed, start, final, corr)))
     text = generator_oracle.table(argparse.Namespace(task="coop-nav", out=tmp_path))
-    rows = [line for line in text.splitlines() if line.startswith("| v |")]
+    scores = text.split("\n\nDiagnostics")[0]
+    rows = [line for line in scores.splitlines() if line.startswith("| v |")]
     assert len(rows) == 2
     ten, two_hundred = (row.split(" | ") for row in rows)
     assert ten[1] == "10" and ten[5] == "3" and ten[8].startswith("+0.110 [") and ten[8].endswith(": above")
     assert ten[11] == "+0.60"
     assert two_hundred[1] == "200" and two_hundred[8] == "-0.100 (1 seed)" and two_hundred[11] == "-0.10"
+
+
+def test_generator_oracle_table_keeps_own_and_shared_bc_starts_apart(tmp_path):
+    """RL seeds from seed 0's BC start and seeds from their own BC starts are two rows, seed 0's run in both; the
+    diagnostics table reports each row's peak reward-env Pearson."""
+    import argparse
+
+    from benchmarks import generator_oracle
+
+    def record(seed, bc_seed, start, final, peak):
+        return {
+            "task": "coop-nav",
+            "demos": 10,
+            "reward": "discriminator",
+            "variant": "v",
+            "keywords": {},
+            "seed": seed,
+            "bc_seed": bc_seed,
+            "budget": 1000,
+            "warmup_steps": 10,
+            "bc_start": start,
+            "final": final,
+            "lowest_after_warmup": min(start, final),
+            "steps_per_second": 100.0,
+            "diagnostics": [{"steps": 5, "explained_variance": 0.5, "reward_env_corr": 0.0}]
+            + [{"steps": 20, "reward_env_corr": peak, "actor_kl": 0.1, "entropy_loss": -0.2}]
+            + [{"steps": 30, "reward_env_corr": 0.1, "explained_variance": 0.9, "entropy_loss": -0.3}] * 5,
+        }
+
+    runs = [(0, 0, 0.40, 0.50, 0.6), (1, 0, 0.40, 0.46, 0.6), (2, 0, 0.40, 0.48, 0.6)]
+    runs += [(1, 1, 0.30, 0.40, 0.3), (2, 2, 0.50, 0.52, 0.3)]
+    for seed, bc_seed, start, final, peak in runs:
+        (tmp_path / f"coop-nav-10-s{seed}-bc{bc_seed}.json").write_text(
+            json.dumps(record(seed, bc_seed, start, final, peak))
+        )
+    text = generator_oracle.table(argparse.Namespace(task="coop-nav", out=tmp_path))
+    rows = [line.split(" | ") for line in text.splitlines() if line.startswith("| v | 10 | discriminator | 1e+03")]
+    assert [(row[4], row[5], row[6]) for row in rows] == [("own", "3", "0.400"), ("seed 0", "3", "0.400")]
+    own, shared = rows
+    assert own[8].startswith("+0.073 [") and shared[8].startswith("+0.080 [")
+    diag = [line.split(" | ") for line in text.splitlines() if line.startswith("| v | 10 | discriminator | ")]
+    diag = [row for row in diag if len(row) == 11]
+    assert [(row[3], row[5]) for row in diag] == [("own", "+0.40"), ("seed 0", "+0.60")]
+    assert diag[1][7:] == ["0.1000", "0.30", "0.50", "0.90 |"]
