@@ -147,10 +147,10 @@ VARIANTS: dict[str, dict] = {
     # (gradient_penalty=10), against a discriminator whose reward turns against the game's (docs/generator.md)
     "huge-l9-c5-w30-gp10": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 10.0},
     "huge-l9-c5-w30-gp1": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 1.0},
-    # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (the 25600-sample
-    # rollout seen about once; the 20 x 10 entry's 200 samples were seen 25 times), a FIFO of the last 10 rollouts
-    # for half of each generator minibatch, and the generator's reward from the discriminator before this
-    # rollout's updates (relabel_rewards=False)
+    # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (each of the rollout's
+    # 25600 samples drawn about once; the 20 x 10 entry drew each of its 200 about 5 times), a FIFO of the last
+    # 10 rollouts for half of each generator minibatch, and the generator's reward from the discriminator before
+    # this rollout's updates (relabel_rewards=False)
     "huge-l9-c5-w30-d25": {"bc_coef": 0.0, **CLIMB, "n_disc_updates": 25},
     "huge-l9-c5-w30-buf05": {"bc_coef": 0.0, **CLIMB, "gen_buffer_freshness": 0.5},
     "huge-l9-c5-w30-norelabel": {"bc_coef": 0.0, **CLIMB, "relabel_rewards": False},
