@@ -43,10 +43,10 @@ sys.path.insert(0, str(ROOT))  # python benchmarks/X.py and python -m benchmarks
 
 from benchmarks import magail_curve  # noqa: E402  (the benchmark whose evaluation schedule this reuses)
 from benchmarks._common import json_object, run_stamp  # noqa: E402
+from benchmarks._oracle_table import table  # noqa: E402  (the records' tables)
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.common.config import load_hyperparams, split_env_keys  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
-from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
@@ -337,131 +337,6 @@ def record_path(args, variant: str, seed: int) -> Path:
     )
     start = "" if args.bc_seed is None or args.bc_seed == seed else f"-bc{args.bc_seed}"
     return args.out / f"{args.task}-{args.demos}-{args.reward}-{variant}{extra}-{budget}-s{seed}{start}.json"
-
-
-def start_of(record: dict) -> int:
-    """The seed whose BC start ``record``'s run began from."""
-    return record.get("bc_seed", record["seed"])
-
-
-def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
-    """The table's rows: ``(BC start of, (demos, reward, variant, keywords, budget), records)``.
-
-    Runs that began from their own seed's BC start form one row ("own"); runs that began from seed ``b``'s cached
-    start form another ("seed b"), with seed ``b``'s own run in it, so that a study of RL seeds from one start and a
-    study of seeds with their own starts never pool into one interval.
-    """
-    own: dict[tuple, list[dict]] = {}
-    shared: dict[tuple, list[dict]] = {}
-    for r in records:
-        key = (r["demos"], r["reward"], r["variant"], json.dumps(r["keywords"], sort_keys=True), r["budget"])
-        if start_of(r) == r["seed"]:
-            own.setdefault(key, []).append(r)
-        else:
-            shared.setdefault((key, start_of(r)), []).append(r)
-    rows: list[tuple[str, tuple, list[dict]]] = []
-    in_shared: set[int] = set()
-    for (key, b), rs in shared.items():
-        base = [r for r in own.get(key, []) if r["seed"] == b]
-        in_shared.update(id(r) for r in base)
-        rows.append((f"seed {b}", key, base + rs))
-    for key, rs in own.items():
-        if len(rs) > 1:
-            rows.append(("own", key, rs))
-        elif id(rs[0]) not in in_shared:
-            rows.append((f"seed {rs[0]['seed']}", key, rs))
-    rows = [(label, key, sorted(rs, key=lambda r: r["seed"])) for label, key, rs in rows]
-    return sorted(rows, key=lambda row: (row[1][1], row[1][2], row[1][0], row[1][4], row[0] != "own", row[0]))
-
-
-def table(args) -> str:
-    """The markdown tables of every record of ``args.task`` under ``args.out``: scores, then diagnostics."""
-    records = [json.loads(p.read_text()) for p in sorted(args.out.glob(f"{args.task}-*.json"))]
-    rows = group_records(records)
-    lines = [
-        f"{args.task}, {'/'.join(sorted({str(r['demos']) for r in records}, key=int))} demonstrations: normalized "
-        "scores (0 random, 1 the analytic expert; stochastic actions), per-seed differences with 95% t-intervals",
-        "",
-        "| variant | demos | reward | budget | BC start of | seeds | BC start | final | final - BC start "
-        "| lowest after warm-up - BC start | realized KL per update (median) | reward-env Pearson, last 5 updates "
-        "| joint steps/s |",
-        "| --- | ---: | --- | ---: | --- | ---: | ---: | ---: | --- | --- | ---: | ---: | ---: |",
-    ]
-    diag = [
-        "Diagnostics of the same runs, from each record's logged updates (means over seeds unless said): the "
-        "discriminator's per-step reward-env Pearson at its peak and over the last 5 updates, K-FAC's predicted "
-        "actor KL per update (the step before the clip; median over the updates after the warm-up), the policy's "
-        "entropy at the end (nats per agent), and the critics' explained variance at the end of the warm-up and "
-        "at its lowest after it",
-        "",
-        "| variant | demos | reward | BC start of | seeds | reward-env Pearson, peak | reward-env Pearson, last 5 "
-        "| predicted actor KL per update | entropy at the end | explained variance after warm-up | "
-        "lowest explained variance after warm-up |",
-        "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
-    ]
-
-    def fmt(values: list[float], spec: str) -> str:
-        return format(float(np.mean(values)), spec) if values else "n/a"
-
-    for start_label, (demos, reward, variant, _, budget), rs in rows:
-        start = [r["bc_start"] for r in rs]
-        final = [r["final"] for r in rs]
-        low = [r["lowest_after_warmup"] for r in rs]
-        d_final, d_low = paired_difference(final, start), paired_difference(low, start)
-        kls = [d["policy_kl"] for r in rs for d in r["diagnostics"] if "policy_kl" in d]
-        kl = f"{np.median(kls):.4f}" if kls else "n/a"
-        # the discriminator's reward against the game's, per step, over each run's last 5 recorded updates
-        last5 = [
-            float(np.mean(c))
-            for r in rs
-            if (c := [d["reward_env_corr"] for d in r["diagnostics"][-5:] if "reward_env_corr" in d])
-        ]
-        peak = [max(c) for r in rs if (c := [d["reward_env_corr"] for d in r["diagnostics"] if "reward_env_corr" in d])]
-
-        def shown(d, **kw) -> str:
-            return f"{d.mean:+.3f} (1 seed)" if d.n < 2 else f"{d}: {verdict(d, **kw)}"
-
-        lines.append(
-            f"| {variant} | {demos} | {reward} | {budget:.2g} | {start_label} | {len(rs)} | {np.mean(start):.3f} | "
-            f"{np.mean(final):.3f} | "
-            f"{shown(d_final)} | {shown(d_low, margin=0.02, passed='met (>= -0.02)')} | {kl} | "
-            f"{fmt(last5, '+.2f')} | {np.median([r['steps_per_second'] for r in rs]):,.0f} |"
-        )
-        actor_kl = [
-            d["actor_kl"]
-            for r in rs
-            for d in r["diagnostics"]
-            if "actor_kl" in d and d.get("steps", 0) > r.get("warmup_steps", 0)
-        ]
-        entropy = [-r["diagnostics"][-1]["entropy_loss"] for r in rs if "entropy_loss" in r["diagnostics"][-1]]
-        ev_warm = [
-            d[-1]["explained_variance"]
-            for r in rs
-            if (
-                d := [
-                    x
-                    for x in r["diagnostics"]
-                    if x.get("steps", 0) <= r.get("warmup_steps", 0) and "explained_variance" in x
-                ]
-            )
-        ]
-        ev_low = [
-            min(d)
-            for r in rs
-            if (
-                d := [
-                    x["explained_variance"]
-                    for x in r["diagnostics"]
-                    if x.get("steps", 0) > r.get("warmup_steps", 0) and "explained_variance" in x
-                ]
-            )
-        ]
-        diag.append(
-            f"| {variant} | {demos} | {reward} | {start_label} | {len(rs)} | {fmt(peak, '+.2f')} | "
-            f"{fmt(last5, '+.2f')} | {f'{np.median(actor_kl):.4f}' if actor_kl else 'n/a'} | {fmt(entropy, '.2f')} | "
-            f"{fmt(ev_warm, '.2f')} | {fmt(ev_low, '.2f')} |"
-        )
-    return "\n".join([*lines, "", *diag])
 
 
 def main(argv: list[str] | None = None) -> int:

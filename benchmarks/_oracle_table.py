@@ -1,0 +1,121 @@
+"""The tables of ``benchmarks/generator_oracle.py``'s records: scores with paired per-seed intervals, then the
+runs' diagnostics. Reads JSON records only (no torch), so that ``table`` runs anywhere the records are."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from sb3_magail.common.stats import paired_difference, verdict
+
+
+def _series(record: dict, key: str, after_warmup: bool | None = None) -> list[float]:
+    """``key`` over ``record``'s logged updates: all of them, only those after the critic-only warm-up (``True``), or
+    only those within it (``False``)."""
+    warmup = record.get("warmup_steps", 0)
+    return [
+        d[key]
+        for d in record["diagnostics"]
+        if key in d and (after_warmup is None or (d.get("steps", 0) > warmup) == after_warmup)
+    ]
+
+
+def start_of(record: dict) -> int:
+    """The seed whose BC start ``record``'s run began from."""
+    return record.get("bc_seed", record["seed"])
+
+
+def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
+    """The table's rows: ``(BC start of, (demos, reward, variant, keywords, budget), records)``.
+
+    Runs that began from their own seed's BC start form one row ("own"); runs that began from seed ``b``'s cached
+    start form another ("seed b"), with seed ``b``'s own run in it, so that a study of RL seeds from one start and a
+    study of seeds with their own starts never pool into one interval.
+    """
+    own: dict[tuple, list[dict]] = {}
+    shared: dict[tuple, list[dict]] = {}
+    for r in records:
+        key = (r["demos"], r["reward"], r["variant"], json.dumps(r["keywords"], sort_keys=True), r["budget"])
+        if start_of(r) == r["seed"]:
+            own.setdefault(key, []).append(r)
+        else:
+            shared.setdefault((key, start_of(r)), []).append(r)
+    rows: list[tuple[str, tuple, list[dict]]] = []
+    in_shared: set[int] = set()
+    for (key, b), rs in shared.items():
+        base = [r for r in own.get(key, []) if r["seed"] == b]
+        in_shared.update(id(r) for r in base)
+        rows.append((f"seed {b}", key, base + rs))
+    for key, rs in own.items():
+        if len(rs) > 1:
+            rows.append(("own", key, rs))
+        elif id(rs[0]) not in in_shared:
+            rows.append((f"seed {rs[0]['seed']}", key, rs))
+    rows = [(label, key, sorted(rs, key=lambda r: r["seed"])) for label, key, rs in rows]
+    return sorted(rows, key=lambda row: (row[1][1], row[1][2], row[1][0], row[1][4], row[0] != "own", row[0]))
+
+
+def table(args) -> str:
+    """The markdown tables of every record of ``args.task`` under ``args.out``: scores, then diagnostics."""
+    records = [json.loads(p.read_text()) for p in sorted(args.out.glob(f"{args.task}-*.json"))]
+    rows = group_records(records)
+    lines = [
+        f"{args.task}, {'/'.join(sorted({str(r['demos']) for r in records}, key=int))} demonstrations: normalized "
+        "scores (0 random, 1 the analytic expert; stochastic actions), per-seed differences with 95% t-intervals",
+        "",
+        "| variant | demos | reward | budget | BC start of | seeds | BC start | final | final - BC start "
+        "| lowest after warm-up - BC start | realized KL per update (median) | reward-env Pearson, last 5 updates "
+        "| joint steps/s |",
+        "| --- | ---: | --- | ---: | --- | ---: | ---: | ---: | --- | --- | ---: | ---: | ---: |",
+    ]
+    diag = [
+        "Diagnostics of the same runs, from each record's logged updates (means over seeds unless said): the "
+        "discriminator's per-step reward-env Pearson at its peak and over the last 5 updates, K-FAC's predicted "
+        "actor KL per update (the step before the clip; median over the updates after the warm-up), the policy's "
+        "entropy at the end (nats per agent), and the critics' explained variance at the end of the warm-up and "
+        "at its lowest after it",
+        "",
+        "| variant | demos | reward | BC start of | seeds | reward-env Pearson, peak | reward-env Pearson, last 5 "
+        "| predicted actor KL per update | entropy at the end | explained variance after warm-up | "
+        "lowest explained variance after warm-up |",
+        "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+
+    def fmt(values: list[float], spec: str) -> str:
+        return format(float(np.mean(values)), spec) if values else "n/a"
+
+    for start_label, (demos, reward, variant, _, budget), rs in rows:
+        start = [r["bc_start"] for r in rs]
+        final = [r["final"] for r in rs]
+        low = [r["lowest_after_warmup"] for r in rs]
+        d_final, d_low = paired_difference(final, start), paired_difference(low, start)
+        kls = [d["policy_kl"] for r in rs for d in r["diagnostics"] if "policy_kl" in d]
+        kl = f"{np.median(kls):.4f}" if kls else "n/a"
+        # the discriminator's reward against the game's, per step, over each run's last 5 recorded updates
+        last5 = [
+            float(np.mean(c))
+            for r in rs
+            if (c := [d["reward_env_corr"] for d in r["diagnostics"][-5:] if "reward_env_corr" in d])
+        ]
+        peak = [max(c) for r in rs if (c := _series(r, "reward_env_corr"))]
+
+        def shown(d, **kw) -> str:
+            return f"{d.mean:+.3f} (1 seed)" if d.n < 2 else f"{d}: {verdict(d, **kw)}"
+
+        lines.append(
+            f"| {variant} | {demos} | {reward} | {budget:.2g} | {start_label} | {len(rs)} | {np.mean(start):.3f} | "
+            f"{np.mean(final):.3f} | "
+            f"{shown(d_final)} | {shown(d_low, margin=0.02, passed='met (>= -0.02)')} | {kl} | "
+            f"{fmt(last5, '+.2f')} | {np.median([r['steps_per_second'] for r in rs]):,.0f} |"
+        )
+        actor_kl = [k for r in rs for k in _series(r, "actor_kl", after_warmup=True)]
+        entropy = [-r["diagnostics"][-1]["entropy_loss"] for r in rs if "entropy_loss" in r["diagnostics"][-1]]
+        ev_warm = [ev[-1] for r in rs if (ev := _series(r, "explained_variance", after_warmup=False))]
+        ev_low = [min(ev) for r in rs if (ev := _series(r, "explained_variance", after_warmup=True))]
+        diag.append(
+            f"| {variant} | {demos} | {reward} | {start_label} | {len(rs)} | {fmt(peak, '+.2f')} | "
+            f"{fmt(last5, '+.2f')} | {f'{np.median(actor_kl):.4f}' if actor_kl else 'n/a'} | {fmt(entropy, '.2f')} | "
+            f"{fmt(ev_warm, '.2f')} | {fmt(ev_low, '.2f')} |"
+        )
+    return "\n".join([*lines, "", *diag])
