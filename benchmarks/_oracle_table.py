@@ -73,13 +73,13 @@ def table(args) -> str:
         "Diagnostics of the same runs, from each record's logged updates (means over seeds unless said): the "
         "discriminator's per-step reward-env Pearson at its peak and over the last 5 updates, K-FAC's predicted "
         "actor KL per update (the step before the clip; median over the updates after the warm-up), the policy's "
-        "entropy at the end (nats per agent), and the critics' explained variance at the end of the warm-up and "
-        "at its lowest after it",
+        "entropy at the end (nats per agent), the critics' explained variance at the end of the warm-up and at its "
+        "lowest after it, and how many runs end below their own highest evaluation",
         "",
         "| variant | demos | reward | BC start of | seeds | reward-env Pearson, peak | reward-env Pearson, last 5 "
         "| predicted actor KL per update | entropy at the end | explained variance after warm-up | "
-        "lowest explained variance after warm-up |",
-        "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "lowest explained variance after warm-up | runs ending below their highest evaluation |",
+        "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
 
     def fmt(values: list[float], spec: str) -> str:
@@ -113,9 +113,10 @@ def table(args) -> str:
         entropy = [-r["diagnostics"][-1]["entropy_loss"] for r in rs if "entropy_loss" in r["diagnostics"][-1]]
         ev_warm = [ev[-1] for r in rs if (ev := _series(r, "explained_variance", after_warmup=False))]
         ev_low = [min(ev) for r in rs if (ev := _series(r, "explained_variance", after_warmup=True))]
+        below_peak = sum(r["final"] < max(x["normalized"] for x in r["curve"]) for r in rs if r.get("curve"))
         diag.append(
             f"| {variant} | {demos} | {reward} | {start_label} | {len(rs)} | {fmt(peak, '+.2f')} | "
             f"{fmt(last5, '+.2f')} | {f'{np.median(actor_kl):.4f}' if actor_kl else 'n/a'} | {fmt(entropy, '.2f')} | "
-            f"{fmt(ev_warm, '.2f')} | {fmt(ev_low, '.2f')} |"
+            f"{fmt(ev_warm, '.2f')} | {fmt(ev_low, '.2f')} | {below_peak}/{len(rs)} |"
         )
     return "\n".join([*lines, "", *diag])

@@ -86,7 +86,7 @@ def test_generator_oracle_table_keeps_demonstration_counts_apart_and_pairs_seeds
 
 def test_generator_oracle_table_keeps_own_and_shared_bc_starts_apart(tmp_path):
     """RL seeds from seed 0's BC start and seeds from their own BC starts are two rows, seed 0's run in both; the
-    diagnostics table reports each row's peak reward-env Pearson."""
+    diagnostics table reports each row's peak reward-env Pearson and how many runs end below their highest score."""
     import argparse
 
     from benchmarks import generator_oracle
@@ -106,6 +106,8 @@ def test_generator_oracle_table_keeps_own_and_shared_bc_starts_apart(tmp_path):
             "final": final,
             "lowest_after_warmup": min(start, final),
             "steps_per_second": 100.0,
+            # seed 0's run ends below its highest evaluation; the others end at theirs
+            "curve": [{"normalized": x} for x in ([start, final + 0.01, final] if seed == 0 else [start, final])],
             "diagnostics": [{"steps": 5, "explained_variance": 0.5, "reward_env_corr": 0.0}]
             + [{"steps": 20, "reward_env_corr": peak, "actor_kl": 0.1, "entropy_loss": -0.2}]
             + [{"steps": 30, "reward_env_corr": 0.1, "explained_variance": 0.9, "entropy_loss": -0.3}] * 5,
@@ -123,6 +125,7 @@ def test_generator_oracle_table_keeps_own_and_shared_bc_starts_apart(tmp_path):
     own, shared = rows
     assert own[8].startswith("+0.073 [") and shared[8].startswith("+0.080 [")
     diag = [line.split(" | ") for line in text.splitlines() if line.startswith("| v | 10 | discriminator | ")]
-    diag = [row for row in diag if len(row) == 11]
+    diag = [row for row in diag if len(row) == 12]
     assert [(row[3], row[5]) for row in diag] == [("own", "+0.40"), ("seed 0", "+0.60")]
-    assert diag[1][7:] == ["0.1000", "0.30", "0.50", "0.90 |"]
+    assert diag[1][7:] == ["0.1000", "0.30", "0.50", "0.90", "1/3 |"]
+    assert diag[0][-1] == "1/3 |"  # seed 0's run is in both rows
