@@ -246,3 +246,36 @@ def test_reward_recovery_scores_next_observation_discriminators_too(disc_kwargs)
     model = MAGAIL("MlpPolicy", make_vec_env("coop-comm", n_envs=2), demonstrations=demos, disc_kwargs=disc_kwargs)
     out = reward_recovery(model, "coop-comm", make_expert("coop-comm"), n_episodes=2, seed=0)
     assert set(out) >= {"expert", "policy"} and out["expert"]["step"]["per_agent"]["speaker_0"]["n"] == 100
+
+
+def test_returns_to_go_restart_at_every_episode_and_match_a_per_episode_loop():
+    from sb3_magail.experiments.recovery import returns_to_go
+
+    rng = np.random.default_rng(0)
+    # two games, episodes of different lengths; game 1 stops after its second episode (-1 afterwards)
+    ids = np.array([[0, 1], [0, 1], [0, 3], [2, 3], [2, 3], [2, -1], [4, -1]])
+    rewards = rng.normal(size=ids.shape)
+    got = returns_to_go(rewards, ids, 0.9)
+    for game in range(2):
+        for episode in set(ids[:, game]) - {-1}:
+            steps = np.flatnonzero(ids[:, game] == episode)
+            r = rewards[steps, game]
+            expected = [sum(0.9**k * x for k, x in enumerate(r[t:])) for t in range(len(r))]
+            np.testing.assert_allclose(got[steps, game], expected)
+    with pytest.raises(ValueError, match=r"\(steps, n_games\)"):
+        returns_to_go(rewards, ids[:, :1], 0.9)
+
+
+def test_reward_recovery_reports_the_return_to_go_correlation_too():
+    from sb3_magail.experiments.recovery import reward_recovery
+    from sb3_magail.experts import make_expert
+
+    model = MAGAIL(
+        "MlpPolicy", make_vec_env("coop-comm", n_envs=2), demonstrations=load_demonstrations("coop-comm", n_episodes=2)
+    )
+    out = reward_recovery(model, "coop-comm", make_expert("coop-comm"), n_episodes=2, seed=0)
+    for source in ("expert", "policy"):
+        level = out[source]["return_to_go"]
+        assert level["per_agent"]["speaker_0"]["n"] == 100 and -1 <= level["pearson"] <= 1
+        # a discounted sum over the episode's remaining steps is not the per-step reward: the correlations differ
+        assert level["pearson"] != out[source]["step"]["pearson"]

@@ -5,9 +5,11 @@ Reward recovery: how well MAGAIL's learned per-agent reward (the discriminator's
 each agent's true reward. On held-out rollouts of the expert and of the trained policy (fresh initial states:
 seed ``RECOVERY_SEED_OFFSET + seed``, not the demonstrations'), it gives per agent the Pearson and the Spearman
 correlation between learned and true reward over every step (``step``) and between learned and true episode
-returns (``episode``, MA-AIRL's table), and their mean over agents. Episodes may end at different steps in
-different games (multiwalker ends one when a walker or the package falls): every game plays the same number of
-complete episodes, and the steps a game takes after its last one are left out.
+returns (``episode``), between the learned and the true discounted return-to-go of every step (``return_to_go``,
+discounted with the model's ``gamma`` within each complete episode: the quantity MA-AIRL's released code
+correlates, there bootstrapped at a cut rollout's end, here never cut), and their mean over agents. Episodes may
+end at different steps in different games (multiwalker ends one when a walker or the package falls): every game
+plays the same number of complete episodes, and the steps a game takes after its last one are left out.
 """
 
 from __future__ import annotations
@@ -79,6 +81,24 @@ def _mean(values: list[float | None]) -> float | None:
     return float(np.mean(kept)) if kept else None
 
 
+def returns_to_go(rewards: np.ndarray, episode_ids: np.ndarray, gamma: float) -> np.ndarray:
+    """Discounted return-to-go of every (step, game) within its episode: ``G_t = r_t + gamma * G_{t+1}`` while the
+    next step of the same game belongs to the same episode, ``G_t = r_t`` at an episode's last step.
+
+    :param rewards: (steps, n_games) rewards of one agent
+    :param episode_ids: (steps, n_games) episode index of every (step, game) (:func:`_rollouts`; ``-1`` after a
+        game's last complete episode, whose entries are returned but meaningless)
+    :param gamma: discount factor
+    """
+    if rewards.shape != episode_ids.shape or rewards.ndim != 2:
+        raise ValueError(f"rewards {rewards.shape} and episode_ids {episode_ids.shape} must both be (steps, n_games)")
+    out = np.array(rewards, dtype=np.float64)
+    for t in range(out.shape[0] - 2, -1, -1):
+        same = episode_ids[t + 1] == episode_ids[t]
+        out[t] += gamma * np.where(same, out[t + 1], 0.0)
+    return out
+
+
 def learned_rewards(model: Any, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray | None = None) -> np.ndarray:
     """The model's per-slot generator reward of every (step, slot): shape (steps, n_slots)."""
     import torch as th
@@ -113,7 +133,7 @@ def reward_recovery(
     :param backend: simulator of the rollouts (``"pettingzoo"`` for tasks without a batched one)
     :param expert_deterministic: the expert plays its mean actions (as it did in its demonstrations); the policy
         always samples, as the generator did in training
-    :return: ``{source: {"step"|"episode": {"pearson", "spearman", "per_agent": {...}}}}``
+    :return: ``{source: {"step"|"episode"|"return_to_go": {"pearson", "spearman", "per_agent": {...}}}}``
     """
     out: dict[str, Any] = {"episodes": n_episodes, "seed": seed, "transform": model.reward_transform}
     for source, policy in (("expert", expert), ("policy", model)):
@@ -125,10 +145,13 @@ def reward_recovery(
         n_agents = layout.n_agents
         kept = episode_ids >= 0  # (steps, n_games)
         per_level: dict[str, Any] = {}
-        for level in ("step", "episode"):
+        for level in ("step", "episode", "return_to_go"):
             per_agent = {}
             for i, agent in enumerate(layout.agent_ids):
-                r_hat, r = learned[:, i::n_agents][kept], true[:, i::n_agents][kept]  # row-major over (step, game)
+                r_hat, r = learned[:, i::n_agents], true[:, i::n_agents]  # (steps, n_games)
+                if level == "return_to_go":
+                    r_hat, r = (returns_to_go(x, episode_ids, model.gamma) for x in (r_hat, r))
+                r_hat, r = r_hat[kept], r[kept]  # row-major over (step, game)
                 if level == "episode":
                     ids = episode_ids[kept]
                     r_hat = np.bincount(ids, weights=r_hat)

@@ -144,8 +144,10 @@ def _multiwalker_note() -> list[str]:
 def _recovery_note() -> list[str]:
     return [
         "Correlation between the discriminator's reward to the generator and the true reward, per agent then averaged",
-        "over agents: over episode returns (Pearson, Spearman) and over steps (Pearson), on held-out episodes of the",
-        "expert and of the trained policy. MA-AIRL (Yu et al. 2019) reports this metric for MAGAIL and MA-AIRL.",
+        "over agents: over episode returns (Pearson, Spearman), over steps (Pearson) and over every step's discounted",
+        "return-to-go within its episode (Pearson; the quantity MA-AIRL's released code correlates), on held-out",
+        "episodes of the expert and of the trained policy. MA-AIRL (Yu et al. 2019) reports this metric for MAGAIL",
+        "and MA-AIRL.",
         "",
     ]
 

@@ -302,6 +302,8 @@ def recovery_table(results: Results) -> list[str]:
                 for stat in ("pearson", "spearman"):
                     cells.append(fmt_pm([r[source]["episode"][stat] for r in recs], 2))
                 cells.append(fmt_pm([r[source]["step"]["pearson"] for r in recs], 2))
+                # records written before the return-to-go level existed show "-"
+                cells.append(fmt_pm([r[source].get("return_to_go", {}).get("pearson") for r in recs], 2))
             task, expert, demos, method = key
             rows.append(
                 f"| {task} | {expert} | {demos} | {method_label(method)} | {len(recs)} | " + " | ".join(cells) + " |"
@@ -310,8 +312,8 @@ def recovery_table(results: Results) -> list[str]:
         return []
     return [
         "| task | expert | demos | method | seeds | expert: episode Pearson | Spearman | step Pearson | "
-        "policy: episode Pearson | Spearman | step Pearson |",
-        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "return-to-go Pearson | policy: episode Pearson | Spearman | step Pearson | return-to-go Pearson |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
         *rows,
     ]
 
