@@ -361,6 +361,50 @@ def test_critic_updates_refit_the_critics_and_leave_the_actors_step_alone():
         MACK("MlpPolicy", make_vec_env("coop-comm", n_envs=2, seed=0), critic_updates=0)
 
 
+def test_critic_refits_on_a_subsample_fit_that_many_rows_and_leave_the_actors_alone():
+    """critic_refit_batch_size=k: every refit's value loss is a forward pass over k of a group's rows, drawn anew per
+    refit; the actors' step is the whole-rollout one's, the critics' is not."""
+
+    def model_with(**kwargs):
+        venv = make_vec_env("coop-comm", n_envs=4, seed=0)
+        model = MACK(
+            "MlpPolicy", venv, n_steps=10, seed=0, lr_decay="constant", kfac_kwargs={"cold_iters": 0}, **kwargs
+        )
+        model.set_logger(configure(None, [""]))
+        model.learn(40)
+        return model
+
+    whole, sub = model_with(critic_updates=4), model_with(critic_updates=4, critic_refit_batch_size=16)
+    actor = [
+        th.cat([p.detach().flatten() for nets in m.policy.group_nets for p in nets.actor_parameters()])
+        for m in (whole, sub)
+    ]
+    th.testing.assert_close(actor[0], actor[1])
+    critic = [th.cat([p.detach().flatten() for p in m.policy.group_nets[0].critic_parameters()]) for m in (whole, sub)]
+    assert not th.allclose(critic[0], critic[1])
+
+    obs, actions = sub.rollout_samples()
+    ins = [sub.policy.critic_inputs(obs, actions, g) for g in range(len(sub.policy.groups))]
+    n_agents = sub.agent_layout.n_agents
+    returns = th.as_tensor(sub.rollout_buffer.returns.reshape(-1, n_agents), dtype=th.float32)
+    seen, inputs = [], []
+    for nets in sub.policy.group_nets:
+        value = nets.value
+
+        def recording(x, value=value):
+            seen.append(x.shape[0])
+            inputs.append(x.detach().clone())
+            return value(x)
+
+        nets.value = recording
+    sub._critic_step(ins, returns)
+    sub._critic_step(ins, returns)
+    assert set(seen) == {16}  # (the Fisher pass, when due, draws its rows from the same 16)
+    assert not th.equal(inputs[0], inputs[-1])  # a fresh draw per refit
+    with pytest.raises(ValueError, match="critic_refit_batch_size"):
+        MACK("MlpPolicy", make_vec_env("coop-comm", n_envs=2, seed=0), critic_refit_batch_size=0)
+
+
 @pytest.mark.parametrize("continuous", [False, True])
 def test_fast_sampling_matches_the_distribution(continuous):
     """The rollout's sampler (no torch Distribution) draws from, and scores with, the actor's distribution."""

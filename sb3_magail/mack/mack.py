@@ -91,6 +91,10 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
         hundreds of games gives few updates per budget, and one natural-gradient step per batch leaves the
         critics under-fitted (docs/generator.md). Each refit is a K-FAC step: it counts towards ``cold_iters`` and the
         ``Ts``/``Tf`` periods
+    :param critic_refit_batch_size: agent samples per group that each of those ``critic_updates - 1`` refits fits,
+        drawn at random anew for every refit, or ``None`` (default) for the whole rollout. On the 25600-sample
+        coop-nav batch each whole-rollout refit is another forward and backward pass of the critics over every
+        sample, about as long as the joint step itself (benchmarks/generator_speed.py)
     :param stats_window_size: episodes averaged in ``rollout/`` logs
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: extra policy arguments (``net_arch=dict(pi=..., vf=...)``, ``activation_fn``, ...)
@@ -126,6 +130,7 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
         normalize_advantage: bool = False,
         vf_warmup_updates: int = 0,
         critic_updates: int = 1,
+        critic_refit_batch_size: int | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -164,6 +169,14 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
         if int(critic_updates) != critic_updates or critic_updates < 1:
             raise ValueError(f"critic_updates must be an integer >= 1 (1: the joint step only), got {critic_updates}")
         self.critic_updates = int(critic_updates)
+        if critic_refit_batch_size is not None and (
+            int(critic_refit_batch_size) != critic_refit_batch_size or critic_refit_batch_size < 1
+        ):
+            raise ValueError(
+                f"critic_refit_batch_size must be an integer >= 1 or None (the whole rollout), got "
+                f"{critic_refit_batch_size!r}"
+            )
+        self.critic_refit_batch_size = None if critic_refit_batch_size is None else int(critic_refit_batch_size)
         super().__init__(
             policy,
             env,
@@ -404,6 +417,10 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
         ):
             critic_in = critic_ins[g]
             ret = returns[:, list(members)].reshape(-1)
+            size = getattr(self, "critic_refit_batch_size", None)  # (models saved before it existed: None)
+            if size is not None and size < critic_in.shape[0]:
+                rows = th.randperm(critic_in.shape[0], device=critic_in.device)[:size]
+                critic_in, ret = critic_in[rows], ret[rows]
             if opt.stats_due:
                 rows = self._fisher_rows(critic_in.shape[0], critic_in.device)
                 sub = critic_in if rows is None else critic_in[rows]

@@ -117,6 +117,8 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
     :param lr_decay: ``"linear"`` or ``"constant"``
     :param vf_warmup_updates: first updates that train only the critics (see MACK)
     :param critic_updates: K-FAC steps of the critics per rollout (see MACK; 1: the joint step only)
+    :param critic_refit_batch_size: agent samples per group each critic refit fits, drawn anew per refit (see
+        MACK; ``None``: the whole rollout)
     :param vf_fisher_coef: weight of the value head's sampled Fisher (see MACK)
     :param fisher_batch_size: agent samples of K-FAC's sampled-Fisher pass (see MACK)
     :param normalize_advantage: normalize advantages per group (see MACK)
@@ -176,6 +178,7 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
         lr_decay: str = "constant",
         vf_warmup_updates: int = 100,
         critic_updates: int = 1,
+        critic_refit_batch_size: int | None = None,
         vf_fisher_coef: float = 1.0,
         fisher_batch_size: int | None = 1024,
         normalize_advantage: bool = False,
@@ -263,6 +266,7 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
             lr_decay=lr_decay,
             vf_warmup_updates=vf_warmup_updates,
             critic_updates=critic_updates,
+            critic_refit_batch_size=critic_refit_batch_size,
             vf_fisher_coef=vf_fisher_coef,
             fisher_batch_size=fisher_batch_size,
             normalize_advantage=normalize_advantage,
