@@ -56,6 +56,37 @@ def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
     return sorted(rows, key=lambda row: (row[1][1], row[1][2], row[1][0], row[1][4], row[0] != "own", row[0]))
 
 
+def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
+    """Paired comparisons of the rows that share demonstrations, BC start and budget and at least 2 RL seeds: B's
+    final score minus A's on each common seed (the same BC start and the same RL seed, so the same first rollout),
+    and the median over those seeds of B's joint steps/s over A's (the runs ran at the machine's load of the time)."""
+    lines = []
+    for i, (label, key_a, rs_a) in enumerate(rows):
+        for label_b, key_b, rs_b in rows[i + 1 :]:
+            if (label_b, key_b[0], key_b[4]) != (label, key_a[0], key_a[4]):
+                continue
+            by_seed = {r["seed"]: r for r in rs_b}
+            pairs = [(a, by_seed[a["seed"]]) for a in rs_a if a["seed"] in by_seed]
+            if len(pairs) < 2:
+                continue
+            diff = paired_difference([b["final"] for _, b in pairs], [a["final"] for a, _ in pairs])
+            speed = np.median([b["steps_per_second"] / a["steps_per_second"] for a, b in pairs])
+            lines.append(
+                f"| {key_a[0]} | {label} | {key_a[4]:.2g} | {key_a[2]} ({key_a[1]}) | {key_b[2]} ({key_b[1]}) | "
+                f"{', '.join(str(a['seed']) for a, _ in pairs)} | {diff}: {verdict(diff)} | {speed:.2f} |"
+            )
+    if not lines:
+        return []
+    return [
+        "Paired comparisons of rows with the same demonstrations, BC start and budget, on their common RL seeds: B's "
+        "final score minus A's, and B's joint steps/s over A's (median over the seeds)",
+        "",
+        "| demos | BC start of | budget | A (reward) | B (reward) | seeds | B - A, final (95%) | B / A, joint steps/s |",
+        "| ---: | --- | ---: | --- | --- | --- | --- | ---: |",
+        *lines,
+    ]
+
+
 def table(args) -> str:
     """The markdown tables of every record of ``args.task`` under ``args.out``: scores, then diagnostics."""
     records = [json.loads(p.read_text()) for p in sorted(args.out.glob(f"{args.task}-*.json"))]
@@ -119,4 +150,5 @@ def table(args) -> str:
             f"{fmt(last5, '+.2f')} | {f'{np.median(actor_kl):.4f}' if actor_kl else 'n/a'} | {fmt(entropy, '.2f')} | "
             f"{fmt(ev_warm, '.2f')} | {fmt(ev_low, '.2f')} | {below_peak}/{len(rs)} |"
         )
-    return "\n".join([*lines, "", *diag])
+    paired = comparisons(rows)
+    return "\n".join([*lines, "", *diag, *([""] + paired if paired else [])])

@@ -129,3 +129,46 @@ def test_generator_oracle_table_keeps_own_and_shared_bc_starts_apart(tmp_path):
     assert [(row[3], row[5]) for row in diag] == [("own", "+0.40"), ("seed 0", "+0.60")]
     assert diag[1][7:] == ["0.1000", "0.30", "0.50", "0.90", "1/3 |"]
     assert diag[0][-1] == "1/3 |"  # seed 0's run is in both rows
+
+
+def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
+    """The comparisons table pairs two variants' runs by RL seed within one BC start and budget: B - A over the
+    common seeds, with the speed ratio; a variant with one common seed, another start or another budget is left
+    out."""
+    import argparse
+
+    from benchmarks import generator_oracle
+
+    def record(variant, seed, final, speed, bc_seed=0, budget=1000):
+        return {
+            "task": "coop-nav",
+            "demos": 10,
+            "reward": "discriminator",
+            "variant": variant,
+            "keywords": {},
+            "seed": seed,
+            "bc_seed": bc_seed,
+            "budget": budget,
+            "bc_start": 0.4,
+            "final": final,
+            "lowest_after_warmup": 0.4,
+            "steps_per_second": speed,
+            "diagnostics": [{"reward_env_corr": 0.1}],
+        }
+
+    runs = [record("a", s, 0.50 + 0.01 * s, 100.0) for s in range(3)]
+    runs += [record("b", s, 0.52 + 0.01 * s + 0.002 * s, 150.0) for s in (0, 1, 2, 3)]  # seed 3: A has none
+    runs += [
+        record("c", 0, 0.9, 100.0),
+        record("d", 1, 0.9, 100.0, budget=2000),
+        record("d", 2, 0.9, 100.0, budget=2000),
+    ]
+    for i, r in enumerate(runs):
+        (tmp_path / f"coop-nav-10-{i}.json").write_text(json.dumps(r))
+    text = generator_oracle.table(argparse.Namespace(task="coop-nav", out=tmp_path))
+    paired = text.split("Paired comparisons")[1]
+    rows = [line.split(" | ") for line in paired.splitlines() if line.startswith("| 10 |")]
+    assert len(rows) == 1
+    (row,) = rows
+    assert row[3:6] == ["a (discriminator)", "b (discriminator)", "0, 1, 2"]
+    assert row[6].startswith("+0.022 [") and row[6].endswith(": above") and row[7] == "1.50 |"
