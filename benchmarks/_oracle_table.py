@@ -81,7 +81,8 @@ def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
         "Paired comparisons of rows with the same demonstrations, BC start and budget, on their common RL seeds: B's "
         "final score minus A's, and B's joint steps/s over A's (median over the seeds)",
         "",
-        "| demos | BC start of | budget | A (reward) | B (reward) | seeds | B - A, final (95%) | B / A, joint steps/s |",
+        "| demos | BC start of | budget | A (reward) | B (reward) | seeds | B - A, final (95%) "
+        "| B / A, joint steps/s |",
         "| ---: | --- | ---: | --- | --- | --- | --- | ---: |",
         *lines,
     ]
@@ -151,4 +152,4 @@ def table(args) -> str:
             f"{fmt(ev_warm, '.2f')} | {fmt(ev_low, '.2f')} | {below_peak}/{len(rs)} |"
         )
     paired = comparisons(rows)
-    return "\n".join([*lines, "", *diag, *([""] + paired if paired else [])])
+    return "\n".join([*lines, "", *diag, *(["", *paired] if paired else [])])
