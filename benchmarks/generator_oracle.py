@@ -1,7 +1,8 @@
 """Does MAGAIL's generator improve the policy it is given? The env-reward oracle, variant by variant.
 
 Each run is ``MAGAIL(..., reward="env")`` (or the discriminator's reward with ``--reward discriminator``) on the
-task's ``zoo_configs/magail.yml`` entry, with a named variant's keywords laid over it, evaluated right after BC and
+task's ``zoo_configs/magail.yml`` entry (coop-nav: on :data:`STUDY_BASE`, the entry these studies started from),
+with a named variant's keywords laid over it, evaluated right after BC and
 every ``--eval-every`` joint steps (``evaluate(model, task, n_episodes, seed=10_000 + seed, backend="batched")``,
 stochastic actions drawn from torch's generator seeded with the same seed at every evaluation of a run, and torch's
 random state saved and restored around it, so evaluation does not change training).
@@ -23,6 +24,7 @@ Normalized scores: 0 the random policy, 1 the task's analytic expert (determinis
 from __future__ import annotations
 
 import argparse
+import copy
 import hashlib
 import json
 import os
@@ -53,6 +55,29 @@ from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
 EVAL_SEED_OFFSET = 10_000
+#: coop-nav's zoo entry as every coop-nav record here was run on, kept after the entry itself became one of the variants
+#: (:data:`ENTRY_VARIANT`): each variant is laid over this, so a record's command reruns its configuration
+STUDY_BASE = {
+    "coop-nav": {
+        "backend": "batched",
+        "n_envs": 512,
+        "n_timesteps": 1000000,
+        "policy": "MlpPolicy",
+        "augment": "symmetries",
+        "bc_pretrain_steps": 100000,
+        "bc_lr_decay": "linear",
+        "bc_coef": 1.0,
+        "policy_kwargs": {"net_arch": {"pi": [256, 256]}},
+        "n_steps": 50,
+        "vf_warmup_updates": 10,
+        "kfac_kwargs": {"kl_clip": 0.01},
+        "max_policy_kl": 0.01,
+        "critic_kl_clip": 0.1,
+    }
+}
+#: the variant coop-nav's zoo entry now is (over STUDY_BASE, at this budget; tests/test_studies.py checks it)
+ENTRY_VARIANT, ENTRY_BUDGET = "huge-l9-c5-w30-gp1", 1_600_000
+
 #: MAGAIL keywords that decide the BC start (the cache key)
 BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
 
@@ -252,7 +277,7 @@ def references(task: str, episodes: int, seed: int, cache: Path) -> tuple[float,
 
 def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     th.set_num_threads(1)
-    hp = load_hyperparams("magail", args.task)
+    hp = copy.deepcopy(STUDY_BASE[args.task]) if args.task in STUDY_BASE else load_hyperparams("magail", args.task)
     over = {**VARIANTS[variant], **args.kwargs}
     hp.update(over)
     env, hp = split_env_keys(hp)

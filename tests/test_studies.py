@@ -172,3 +172,13 @@ def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
     (row,) = rows
     assert row[3:6] == ["a (discriminator)", "b (discriminator)", "0, 1, 2"]
     assert row[6].startswith("+0.022 [") and row[6].endswith(": above") and row[7] == "1.50 |"
+
+
+def test_coop_nav_zoo_entry_is_the_measured_generator_oracle_variant():
+    """coop-nav's zoo entry is the variant docs/generator.md measured (laid over the entry the studies started from,
+    at the measured budget), so the page's figures are the entry's."""
+    from benchmarks import generator_oracle as go
+    from sb3_magail.common.config import load_hyperparams
+
+    measured = {**go.STUDY_BASE["coop-nav"], **go.VARIANTS[go.ENTRY_VARIANT], "n_timesteps": go.ENTRY_BUDGET}
+    assert load_hyperparams("magail", "coop-nav") == measured

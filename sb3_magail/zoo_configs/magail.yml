@@ -9,24 +9,29 @@ coop-comm:
   policy: MlpPolicy
 
 coop-nav:
-  # BC: the "wider actor" configuration of docs/magail.md ("Symmetry augmentation"): symmetry augmentation, a long
-  # BC of a wider actor with a decaying step, and a BC term in the generator's loss.
-  # Generator (docs/generator.md): 512 games x 50 steps = 25600 joint samples per update, steps bounded at KL 0.01
-  # (K-FAC's clip and the measured bound), the critics' own KL block, 10 critic-only updates (past K-FAC's 10 cold
-  # steps). On the true reward (reward="env") it holds its BC start over 1e6 steps on 5 seeds, where the earlier
-  # 20 games x 10 steps lost 0.17 [0.13, 0.21] in 1e5 on 3 (benchmarks/generator_oracle.py table --task coop-nav).
-  # The reproduction grid's cells (docs/reproduction.md) were run with the earlier generator.
+  # BC: the "wider actor" configuration of docs/magail.md ("Symmetry augmentation"): symmetry augmentation and a long
+  # BC of a wider actor with a decaying step.
+  # Generator and discriminator (docs/generator.md, variant huge-l9-c5-w30-gp1 of benchmarks/generator_oracle.py):
+  # 512 games x 50 steps = 25600 joint samples per update, steps bounded at KL 0.01 (K-FAC's clip and the measured
+  # bound), the critics' own KL block, GAE lambda 0.9, five critic steps per rollout, 30 critic-only updates, no BC
+  # term, and a gradient penalty of 1 on the discriminator. On the discriminator's reward it ends above its BC start
+  # from 10 demonstrations (5 BC starts) and holds it from 200 (5 seeds); without the penalty the learned reward turns
+  # against the game's at 200 (benchmarks/generator_oracle.py table --task coop-nav --out docs/generator/magail).
+  # The reproduction grid's cells (docs/reproduction.md) were run with earlier generators.
   backend: batched
   n_envs: 512
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 1.6e6
   policy: MlpPolicy
   augment: symmetries
   bc_pretrain_steps: 100000
   bc_lr_decay: linear
-  bc_coef: 1.0
+  bc_coef: 0.0
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256]))"
   n_steps: 50
-  vf_warmup_updates: 10
+  vf_warmup_updates: 30
+  gae_lambda: 0.9
+  critic_updates: 5
+  gradient_penalty: 1.0
   kfac_kwargs:
     kl_clip: 0.01
   max_policy_kl: 0.01
