@@ -202,6 +202,9 @@ VARIANTS: dict[str, dict] = {
     "scratch-mid-l95-c3": {**SCRATCH_L95, "n_envs": 128, "critic_updates": 3},
     # from scratch at MACK's expert batch (64 games x 25 steps = 1600 joint samples): more, smaller updates
     "scratch-1600-l95": {**SCRATCH_L95, "n_envs": 64},
+    # the same on the discriminator's reward with the entry's gradient penalty of 1 (issue: MAGAIL from scratch
+    # against the oracle at the same budget)
+    "scratch-1600-l95-gp1": {**SCRATCH_L95, "n_envs": 64, "gradient_penalty": 1.0},
     "scratch-big-own": {
         "bc_coef": 0.0,
         "bc_pretrain_steps": 0,
