@@ -76,7 +76,7 @@ STUDY_BASE = {
     }
 }
 #: the variant coop-nav's zoo entry now is (over STUDY_BASE, at this budget; tests/test_studies.py checks it)
-ENTRY_VARIANT, ENTRY_BUDGET = "huge-l9-c5-w30-gp1", 1_600_000
+ENTRY_VARIANT, ENTRY_BUDGET = "huge-l9-c5-w30-gp1-q", 1_600_000
 
 #: MAGAIL keywords that decide the BC start (the cache key)
 BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")

@@ -11,10 +11,11 @@ coop-comm:
 coop-nav:
   # BC: the "wider actor" configuration of docs/magail.md ("Symmetry augmentation"): symmetry augmentation and a long
   # BC of a wider actor with a decaying step.
-  # Generator and discriminator (docs/generator.md, variant huge-l9-c5-w30-gp1 of benchmarks/generator_oracle.py):
+  # Generator and discriminator (docs/generator.md, variant huge-l9-c5-w30-gp1-q of benchmarks/generator_oracle.py):
   # 512 games x 50 steps = 25600 joint samples per update, steps bounded at KL 0.01 (K-FAC's clip and the measured
-  # bound), the critics' own KL block, GAE lambda 0.9, five critic steps per rollout, 30 critic-only updates, no BC
-  # term, and a gradient penalty of 1 on the discriminator. On the discriminator's reward it ends above its BC start
+  # bound), the critics' own KL block, GAE lambda 0.9, five critic steps per rollout (the four refits each on a
+  # random quarter of the rollout), 30 critic-only updates, no BC term, and a gradient penalty of 1 on the
+  # discriminator. On the discriminator's reward it ends above its BC start
   # from 10 demonstrations (5 BC starts) and holds it from 200 (5 seeds); without the penalty the learned reward turns
   # against the game's at 200 (benchmarks/generator_oracle.py table --task coop-nav --out docs/generator/magail).
   # The reproduction grid's cells (docs/reproduction.md) were run with earlier generators.
@@ -31,6 +32,7 @@ coop-nav:
   vf_warmup_updates: 30
   gae_lambda: 0.9
   critic_updates: 5
+  critic_refit_batch_size: 19200
   gradient_penalty: 1.0
   kfac_kwargs:
     kl_clip: 0.01
