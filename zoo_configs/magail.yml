@@ -15,9 +15,9 @@ coop-nav:
   # 512 games x 50 steps = 25600 joint samples per update, steps bounded at KL 0.01 (K-FAC's clip and the measured
   # bound), the critics' own KL block, GAE lambda 0.9, five critic steps per rollout (the four refits each on a
   # random quarter of the rollout), 30 critic-only updates, no BC term, and a gradient penalty of 1 on the
-  # discriminator. On the discriminator's reward it ends above its BC start
-  # from 10 demonstrations (5 BC starts) and holds it from 200 (5 seeds); without the penalty the learned reward turns
-  # against the game's at 200 (benchmarks/generator_oracle.py table --task coop-nav --out docs/generator/magail).
+  # discriminator. On the discriminator's reward it ends above its BC start from 10 demonstrations (5 BC starts) and
+  # holds it from 200 (5 seeds); without the penalty the learned reward turns against the game's at 200
+  # (benchmarks/generator_oracle.py table --task coop-nav --out docs/generator/magail).
   # The reproduction grid's cells (docs/reproduction.md) were run with earlier generators.
   backend: batched
   n_envs: 512

@@ -92,9 +92,9 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
         critics under-fitted (docs/generator.md). Each refit is a K-FAC step: it counts towards ``cold_iters`` and the
         ``Ts``/``Tf`` periods
     :param critic_refit_batch_size: agent samples per group that each of those ``critic_updates - 1`` refits fits,
-        drawn at random anew for every refit, or ``None`` (default) for the whole rollout. On the 25600-sample
-        coop-nav batch each whole-rollout refit is another forward and backward pass of the critics over every
-        sample, about as long as the joint step itself (benchmarks/generator_speed.py)
+        drawn at random anew for every refit, or ``None`` (default) for the whole rollout, where each refit is
+        another forward and backward pass of the critics over every sample (coop-nav's zoo entry refits on
+        quarters: docs/generator.md)
     :param stats_window_size: episodes averaged in ``rollout/`` logs
     :param tensorboard_log: tensorboard log folder
     :param policy_kwargs: extra policy arguments (``net_arch=dict(pi=..., vf=...)``, ``activation_fn``, ...)
@@ -419,8 +419,8 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
             ret = returns[:, list(members)].reshape(-1)
             size = getattr(self, "critic_refit_batch_size", None)  # (models saved before it existed: None)
             if size is not None and size < critic_in.shape[0]:
-                rows = th.randperm(critic_in.shape[0], device=critic_in.device)[:size]
-                critic_in, ret = critic_in[rows], ret[rows]
+                picked = th.randperm(critic_in.shape[0], device=critic_in.device)[:size]
+                critic_in, ret = critic_in[picked], ret[picked]
             if opt.stats_due:
                 rows = self._fisher_rows(critic_in.shape[0], critic_in.device)
                 sub = critic_in if rows is None else critic_in[rows]
