@@ -175,6 +175,8 @@ VARIANTS: dict[str, dict] = {
     # the same with each of the 4 critic refits on a fresh quarter of the rollout's 76800 agent samples (19200):
     # together one pass over the rollout instead of four, for the speed the refits cost
     "huge-l9-c5-w30-gp1-q": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 1.0, "critic_refit_batch_size": 19200},
+    # the entry with a gradient penalty of 3, between the 1 that holds the 200-demonstration start and the 10 that stalls
+    "huge-l9-c5-w30-gp3-q": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 3.0, "critic_refit_batch_size": 19200},
     # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (each of the rollout's
     # 25600 samples drawn about once; the 20 x 10 entry drew each of its 200 about 5 times), a FIFO of the last
     # 10 rollouts for half of each generator minibatch, and the generator's reward from the discriminator before
