@@ -111,6 +111,8 @@ SCRATCH_L95 = {
 #: the generator that climbs from the BC start on the true reward (docs/generator.md): the HUGE batch with GAE lambda
 #: 0.9, five critic steps per rollout and 30 critic-only updates
 CLIMB = {**HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30}
+#: that generator without a BC term, on a discriminator with a gradient penalty of 1 (docs/generator.md)
+GP1 = {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 1.0}
 LONG = {"n_envs": 64, "n_steps": 50, "vf_warmup_updates": 12}
 KL05 = {"kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05}
 #: named keyword sets laid over the zoo entry; "n_envs" and "backend" go to the VecEnv
@@ -171,12 +173,12 @@ VARIANTS: dict[str, dict] = {
     # the same generator on the discriminator's reward with a zero-centred gradient penalty on interpolates
     # (gradient_penalty=10), against a discriminator whose reward turns against the game's (docs/generator.md)
     "huge-l9-c5-w30-gp10": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 10.0},
-    "huge-l9-c5-w30-gp1": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 1.0},
+    "huge-l9-c5-w30-gp1": GP1,
     # the same with each of the 4 critic refits on a fresh quarter of the rollout's 76800 agent samples (19200):
-    # together one pass over the rollout instead of four, for the speed the refits cost
-    "huge-l9-c5-w30-gp1-q": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 1.0, "critic_refit_batch_size": 19200},
-    # the entry with a gradient penalty of 3, between the 1 that holds the 200-demonstration start and the 10 that stalls
-    "huge-l9-c5-w30-gp3-q": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 3.0, "critic_refit_batch_size": 19200},
+    # together one pass over the rollout instead of four, for the speed the refits cost (coop-nav's entry now)
+    "huge-l9-c5-w30-gp1-q": {**GP1, "critic_refit_batch_size": 19200},
+    # that entry with a penalty of 3, between the 1 that holds the 200-demonstration start and the 10 that stalls
+    "huge-l9-c5-w30-gp3-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 3.0},
     # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (each of the rollout's
     # 25600 samples drawn about once; the 20 x 10 entry drew each of its 200 about 5 times), a FIFO of the last
     # 10 rollouts for half of each generator minibatch, and the generator's reward from the discriminator before

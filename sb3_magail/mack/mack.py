@@ -169,14 +169,10 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
         if int(critic_updates) != critic_updates or critic_updates < 1:
             raise ValueError(f"critic_updates must be an integer >= 1 (1: the joint step only), got {critic_updates}")
         self.critic_updates = int(critic_updates)
-        if critic_refit_batch_size is not None and (
-            int(critic_refit_batch_size) != critic_refit_batch_size or critic_refit_batch_size < 1
-        ):
-            raise ValueError(
-                f"critic_refit_batch_size must be an integer >= 1 or None (the whole rollout), got "
-                f"{critic_refit_batch_size!r}"
-            )
-        self.critic_refit_batch_size = None if critic_refit_batch_size is None else int(critic_refit_batch_size)
+        size = critic_refit_batch_size
+        if size is not None and not (int(size) == size >= 1):
+            raise ValueError(f"critic_refit_batch_size must be an integer >= 1 or None (whole rollout), got {size!r}")
+        self.critic_refit_batch_size = None if size is None else int(size)
         super().__init__(
             policy,
             env,
@@ -417,7 +413,7 @@ class MACK(JointRollouts, OnPolicyAlgorithm):
         ):
             critic_in = critic_ins[g]
             ret = returns[:, list(members)].reshape(-1)
-            size = getattr(self, "critic_refit_batch_size", None)  # (models saved before it existed: None)
+            size = self.critic_refit_batch_size  # (set by __init__, which load() runs too: None for older saves)
             if size is not None and size < critic_in.shape[0]:
                 picked = th.randperm(critic_in.shape[0], device=critic_in.device)[:size]
                 critic_in, ret = critic_in[picked], ret[picked]
