@@ -152,4 +152,40 @@ def table(args) -> str:
             f"{fmt(ev_warm, '.2f')} | {fmt(ev_low, '.2f')} | {below_peak}/{len(rs)} |"
         )
     paired = comparisons(rows)
-    return "\n".join([*lines, "", *diag, *(["", *paired] if paired else [])])
+    held_out = recovery_table(rows)
+    return "\n".join([*lines, "", *diag, *(["", *held_out] if held_out else []), *(["", *paired] if paired else [])])
+
+
+def recovery_table(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
+    """Held-out reward recovery of the rows whose records measured it: the final discriminator's reward against the
+    game's on fresh rollouts of the final policy and of the expert, per step and per discounted return-to-go
+    (Pearson, mean over agents, then over seeds; the range over seeds in brackets)."""
+
+    def cell(rs: list[dict], source: str, level: str) -> str:
+        values = [v for r in rs if (v := r["recovery"][source][level]["pearson"]) is not None]
+        if not values:
+            return "n/a"
+        return f"{np.mean(values):+.2f} [{min(values):+.2f}, {max(values):+.2f}]"
+
+    lines = []
+    for start_label, (demos, reward, variant, _, budget), rs in rows:
+        rs = [r for r in rs if "recovery" in r]
+        if not rs:
+            continue
+        lines.append(
+            f"| {variant} | {demos} | {reward} | {start_label} | {len(rs)} | {rs[0]['recovery']['episodes']} | "
+            f"{cell(rs, 'policy', 'step')} | {cell(rs, 'policy', 'return_to_go')} | {cell(rs, 'expert', 'step')} | "
+            f"{cell(rs, 'expert', 'return_to_go')} |"
+        )
+    if not lines:
+        return []
+    return [
+        "Held-out reward recovery at the end of the runs that measured it: the final discriminator's reward against "
+        "the game's on fresh rollouts (seed 20000 + seed) of the final policy and of the analytic expert, Pearson per "
+        "step and per discounted return-to-go, mean over seeds [lowest, highest]",
+        "",
+        "| variant | demos | reward | BC start of | seeds | episodes per source | policy, step | policy, return-to-go "
+        "| expert, step | expert, return-to-go |",
+        "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        *lines,
+    ]

@@ -52,6 +52,8 @@ from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
+from sb3_magail.experiments.grid import RECOVERY_SEED_OFFSET  # noqa: E402
+from sb3_magail.experiments.recovery import reward_recovery  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
 EVAL_SEED_OFFSET = 10_000
@@ -336,6 +338,18 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
         measure(model, model.num_timesteps, curve.train_seconds)
     warmup_steps = model.vf_warmup_updates * model.n_steps * model.n_games
     after = [r["normalized"] for r in rows if r["steps"] > warmup_steps]
+    recovery = None
+    if args.recovery_episodes > 0:
+        # the final discriminator on fresh rollouts of the final policy and of the analytic expert (the demonstrator,
+        # mean actions), on the reproduction grid's recovery seed (sb3_magail.experiments.recovery)
+        recovery = reward_recovery(
+            model,
+            args.task,
+            make_expert(args.task),
+            args.recovery_episodes,
+            RECOVERY_SEED_OFFSET + seed,
+            expert_deterministic=True,
+        )
     return {
         "task": args.task,
         "demos": args.demos,
@@ -359,6 +373,7 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
         "lowest_after_warmup": min(after) if after else rows[-1]["normalized"],
         "curve": rows,
         "diagnostics": curve.diagnostics[:: max(1, len(curve.diagnostics) // 50)],
+        **({"recovery": recovery} if recovery is not None else {}),
         "stamp": run_stamp("benchmarks/generator_oracle.py", argv),
     }
 
@@ -394,6 +409,12 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--episodes", type=int, default=100)
             p.add_argument("--kwargs", type=json_object, default={}, help="JSON keywords over the variant's")
             p.add_argument("--cache", type=Path, default=ROOT / "runs" / "generator-cache")
+            p.add_argument(
+                "--recovery-episodes",
+                type=int,
+                default=100,
+                help="episodes per source of the final held-out reward recovery (0: none)",
+            )
             p.add_argument("--overwrite", action="store_true")
             p.add_argument("--bc-only", action="store_true", help="only compute and cache the BC starts")
             p.add_argument(

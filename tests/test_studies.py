@@ -182,3 +182,37 @@ def test_coop_nav_zoo_entry_is_the_measured_generator_oracle_variant():
 
     measured = {**go.STUDY_BASE["coop-nav"], **go.VARIANTS[go.ENTRY_VARIANT], "n_timesteps": go.ENTRY_BUDGET}
     assert load_hyperparams("magail", "coop-nav") == measured
+
+
+def test_generator_oracle_run_records_held_out_reward_recovery_and_the_table_shows_it(tmp_path):
+    """A discriminator run ends with the final discriminator scored on fresh rollouts (reward_recovery's result in the
+    record); the table's held-out section reports its step and return-to-go Pearsons, and leaves out records
+    without one."""
+    import argparse
+
+    from benchmarks import generator_oracle
+
+    out = tmp_path / "records"
+    kwargs = {"n_envs": 4, "n_steps": 5, "vf_warmup_updates": 0, "critic_updates": 1, "critic_refit_batch_size": None}
+    argv = ["run", "--task", "coop-nav", "--demos", "2", "--reward", "discriminator", "--variants", "scratch"]
+    argv += ["--budget", "40", "--eval-every", "20", "--episodes", "2", "--recovery-episodes", "3"]
+    argv += ["--kwargs", json.dumps(kwargs), "--out", str(out), "--cache", str(tmp_path / "cache")]
+    assert generator_oracle.main(argv) == 0
+    (path,) = out.glob("coop-nav-2-discriminator-scratch-*.json")
+    record = json.loads(path.read_text())
+    recovery = record["recovery"]
+    assert recovery["episodes"] == 3 and recovery["seed"] == 20_000
+    for source in ("policy", "expert"):
+        for level in ("step", "episode", "return_to_go"):
+            pearson = recovery[source][level]["pearson"]
+            assert pearson is None or -1.0 <= pearson <= 1.0
+    # a second record of another variant without recovery: no row of its own in the held-out table
+    other = {**record, "variant": "w"}
+    del other["recovery"]
+    (out / "coop-nav-2-other.json").write_text(json.dumps(other))
+    text = generator_oracle.table(argparse.Namespace(task="coop-nav", out=out))
+    held_out = text.split("Held-out reward recovery")[1].split("\n\n")[1]
+    rows = [line.split(" | ") for line in held_out.splitlines() if line.startswith("| ")][2:]
+    assert [row[0] for row in rows] == ["| scratch"]
+    step = recovery["policy"]["step"]["pearson"]
+    assert rows[0][5] == "3" and rows[0][6] == (f"{step:+.2f} [{step:+.2f}, {step:+.2f}]" if step is not None else "n/a")
