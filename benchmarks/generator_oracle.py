@@ -211,6 +211,15 @@ VARIANTS: dict[str, dict] = {
     # the same on the discriminator's reward with the entry's gradient penalty of 1 (issue: MAGAIL from scratch
     # against the oracle at the same budget)
     "scratch-1600-l95-gp1": {**SCRATCH_L95, "n_envs": 64, "gradient_penalty": 1.0},
+    # the same from the demonstrations' observations only (demos.without_actions()), on a state-only discriminator
+    # ("observation_only" is the study's switch, not a MAGAIL keyword)
+    "scratch-1600-l95-gp1-obs": {
+        **SCRATCH_L95,
+        "n_envs": 64,
+        "gradient_penalty": 1.0,
+        "disc_kwargs": {"use_actions": False},
+        "observation_only": True,
+    },
     "scratch-big-own": {
         "bc_coef": 0.0,
         "bc_pretrain_steps": 0,
@@ -295,6 +304,8 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     eval_seed = EVAL_SEED_OFFSET + seed
     random_score, expert_score = references(args.task, args.episodes, eval_seed, args.cache)
     demos = load_demonstrations(args.task, n_episodes=args.demos)
+    if hp.pop("observation_only", False):
+        demos = demos.without_actions()
     venv = make_vec_env(args.task, n_envs=env.n_envs, seed=seed, backend=env.backend)
     reward = "env" if args.reward == "env" else None
     cls = TeamRewardMAGAIL if hp.pop("team_reward", False) else MAGAIL
