@@ -181,6 +181,8 @@ VARIANTS: dict[str, dict] = {
     "huge-l9-c5-w30-gp1-q": {**GP1, "critic_refit_batch_size": 19200},
     # that entry with a penalty of 3, between the 1 that holds the 200-demonstration start and the 10 that stalls
     "huge-l9-c5-w30-gp3-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 3.0},
+    # coop-comm (2 agents, one per policy group): coop-nav's entry generator, its refits on a quarter of a group's 25600
+    "comm-gp1-q": {**GP1, "critic_refit_batch_size": 6400},
     # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (each of the rollout's
     # 25600 samples drawn about once; the 20 x 10 entry drew each of its 200 about 5 times), a FIFO of the last
     # 10 rollouts for half of each generator minibatch, and the generator's reward from the discriminator before
