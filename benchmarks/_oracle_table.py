@@ -173,7 +173,8 @@ def recovery_table(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
         if not rs:
             continue
         lines.append(
-            f"| {variant} | {demos} | {reward} | {start_label} | {len(rs)} | {rs[0]['recovery']['episodes']} | "
+            f"| {variant} | {demos} | {reward} | {budget:.2g} | {start_label} | {len(rs)} | "
+            f"{rs[0]['recovery']['episodes']} | "
             f"{cell(rs, 'policy', 'step')} | {cell(rs, 'policy', 'return_to_go')} | {cell(rs, 'expert', 'step')} | "
             f"{cell(rs, 'expert', 'return_to_go')} |"
         )
@@ -184,8 +185,8 @@ def recovery_table(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
         "the game's on fresh rollouts (seed 20000 + seed) of the final policy and of the analytic expert, Pearson per "
         "step and per discounted return-to-go, mean over seeds [lowest, highest]",
         "",
-        "| variant | demos | reward | BC start of | seeds | episodes per source | policy, step | policy, return-to-go "
-        "| expert, step | expert, return-to-go |",
-        "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| variant | demos | reward | budget | BC start of | seeds | episodes per source | policy, step "
+        "| policy, return-to-go | expert, step | expert, return-to-go |",
+        "| --- | ---: | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
         *lines,
     ]

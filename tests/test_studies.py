@@ -215,4 +215,5 @@ def test_generator_oracle_run_records_held_out_reward_recovery_and_the_table_sho
     rows = [line.split(" | ") for line in held_out.splitlines() if line.startswith("| ")][2:]
     assert [row[0] for row in rows] == ["| scratch"]
     step = recovery["policy"]["step"]["pearson"]
-    assert rows[0][5] == "3" and rows[0][6] == (f"{step:+.2f} [{step:+.2f}, {step:+.2f}]" if step is not None else "n/a")
+    expected = f"{step:+.2f} [{step:+.2f}, {step:+.2f}]" if step is not None else "n/a"
+    assert rows[0][3] == "40" and rows[0][6] == "3" and rows[0][7] == expected
