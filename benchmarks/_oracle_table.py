@@ -72,7 +72,8 @@ def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
             diff = paired_difference([b["final"] for _, b in pairs], [a["final"] for a, _ in pairs])
             speed = np.median([b["steps_per_second"] / a["steps_per_second"] for a, b in pairs])
             lines.append(
-                f"| {key_a[0]} | {label} | {key_a[4]:.2g} | {key_a[2]} ({key_a[1]}) | {key_b[2]} ({key_b[1]}) | "
+                f"| {key_a[0]} | {label} | {key_a[4]:.2g} | {rs_a[0]['label']} ({key_a[1]}) | "
+                f"{rs_b[0]['label']} ({key_b[1]}) | "
                 f"{', '.join(str(a['seed']) for a, _ in pairs)} | {diff}: {verdict(diff)} | {speed:.2f} |"
             )
     if not lines:
@@ -88,9 +89,21 @@ def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
     ]
 
 
-def table(args) -> str:
-    """The markdown tables of every record of ``args.task`` under ``args.out``: scores, then diagnostics."""
-    records = [json.loads(p.read_text()) for p in sorted(args.out.glob(f"{args.task}-*.json"))]
+def labelled(records: list[dict], variants: dict[str, dict] | None) -> list[dict]:
+    """``records`` with each one's row label: its variant, and the ``--kwargs`` laid over it (the record's keywords
+    that differ from the variant's), so that two rows of one variant with other keywords read apart."""
+    out = []
+    for r in records:
+        base = (variants or {}).get(r["variant"])
+        extra = {} if base is None else {k: v for k, v in r["keywords"].items() if k not in base or base[k] != v}
+        out.append({**r, "label": r["variant"] + (f" + {json.dumps(extra, sort_keys=True)}" if extra else "")})
+    return out
+
+
+def table(args, variants: dict[str, dict] | None = None) -> str:
+    """The markdown tables of every record of ``args.task`` under ``args.out``: scores, then diagnostics (rows
+    labelled by variant, and by the keywords over it when ``variants`` gives each variant's own)."""
+    records = labelled([json.loads(p.read_text()) for p in sorted(args.out.glob(f"{args.task}-*.json"))], variants)
     rows = group_records(records)
     lines = [
         f"{args.task}, {'/'.join(sorted({str(r['demos']) for r in records}, key=int))} demonstrations: normalized "
@@ -117,7 +130,8 @@ def table(args) -> str:
     def fmt(values: list[float], spec: str) -> str:
         return format(float(np.mean(values)), spec) if values else "n/a"
 
-    for start_label, (demos, reward, variant, _, budget), rs in rows:
+    for start_label, (demos, reward, _, _, budget), rs in rows:
+        variant = rs[0]["label"]
         start = [r["bc_start"] for r in rs]
         final = [r["final"] for r in rs]
         low = [r["lowest_after_warmup"] for r in rs]
@@ -168,10 +182,11 @@ def recovery_table(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
         return f"{np.mean(values):+.2f} [{min(values):+.2f}, {max(values):+.2f}]"
 
     lines = []
-    for start_label, (demos, reward, variant, _, budget), rs in rows:
+    for start_label, (demos, reward, _, _, budget), rs in rows:
         rs = [r for r in rs if "recovery" in r]
         if not rs:
             continue
+        variant = rs[0]["label"]
         lines.append(
             f"| {variant} | {demos} | {reward} | {budget:.2g} | {start_label} | {len(rs)} | "
             f"{rs[0]['recovery']['episodes']} | "

@@ -441,7 +441,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name}: {json.dumps(kw)}")
         return 0
     if args.command == "table":
-        block = table(args)
+        block = table(args, VARIANTS)
         print(block)
         if args.doc is not None:
             stamp = run_stamp("generator_oracle.py", argv)

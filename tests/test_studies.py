@@ -217,3 +217,39 @@ def test_generator_oracle_run_records_held_out_reward_recovery_and_the_table_sho
     step = recovery["policy"]["step"]["pearson"]
     expected = f"{step:+.2f} [{step:+.2f}, {step:+.2f}]" if step is not None else "n/a"
     assert rows[0][3] == "40" and rows[0][6] == "3" and rows[0][7] == expected
+
+
+def test_generator_oracle_table_labels_a_variants_rows_by_the_keywords_laid_over_it(tmp_path):
+    """Two runs of one variant, one with ``--kwargs`` over it, are two rows that read apart: the second is labelled
+    with the keywords in which its record differs from the variant."""
+    import argparse
+
+    from benchmarks import _oracle_table
+
+    def record(keywords):
+        return {
+            "task": "coop-nav",
+            "demos": 10,
+            "reward": "discriminator",
+            "variant": "v",
+            "keywords": keywords,
+            "seed": 0,
+            "budget": 1000,
+            "bc_start": 0.4,
+            "final": 0.5,
+            "lowest_after_warmup": 0.4,
+            "steps_per_second": 100.0,
+            "diagnostics": [{"reward_env_corr": 0.1}],
+        }
+
+    (tmp_path / "coop-nav-a.json").write_text(json.dumps(record({"gradient_penalty": 1.0})))
+    (tmp_path / "coop-nav-b.json").write_text(json.dumps(record({"gradient_penalty": 1.0, "learning_rate": 1.0})))
+    args = argparse.Namespace(task="coop-nav", out=tmp_path)
+    text = _oracle_table.table(args, {"v": {"gradient_penalty": 1.0}})
+    scores = text.split("\n\nDiagnostics")[0]
+    rows = [line for line in scores.splitlines() if line.startswith("| v ")]
+    labels = sorted(line.split(" | ")[0] for line in rows)
+    assert labels == ["| v", '| v + {"learning_rate": 1.0}']
+    # without the variants' own keywords every row is labelled by its variant alone
+    plain = _oracle_table.table(args).split("\n\nDiagnostics")[0]
+    assert sorted(line.split(" | ")[0] for line in plain.splitlines() if line.startswith("| v ")) == ["| v", "| v"]
