@@ -17,7 +17,9 @@ fresh one train alike. Torch, BLAS and OpenMP use one thread::
 One JSON record per (task, demonstrations, reward, variant, seed, budget) under ``--out`` (default
 ``docs/generator/``); an existing record is kept and skipped (``--overwrite`` replaces it). ``table`` prints, per
 variant, the BC start, the final score, the lowest score after the critic warm-up, the paired per-seed differences
-(final - BC start, lowest - BC start) with 95% t-intervals, and training joint steps per second.
+(final - BC start, lowest - BC start) with 95% t-intervals, and training joint steps per second. Each run ends with
+the final discriminator's held-out reward recovery (``--recovery-episodes`` of the final policy and of the analytic
+expert, :func:`sb3_magail.experiments.recovery.reward_recovery`), which ``table`` reports in a section of its own.
 Normalized scores: 0 the random policy, 1 the task's analytic expert (deterministic), on the same evaluation seed.
 """
 
