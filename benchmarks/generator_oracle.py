@@ -215,8 +215,6 @@ VARIANTS: dict[str, dict] = {
     # the same on the discriminator's reward with the entry's gradient penalty of 1 (issue: MAGAIL from scratch
     # against the oracle at the same budget)
     "scratch-1600-l95-gp1": {**SCRATCH_L95, "n_envs": 64, "gradient_penalty": 1.0},
-    # the same with an entropy bonus (its policy's entropy ended at 0.32 nats, the oracle's at 0.49)
-    "scratch-1600-l95-gp1-ent01": {**SCRATCH_L95, "n_envs": 64, "gradient_penalty": 1.0, "ent_coef": 0.01},
     # the same from the demonstrations' observations only (demos.without_actions()), on a state-only discriminator
     # ("observation_only" is the study's switch, not a MAGAIL keyword)
     "scratch-1600-l95-gp1-obs": {
