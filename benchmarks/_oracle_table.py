@@ -27,7 +27,7 @@ def start_of(record: dict) -> int:
 
 
 def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
-    """The table's rows: ``(BC start of, (demos, reward, variant, keywords, budget), records)``.
+    """The table's rows: ``(BC start of, (demos, reward, variant, keywords, budget, expert), records)``.
 
     Runs that began from their own seed's BC start form one row ("own"); runs that began from seed ``b``'s cached
     start form another ("seed b"), with seed ``b``'s own run in it, so that a study of RL seeds from one start and a
@@ -36,7 +36,14 @@ def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
     own: dict[tuple, list[dict]] = {}
     shared: dict[tuple, list[dict]] = {}
     for r in records:
-        key = (r["demos"], r["reward"], r["variant"], json.dumps(r["keywords"], sort_keys=True), r["budget"])
+        key = (
+            r["demos"],
+            r["reward"],
+            r["variant"],
+            json.dumps(r["keywords"], sort_keys=True),
+            r["budget"],
+            r.get("expert_protocol", "analytic"),
+        )
         if start_of(r) == r["seed"]:
             own.setdefault(key, []).append(r)
         else:
@@ -63,7 +70,7 @@ def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
     lines = []
     for i, (label, key_a, rs_a) in enumerate(rows):
         for label_b, key_b, rs_b in rows[i + 1 :]:
-            if (label_b, key_b[0], key_b[4]) != (label, key_a[0], key_a[4]):
+            if (label_b, key_b[0], key_b[4], key_b[5]) != (label, key_a[0], key_a[4], key_a[5]):
                 continue
             by_seed = {r["seed"]: r for r in rs_b}
             pairs = [(a, by_seed[a["seed"]]) for a in rs_a if a["seed"] in by_seed]
@@ -90,13 +97,15 @@ def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
 
 
 def labelled(records: list[dict], variants: dict[str, dict] | None) -> list[dict]:
-    """``records`` with each one's row label: its variant, and the ``--kwargs`` laid over it (the record's keywords
-    that differ from the variant's), so that two rows of one variant with other keywords read apart."""
+    """``records`` with each one's row label: its variant, the ``--kwargs`` laid over it (the record's keywords
+    that differ from the variant's), so that two rows of one variant with other keywords read apart, and "(MACK
+    demos)" for a run on the MACK expert's demonstrations."""
     out = []
     for r in records:
         base = (variants or {}).get(r["variant"])
         extra = {} if base is None else {k: v for k, v in r["keywords"].items() if k not in base or base[k] != v}
-        out.append({**r, "label": r["variant"] + (f" + {json.dumps(extra, sort_keys=True)}" if extra else "")})
+        label = r["variant"] + (f" + {json.dumps(extra, sort_keys=True)}" if extra else "")
+        out.append({**r, "label": label + (" (MACK demos)" if r.get("expert_protocol") == "mack" else "")})
     return out
 
 
@@ -130,7 +139,7 @@ def table(args, variants: dict[str, dict] | None = None) -> str:
     def fmt(values: list[float], spec: str) -> str:
         return format(float(np.mean(values)), spec) if values else "n/a"
 
-    for start_label, (demos, reward, _, _, budget), rs in rows:
+    for start_label, (demos, reward, _, _, budget, _), rs in rows:
         variant = rs[0]["label"]
         start = [r["bc_start"] for r in rs]
         final = [r["final"] for r in rs]
@@ -182,7 +191,7 @@ def recovery_table(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
         return f"{np.mean(values):+.2f} [{min(values):+.2f}, {max(values):+.2f}]"
 
     lines = []
-    for start_label, (demos, reward, _, _, budget), rs in rows:
+    for start_label, (demos, reward, _, _, budget, _), rs in rows:
         rs = [r for r in rs if "recovery" in r]
         if not rs:
             continue

@@ -14,12 +14,13 @@ fresh one train alike. Torch, BLAS and OpenMP use one thread::
     python benchmarks/generator_oracle.py table --task coop-nav            # paired intervals against the BC start
     python benchmarks/generator_oracle.py list                             # the variants and their keywords
 
-One JSON record per (task, demonstrations, reward, variant, seed, budget) under ``--out`` (default
-``docs/generator/``); an existing record is kept and skipped (``--overwrite`` replaces it). ``table`` prints, per
+Demonstrations are the analytic expert's bundled episodes, or the MACK expert's with ``--expert mack`` (the paper's
+protocol; scores are still normalized against the analytic expert). One JSON record per (task, demonstrations,
+expert, reward, variant, seed, budget) under ``--out`` (default ``docs/generator/``); an existing record is kept and skipped (``--overwrite`` replaces it). ``table`` prints, per
 variant, the BC start, the final score, the lowest score after the critic warm-up, the paired per-seed differences
 (final - BC start, lowest - BC start) with 95% t-intervals, and training joint steps per second. Each run ends with
-the final discriminator's held-out reward recovery (``--recovery-episodes`` of the final policy and of the analytic
-expert, :func:`sb3_magail.experiments.recovery.reward_recovery`), which ``table`` reports in a section of its own.
+the final discriminator's held-out reward recovery (``--recovery-episodes`` of the final policy and of the
+demonstrator, :func:`sb3_magail.experiments.recovery.reward_recovery`), which ``table`` reports in a section of its own.
 Normalized scores: 0 the random policy, 1 the task's analytic expert (deterministic), on the same evaluation seed.
 """
 
@@ -307,7 +308,8 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     budget = int(args.budget or env.n_timesteps or 3e5)
     eval_seed = EVAL_SEED_OFFSET + seed
     random_score, expert_score = references(args.task, args.episodes, eval_seed, args.cache)
-    demos = load_demonstrations(args.task, n_episodes=args.demos)
+    mack = args.expert == "mack"
+    demos = load_demonstrations(args.task, n_episodes=args.demos, expert="mack" if mack else None)
     if hp.pop("observation_only", False):
         demos = demos.without_actions()
     venv = make_vec_env(args.task, n_envs=env.n_envs, seed=seed, backend=env.backend)
@@ -319,8 +321,8 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     bc_seconds = 0.0
     bc_seed = seed if args.bc_seed is None else args.bc_seed
     if model.bc_pretrain_steps > 0:
-        key = cache_key(args.task, args.demos, bc_seed, bc)
-        path = args.cache / f"bc-{args.task}-{args.demos}-s{bc_seed}-{key}.pt"
+        key = cache_key(args.task, args.demos, bc_seed, {**bc, "expert": "mack"} if mack else bc)
+        path = args.cache / f"bc-{args.task}-{args.demos}{'-mack' if mack else ''}-s{bc_seed}-{key}.pt"
         if path.exists():
             model.policy.load_state_dict(th.load(path, weights_only=True))
             model.bc_done = True
@@ -355,19 +357,21 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     after = [r["normalized"] for r in rows if r["steps"] > warmup_steps]
     recovery = None
     if args.recovery_episodes > 0:
-        # the final discriminator on fresh rollouts of the final policy and of the analytic expert (the demonstrator,
-        # mean actions), on the reproduction grid's recovery seed (sb3_magail.experiments.recovery)
+        # the final discriminator on fresh rollouts of the final policy and of the demonstrator (the analytic expert's
+        # mean actions, or the MACK expert's sampled ones, as its bundled episodes were made), on the reproduction
+        # grid's recovery seed (sb3_magail.experiments.recovery)
         recovery = reward_recovery(
             model,
             args.task,
-            make_expert(args.task),
+            make_expert(args.task, expert="mack" if mack else None),
             args.recovery_episodes,
             RECOVERY_SEED_OFFSET + seed,
-            expert_deterministic=True,
+            expert_deterministic=not mack,
         )
     return {
         "task": args.task,
         "demos": args.demos,
+        "expert_protocol": args.expert,
         "reward": args.reward,
         "variant": variant,
         "keywords": over,
@@ -401,7 +405,8 @@ def record_path(args, variant: str, seed: int) -> Path:
         else "-" + hashlib.sha256(json.dumps(args.kwargs, sort_keys=True).encode()).hexdigest()[:8]
     )
     start = "" if args.bc_seed is None or args.bc_seed == seed else f"-bc{args.bc_seed}"
-    return args.out / f"{args.task}-{args.demos}-{args.reward}-{variant}{extra}-{budget}-s{seed}{start}.json"
+    demos = f"{args.demos}-mack" if args.expert == "mack" else f"{args.demos}"
+    return args.out / f"{args.task}-{demos}-{args.reward}-{variant}{extra}-{budget}-s{seed}{start}.json"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -418,6 +423,12 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--variants", nargs="+", default=["zoo"])
             p.add_argument("--seeds", nargs="+", type=int, default=[0])
             p.add_argument("--demos", type=int, default=200)
+            p.add_argument(
+                "--expert",
+                choices=("analytic", "mack"),
+                default="analytic",
+                help="whose bundled demonstrations: the analytic expert's, or the MACK expert's (the paper's protocol)",
+            )
             p.add_argument("--reward", choices=("env", "discriminator"), default="env")
             p.add_argument("--budget", type=float, default=None, help="joint steps (default: the zoo entry's)")
             p.add_argument("--eval-every", type=float, default=5e4)

@@ -253,3 +253,34 @@ def test_generator_oracle_table_labels_a_variants_rows_by_the_keywords_laid_over
     # without the variants' own keywords every row is labelled by its variant alone
     plain = _oracle_table.table(args).split("\n\nDiagnostics")[0]
     assert sorted(line.split(" | ")[0] for line in plain.splitlines() if line.startswith("| v ")) == ["| v", "| v"]
+
+
+def test_generator_oracle_runs_on_the_mack_experts_demonstrations_apart_from_the_analytic_ones(tmp_path):
+    """``--expert mack`` trains on the MACK expert's bundled episodes: its record, its cached BC start and its table
+    row are its own (labelled "(MACK demos)"), never pooled with the analytic expert's run of the same variant."""
+    import argparse
+
+    import torch as th
+
+    from benchmarks import generator_oracle
+
+    out, cache = tmp_path / "records", tmp_path / "cache"
+    kwargs = {"n_envs": 4, "n_steps": 5, "vf_warmup_updates": 0, "bc_pretrain_steps": 5}
+    argv = ["run", "--task", "coop-comm", "--demos", "2", "--reward", "discriminator", "--variants", "zoo"]
+    argv += ["--budget", "40", "--eval-every", "40", "--episodes", "2", "--recovery-episodes", "2"]
+    argv += ["--kwargs", json.dumps(kwargs), "--out", str(out), "--cache", str(cache)]
+    assert generator_oracle.main(argv) == 0
+    assert generator_oracle.main(argv + ["--expert", "mack"]) == 0
+    records = {p.name: json.loads(p.read_text()) for p in out.glob("*.json")}
+    assert sorted(r["expert_protocol"] for r in records.values()) == ["analytic", "mack"]
+    (mack_name,) = [name for name, r in records.items() if r["expert_protocol"] == "mack"]
+    assert mack_name.startswith("coop-comm-2-mack-discriminator-zoo-")
+    starts = sorted(p.name.split("-s0-")[0] for p in cache.glob("bc-*.pt"))
+    assert starts == ["bc-coop-comm-2", "bc-coop-comm-2-mack"]
+    # the two BC starts learned from different episodes, so they differ
+    analytic_bc, mack_bc = (th.load(p, weights_only=True) for p in sorted(cache.glob("bc-*.pt")))
+    assert any(not th.equal(analytic_bc[k], mack_bc[k]) for k in analytic_bc)
+    text = generator_oracle.table(argparse.Namespace(task="coop-comm", out=out))
+    scores = text.split("\n\nDiagnostics")[0]
+    labels = sorted(line.split(" | ")[0] for line in scores.splitlines() if line.startswith("| zoo"))
+    assert labels == ["| zoo", "| zoo (MACK demos)"]
