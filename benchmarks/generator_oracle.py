@@ -16,11 +16,12 @@ fresh one train alike. Torch, BLAS and OpenMP use one thread::
 
 Demonstrations are the analytic expert's bundled episodes, or the MACK expert's with ``--expert mack`` (the paper's
 protocol; scores are still normalized against the analytic expert). One JSON record per (task, demonstrations,
-expert, reward, variant, seed, budget) under ``--out`` (default ``docs/generator/``); an existing record is kept and skipped (``--overwrite`` replaces it). ``table`` prints, per
-variant, the BC start, the final score, the lowest score after the critic warm-up, the paired per-seed differences
-(final - BC start, lowest - BC start) with 95% t-intervals, and training joint steps per second. Each run ends with
-the final discriminator's held-out reward recovery (``--recovery-episodes`` of the final policy and of the
-demonstrator, :func:`sb3_magail.experiments.recovery.reward_recovery`), which ``table`` reports in a section of its own.
+expert, reward, variant, seed, budget) under ``--out`` (default ``docs/generator/``); an existing record is kept and
+skipped (``--overwrite`` replaces it). ``table`` prints, per variant, the BC start, the final score, the lowest
+score after the critic warm-up, the paired per-seed differences (final - BC start, lowest - BC start) with 95%
+t-intervals, and training joint steps per second. Each run ends with the final discriminator's held-out reward
+recovery (``--recovery-episodes`` of the final policy and of the demonstrator,
+:func:`sb3_magail.experiments.recovery.reward_recovery`), which ``table`` reports in a section of its own.
 Normalized scores: 0 the random policy, 1 the task's analytic expert (deterministic), on the same evaluation seed.
 """
 

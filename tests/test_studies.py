@@ -270,7 +270,7 @@ def test_generator_oracle_runs_on_the_mack_experts_demonstrations_apart_from_the
     argv += ["--budget", "40", "--eval-every", "40", "--episodes", "2", "--recovery-episodes", "2"]
     argv += ["--kwargs", json.dumps(kwargs), "--out", str(out), "--cache", str(cache)]
     assert generator_oracle.main(argv) == 0
-    assert generator_oracle.main(argv + ["--expert", "mack"]) == 0
+    assert generator_oracle.main([*argv, "--expert", "mack"]) == 0
     records = {p.name: json.loads(p.read_text()) for p in out.glob("*.json")}
     assert sorted(r["expert_protocol"] for r in records.values()) == ["analytic", "mack"]
     (mack_name,) = [name for name, r in records.items() if r["expert_protocol"] == "mack"]
