@@ -187,6 +187,9 @@ VARIANTS: dict[str, dict] = {
     "huge-l9-c5-w30-gp3-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 3.0},
     # coop-comm (2 agents, one per policy group): coop-nav's entry generator, its refits on a quarter of a group's 25600
     "comm-gp1-q": {**GP1, "critic_refit_batch_size": 6400},
+    # the same with the task's symmetry augmentation (landmark and message relabelling, the plane's rotations and
+    # reflections) of every BC and discriminator minibatch: a discriminator that generalizes past 10 episodes
+    "comm-gp1-q-aug": {**GP1, "critic_refit_batch_size": 6400, "augment": "symmetries"},
     # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (each of the rollout's
     # 25600 samples drawn about once; the 20 x 10 entry drew each of its 200 about 5 times), a FIFO of the last
     # 10 rollouts for half of each generator minibatch, and the generator's reward from the discriminator before
