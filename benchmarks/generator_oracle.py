@@ -190,6 +190,9 @@ VARIANTS: dict[str, dict] = {
     # the same with the task's symmetry augmentation (landmark and message relabelling, the plane's rotations and
     # reflections) of every BC and discriminator minibatch: a discriminator that generalizes past 10 episodes
     "comm-gp1-q-aug": {**GP1, "critic_refit_batch_size": 6400, "augment": "symmetries"},
+    # comm-gp1-q with each policy group's advantages scaled to unit standard deviation: the actors' step no longer
+    # depends on the discriminator's reward scale, and the critics' steps are untouched (as learning_rate is not)
+    "comm-gp1-q-na": {**GP1, "critic_refit_batch_size": 6400, "normalize_advantage": True},
     # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (each of the rollout's
     # 25600 samples drawn about once; the 20 x 10 entry drew each of its 200 about 5 times), a FIFO of the last
     # 10 rollouts for half of each generator minibatch, and the generator's reward from the discriminator before
