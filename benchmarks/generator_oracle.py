@@ -1,7 +1,7 @@
 """Does MAGAIL's generator improve the policy it is given? The env-reward oracle, variant by variant.
 
 Each run is ``MAGAIL(..., reward="env")`` (or the discriminator's reward with ``--reward discriminator``) on the
-task's ``zoo_configs/magail.yml`` entry (coop-nav: on :data:`STUDY_BASE`, the entry these studies started from),
+task's ``zoo_configs/magail.yml`` entry as these studies started from it (:data:`STUDY_BASE`),
 with a named variant's keywords laid over it, evaluated right after BC and
 every ``--eval-every`` joint steps (``evaluate(model, task, n_episodes, seed=10_000 + seed, backend="batched")``,
 stochastic actions drawn from torch's generator seeded with the same seed at every evaluation of a run, and torch's
@@ -51,7 +51,7 @@ from benchmarks import magail_curve  # noqa: E402  (the benchmark whose evaluati
 from benchmarks._common import json_object, run_stamp  # noqa: E402
 from benchmarks._oracle_table import table  # noqa: E402  (the records' tables)
 from sb3_magail import MAGAIL  # noqa: E402
-from sb3_magail.common.config import load_hyperparams, split_env_keys  # noqa: E402
+from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
@@ -61,8 +61,8 @@ from sb3_magail.experiments.recovery import reward_recovery  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
 EVAL_SEED_OFFSET = 10_000
-#: coop-nav's zoo entry as every coop-nav record here was run on, kept after the entry itself became one of the variants
-#: (:data:`ENTRY_VARIANT`): each variant is laid over this, so a record's command reruns its configuration
+#: each task's zoo entry as every record here was run on, kept after the entry itself became one of the variants
+#: (:data:`ENTRIES`): each variant is laid over this, so a record's command reruns its configuration
 STUDY_BASE = {
     "coop-nav": {
         "backend": "batched",
@@ -79,10 +79,12 @@ STUDY_BASE = {
         "kfac_kwargs": {"kl_clip": 0.01},
         "max_policy_kl": 0.01,
         "critic_kl_clip": 0.1,
-    }
+    },
+    "coop-comm": {"backend": "batched", "n_envs": 20, "n_timesteps": 1000000, "policy": "MlpPolicy"},
 }
-#: the variant coop-nav's zoo entry now is (over STUDY_BASE, at this budget; tests/test_studies.py checks it)
-ENTRY_VARIANT, ENTRY_BUDGET = "huge-l9-c5-w30-gp1-q", 1_600_000
+#: the (variant, budget) a task's zoo entry now is, over its STUDY_BASE (tests/test_studies.py checks it); coop-comm's
+#: entry is still its STUDY_BASE
+ENTRIES = {"coop-nav": ("huge-l9-c5-w30-gp1-q", 1_600_000)}
 
 #: MAGAIL keywords that decide the BC start (the cache key)
 BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
@@ -307,7 +309,7 @@ def references(task: str, episodes: int, seed: int, cache: Path) -> tuple[float,
 
 def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     th.set_num_threads(1)
-    hp = copy.deepcopy(STUDY_BASE[args.task]) if args.task in STUDY_BASE else load_hyperparams("magail", args.task)
+    hp = copy.deepcopy(STUDY_BASE[args.task])
     over = {**VARIANTS[variant], **args.kwargs}
     hp.update(over)
     env, hp = split_env_keys(hp)

@@ -174,14 +174,19 @@ def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
     assert row[6].startswith("+0.022 [") and row[6].endswith(": above") and row[7] == "1.50 |"
 
 
-def test_coop_nav_zoo_entry_is_the_measured_generator_oracle_variant():
-    """coop-nav's zoo entry is the variant docs/generator.md measured (laid over the entry the studies started from,
-    at the measured budget), so the page's figures are the entry's."""
+@pytest.mark.parametrize("task", ["coop-nav", "coop-comm"])
+def test_zoo_entry_is_the_measured_generator_oracle_variant_or_the_studies_base(task):
+    """A cooperative task's zoo entry is the variant docs/generator.md measured (laid over the entry the studies
+    started from, at the measured budget), so the page's figures are the entry's; a task whose entry is not one of
+    the variants (coop-comm) is still the base its records were run on."""
     from benchmarks import generator_oracle as go
     from sb3_magail.common.config import load_hyperparams
 
-    measured = {**go.STUDY_BASE["coop-nav"], **go.VARIANTS[go.ENTRY_VARIANT], "n_timesteps": go.ENTRY_BUDGET}
-    assert load_hyperparams("magail", "coop-nav") == measured
+    variant, budget = go.ENTRIES.get(task, (None, None))
+    measured = go.STUDY_BASE[task] if variant is None else {**go.STUDY_BASE[task], **go.VARIANTS[variant]}
+    if budget is not None:
+        measured = {**measured, "n_timesteps": budget}
+    assert load_hyperparams("magail", task) == measured
 
 
 def test_generator_oracle_run_records_held_out_reward_recovery_and_the_table_shows_it(tmp_path):
