@@ -69,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
         "--magail-kwargs", type=json.loads, default={}, help="JSON keywords laid over MAGAIL's entry (n_envs too)"
     )
     parser.add_argument("--doc", type=Path, default=None, help="splice the table into this page")
+    parser.add_argument(
+        "--section", default="generator-speed", help="the page's marked section the table replaces (with --doc)"
+    )
     parser.add_argument("--worker", nargs=2, metavar=("ALGO", "TASK"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
@@ -110,9 +113,10 @@ def main(argv: list[str] | None = None) -> int:
             f"({min(ratios):.2f}-{max(ratios):.2f}) |"
         )
     shown = [a for a in (argv if argv is not None else sys.argv[1:])]
-    if "--doc" in shown:  # the page is where the block goes, not part of the measurement
-        i = shown.index("--doc")
-        del shown[i : i + 2]
+    for flag in ("--doc", "--section"):  # where the block goes, not part of the measurement
+        if flag in shown:
+            i = shown.index(flag)
+            del shown[i : i + 2]
     block = "\n".join(
         [
             "| task | MACK batch | MACK joint steps/s | MAGAIL batch | MAGAIL joint steps/s | MAGAIL / MACK (range) |",
@@ -127,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.doc is not None:
         from sb3_magail.common.pages import replace_section
 
-        replace_section(args.doc, "generator-speed", block)
+        replace_section(args.doc, args.section, block)
         print(f"wrote {args.doc}")
     return 0
 

@@ -289,3 +289,25 @@ def test_generator_oracle_runs_on_the_mack_experts_demonstrations_apart_from_the
     scores = text.split("\n\nDiagnostics")[0]
     labels = sorted(line.split(" | ")[0] for line in scores.splitlines() if line.startswith("| zoo"))
     assert labels == ["| zoo", "| zoo (MACK demos)"]
+
+
+def test_generator_speed_splices_its_table_into_the_named_section_and_stamps_the_measurement_only(tmp_path):
+    """``--doc PAGE --section NAME`` replaces that marked section of the page with the table (another section stays
+    as it was), and the stamp's command is the measurement's, without where its table went."""
+    from benchmarks import generator_speed
+
+    page = tmp_path / "page.md"
+    page.write_text(
+        "<!-- generator-speed: begin -->\nold\n<!-- generator-speed: end -->\n"
+        "<!-- speed-comm: begin -->\nold\n<!-- speed-comm: end -->\n"
+    )
+    kwargs = {"n_envs": 2, "n_steps": 5, "vf_warmup_updates": 0, "bc_pretrain_steps": 0}
+    argv = ["--tasks", "coop-comm", "--repeats", "1", "--steps", "1", "--skip", "0"]
+    argv += ["--magail-kwargs", json.dumps(kwargs), "--doc", str(page), "--section", "speed-comm"]
+    assert generator_speed.main(argv) == 0
+    text = page.read_text()
+    kept, spliced = text.split("<!-- speed-comm: begin -->")
+    assert "old" in kept and "old" not in spliced
+    (row,) = [line for line in spliced.splitlines() if line.startswith("| coop-comm |")]
+    assert row.split(" | ")[3] == "10"  # MAGAIL's batch in joint steps: 2 games x 5 steps
+    assert "--section" not in spliced and "--doc" not in spliced and "--skip 0" in spliced
