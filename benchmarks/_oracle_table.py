@@ -66,14 +66,20 @@ def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
 def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
     """Paired comparisons of the rows that share demonstrations, BC start and budget and at least 2 RL seeds: B's
     final score minus A's on each common seed (the same BC start and the same RL seed, so the same first rollout),
-    and the median over those seeds of B's joint steps/s over A's (the runs ran at the machine's load of the time)."""
+    and the median over those seeds of B's joint steps/s over A's (the runs ran at the machine's load of the time).
+    A seed pairs only where both runs began from the same BC start, which their identical evaluations of it show
+    (a variant with other BC keywords, such as augmentation, trains other starts and is never paired)."""
     lines = []
     for i, (label, key_a, rs_a) in enumerate(rows):
         for label_b, key_b, rs_b in rows[i + 1 :]:
             if (label_b, key_b[0], key_b[4], key_b[5]) != (label, key_a[0], key_a[4], key_a[5]):
                 continue
             by_seed = {r["seed"]: r for r in rs_b}
-            pairs = [(a, by_seed[a["seed"]]) for a in rs_a if a["seed"] in by_seed]
+            pairs = [
+                (a, by_seed[a["seed"]])
+                for a in rs_a
+                if a["seed"] in by_seed and by_seed[a["seed"]]["bc_start"] == a["bc_start"]
+            ]
             if len(pairs) < 2:
                 continue
             diff = paired_difference([b["final"] for _, b in pairs], [a["final"] for a, _ in pairs])

@@ -133,13 +133,13 @@ def test_generator_oracle_table_keeps_own_and_shared_bc_starts_apart(tmp_path):
 
 def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
     """The comparisons table pairs two variants' runs by RL seed within one BC start and budget: B - A over the
-    common seeds, with the speed ratio; a variant with one common seed, another start or another budget is left
-    out."""
+    common seeds, with the speed ratio; a variant with one common seed, another start, another budget, or BC starts
+    of its own (another BC recipe on the same seeds: other scores after BC) is left out."""
     import argparse
 
     from benchmarks import generator_oracle
 
-    def record(variant, seed, final, speed, bc_seed=0, budget=1000):
+    def record(variant, seed, final, speed, bc_seed=0, budget=1000, bc_start=0.4):
         return {
             "task": "coop-nav",
             "demos": 10,
@@ -149,7 +149,7 @@ def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
             "seed": seed,
             "bc_seed": bc_seed,
             "budget": budget,
-            "bc_start": 0.4,
+            "bc_start": bc_start,
             "final": final,
             "lowest_after_warmup": 0.4,
             "steps_per_second": speed,
@@ -157,6 +157,7 @@ def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
         }
 
     runs = [record("a", s, 0.50 + 0.01 * s, 100.0) for s in range(3)]
+    runs += [record("e", s, 0.99, 100.0, bc_start=0.95) for s in range(3)]  # augmented BC: starts of its own
     runs += [record("b", s, 0.52 + 0.01 * s + 0.002 * s, 150.0) for s in (0, 1, 2, 3)]  # seed 3: A has none
     runs += [
         record("c", 0, 0.9, 100.0),
