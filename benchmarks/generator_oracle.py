@@ -192,10 +192,10 @@ VARIANTS: dict[str, dict] = {
     # coop-comm (2 agents, one per policy group): coop-nav's entry generator, its refits on a quarter of a group's 25600
     "comm-gp1-q": {**GP1, "critic_refit_batch_size": 6400},
     # the same with the task's symmetry augmentation (landmark and message relabelling, the plane's rotations and
-    # reflections) of every BC and discriminator minibatch: a discriminator that generalizes past 10 episodes
+    # reflections) of every BC and discriminator minibatch, so its BC starts are its own
     "comm-gp1-q-aug": {**GP1, "critic_refit_batch_size": 6400, "augment": "symmetries"},
     # comm-gp1-q with each policy group's advantages scaled to unit standard deviation: the actors' step no longer
-    # depends on the discriminator's reward scale, and the critics' steps are untouched (as learning_rate is not)
+    # depends on the discriminator's reward scale, and, unlike a larger learning_rate, the critics' steps stay put
     "comm-gp1-q-na": {**GP1, "critic_refit_batch_size": 6400, "normalize_advantage": True},
     # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (each of the rollout's
     # 25600 samples drawn about once; the 20 x 10 entry drew each of its 200 about 5 times), a FIFO of the last
@@ -441,7 +441,7 @@ def main(argv: list[str] | None = None) -> int:
                 help="whose bundled demonstrations: the analytic expert's, or the MACK expert's (the paper's protocol)",
             )
             p.add_argument("--reward", choices=("env", "discriminator"), default="env")
-            p.add_argument("--budget", type=float, default=None, help="joint steps (default: the zoo entry's)")
+            p.add_argument("--budget", type=float, default=None, help="joint steps (default: STUDY_BASE's)")
             p.add_argument("--eval-every", type=float, default=5e4)
             p.add_argument("--episodes", type=int, default=100)
             p.add_argument("--kwargs", type=json_object, default={}, help="JSON keywords over the variant's")
