@@ -212,8 +212,9 @@ def recovery_table(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
         return []
     return [
         "Held-out reward recovery at the end of the runs that measured it: the final discriminator's reward against "
-        "the game's on fresh rollouts (seed 20000 + seed) of the final policy and of the analytic expert, Pearson per "
-        "step and per discounted return-to-go, mean over seeds [lowest, highest]",
+        "the game's on fresh rollouts (seed 20000 + seed) of the final policy and of the demonstrator (the analytic "
+        "expert; the MACK expert in rows marked MACK demos), Pearson per step and per discounted return-to-go, mean "
+        "over seeds [lowest, highest]",
         "",
         "| variant | demos | reward | budget | BC start of | seeds | episodes per source | policy, step "
         "| policy, return-to-go | expert, step | expert, return-to-go |",
