@@ -4,6 +4,7 @@ runs' diagnostics. Reads JSON records only (no torch), so that ``table`` runs an
 from __future__ import annotations
 
 import json
+from typing import NamedTuple
 
 import numpy as np
 
@@ -26,8 +27,19 @@ def start_of(record: dict) -> int:
     return record.get("bc_seed", record["seed"])
 
 
-def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
-    """The table's rows: ``(BC start of, (demos, reward, variant, keywords, budget, expert), records)``.
+class RowKey(NamedTuple):
+    """What the runs of one table row share, besides their BC start."""
+
+    demos: int
+    reward: str
+    variant: str
+    keywords: str  # the record's keywords as sorted JSON
+    budget: int
+    expert: str  # whose demonstrations: "analytic" or "mack"
+
+
+def group_records(records: list[dict]) -> list[tuple[str, RowKey, list[dict]]]:
+    """The table's rows: ``(BC start of, RowKey, records)``.
 
     Runs that began from their own seed's BC start form one row ("own"); runs that began from seed ``b``'s cached
     start form another ("seed b"), with seed ``b``'s own run in it, so that a study of RL seeds from one start and a
@@ -36,7 +48,7 @@ def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
     own: dict[tuple, list[dict]] = {}
     shared: dict[tuple, list[dict]] = {}
     for r in records:
-        key = (
+        key = RowKey(
             r["demos"],
             r["reward"],
             r["variant"],
@@ -48,7 +60,7 @@ def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
             own.setdefault(key, []).append(r)
         else:
             shared.setdefault((key, start_of(r)), []).append(r)
-    rows: list[tuple[str, tuple, list[dict]]] = []
+    rows: list[tuple[str, RowKey, list[dict]]] = []
     in_shared: set[int] = set()
     for (key, b), rs in shared.items():
         base = [r for r in own.get(key, []) if r["seed"] == b]
@@ -60,10 +72,12 @@ def group_records(records: list[dict]) -> list[tuple[str, tuple, list[dict]]]:
         elif id(rs[0]) not in in_shared:
             rows.append((f"seed {rs[0]['seed']}", key, rs))
     rows = [(label, key, sorted(rs, key=lambda r: r["seed"])) for label, key, rs in rows]
-    return sorted(rows, key=lambda row: (row[1][1], row[1][2], row[1][0], row[1][4], row[0] != "own", row[0]))
+    return sorted(
+        rows, key=lambda row: (row[1].reward, row[1].variant, row[1].demos, row[1].budget, row[0] != "own", row[0])
+    )
 
 
-def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
+def comparisons(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
     """Paired comparisons of the rows that share demonstrations, BC start and budget and at least 2 RL seeds: B's
     final score minus A's on each common seed (the same BC start and the same RL seed, so the same first rollout),
     and the median over those seeds of B's joint steps/s over A's (the runs ran at the machine's load of the time).
@@ -72,7 +86,7 @@ def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
     lines = []
     for i, (label, key_a, rs_a) in enumerate(rows):
         for label_b, key_b, rs_b in rows[i + 1 :]:
-            if (label_b, key_b[0], key_b[4], key_b[5]) != (label, key_a[0], key_a[4], key_a[5]):
+            if (label_b, key_b.demos, key_b.budget, key_b.expert) != (label, key_a.demos, key_a.budget, key_a.expert):
                 continue
             by_seed = {r["seed"]: r for r in rs_b}
             pairs = [
@@ -85,8 +99,8 @@ def comparisons(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
             diff = paired_difference([b["final"] for _, b in pairs], [a["final"] for a, _ in pairs])
             speed = np.median([b["steps_per_second"] / a["steps_per_second"] for a, b in pairs])
             lines.append(
-                f"| {key_a[0]} | {label} | {key_a[4]:.2g} | {rs_a[0]['label']} ({key_a[1]}) | "
-                f"{rs_b[0]['label']} ({key_b[1]}) | "
+                f"| {key_a.demos} | {label} | {key_a.budget:.2g} | {rs_a[0]['label']} ({key_a.reward}) | "
+                f"{rs_b[0]['label']} ({key_b.reward}) | "
                 f"{', '.join(str(a['seed']) for a, _ in pairs)} | {diff}: {verdict(diff)} | {speed:.2f} |"
             )
     if not lines:
@@ -145,7 +159,8 @@ def table(args, variants: dict[str, dict] | None = None) -> str:
     def fmt(values: list[float], spec: str) -> str:
         return format(float(np.mean(values)), spec) if values else "n/a"
 
-    for start_label, (demos, reward, _, _, budget, _), rs in rows:
+    for start_label, key, rs in rows:
+        demos, reward, budget = key.demos, key.reward, key.budget
         variant = rs[0]["label"]
         start = [r["bc_start"] for r in rs]
         final = [r["final"] for r in rs]
@@ -185,7 +200,7 @@ def table(args, variants: dict[str, dict] | None = None) -> str:
     return "\n".join([*lines, "", *diag, *(["", *held_out] if held_out else []), *(["", *paired] if paired else [])])
 
 
-def recovery_table(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
+def recovery_table(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
     """Held-out reward recovery of the rows whose records measured it: the final discriminator's reward against the
     game's on fresh rollouts of the final policy and of the expert, per step and per discounted return-to-go
     (Pearson, mean over agents, then over seeds; the range over seeds in brackets)."""
@@ -197,7 +212,8 @@ def recovery_table(rows: list[tuple[str, tuple, list[dict]]]) -> list[str]:
         return f"{np.mean(values):+.2f} [{min(values):+.2f}, {max(values):+.2f}]"
 
     lines = []
-    for start_label, (demos, reward, _, _, budget, _), rs in rows:
+    for start_label, key, rs in rows:
+        demos, reward, budget = key.demos, key.reward, key.budget
         rs = [r for r in rs if "recovery" in r]
         if not rs:
             continue
