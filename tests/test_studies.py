@@ -9,6 +9,27 @@ import pytest
 from studies._record import write_record
 
 
+def oracle_record(**over) -> dict:
+    """A ``benchmarks/generator_oracle.py`` record for the table tests: a coop-nav run at 10 demonstrations from its
+    own BC start, with ``over`` laid over it."""
+    record = {
+        "task": "coop-nav",
+        "demos": 10,
+        "reward": "discriminator",
+        "variant": "v",
+        "keywords": {},
+        "seed": 0,
+        "bc_seed": 0,
+        "budget": 1000,
+        "bc_start": 0.4,
+        "final": 0.5,
+        "lowest_after_warmup": 0.4,
+        "steps_per_second": 100.0,
+        "diagnostics": [{"reward_env_corr": 0.1}],
+    }
+    return {**record, **over}
+
+
 def test_a_study_record_holds_args_results_and_the_stamp_and_is_never_replaced(tmp_path):
     path = write_record("fork_scoring", {"seeds": [0, 1]}, {"normalized": {"100": [0.5, 0.6]}}, tmp_path / "r.json")
     record = json.loads(path.read_text())
@@ -54,21 +75,14 @@ def test_generator_oracle_table_keeps_demonstration_counts_apart_and_pairs_seeds
     from benchmarks import generator_oracle
 
     def record(demos, seed, start, final, corr):
-        return {
-            "task": "coop-nav",
-            "demos": demos,
-            "reward": "discriminator",
-            "variant": "v",
-            "keywords": {},
-            "seed": seed,
-            "bc_seed": 0,
-            "budget": 1000,
-            "bc_start": start,
-            "final": final,
-            "lowest_after_warmup": min(start, final),
-            "steps_per_second": 100.0,
-            "diagnostics": [{"reward_env_corr": 0.0}] * 3 + [{"reward_env_corr": corr, "policy_kl": 0.001}] * 5,
-        }
+        return oracle_record(
+            demos=demos,
+            seed=seed,
+            bc_start=start,
+            final=final,
+            lowest_after_warmup=min(start, final),
+            diagnostics=[{"reward_env_corr": 0.0}] * 3 + [{"reward_env_corr": corr, "policy_kl": 0.001}] * 5,
+        )
 
     for i, (demos, seed, start, final, corr) in enumerate(
         [(10, 0, 0.4, 0.5, 0.6), (10, 1, 0.4, 0.52, 0.6), (10, 2, 0.4, 0.51, 0.6), (200, 0, 0.9, 0.8, -0.1)]
@@ -92,26 +106,19 @@ def test_generator_oracle_table_keeps_own_and_shared_bc_starts_apart(tmp_path):
     from benchmarks import generator_oracle
 
     def record(seed, bc_seed, start, final, peak):
-        return {
-            "task": "coop-nav",
-            "demos": 10,
-            "reward": "discriminator",
-            "variant": "v",
-            "keywords": {},
-            "seed": seed,
-            "bc_seed": bc_seed,
-            "budget": 1000,
-            "warmup_steps": 10,
-            "bc_start": start,
-            "final": final,
-            "lowest_after_warmup": min(start, final),
-            "steps_per_second": 100.0,
+        return oracle_record(
+            seed=seed,
+            bc_seed=bc_seed,
+            warmup_steps=10,
+            bc_start=start,
+            final=final,
+            lowest_after_warmup=min(start, final),
             # seed 0's run ends below its highest evaluation; the others end at theirs
-            "curve": [{"normalized": x} for x in ([start, final + 0.01, final] if seed == 0 else [start, final])],
-            "diagnostics": [{"steps": 5, "explained_variance": 0.5, "reward_env_corr": 0.0}]
+            curve=[{"normalized": x} for x in ([start, final + 0.01, final] if seed == 0 else [start, final])],
+            diagnostics=[{"steps": 5, "explained_variance": 0.5, "reward_env_corr": 0.0}]
             + [{"steps": 20, "reward_env_corr": peak, "actor_kl": 0.1, "entropy_loss": -0.2}]
             + [{"steps": 30, "reward_env_corr": 0.1, "explained_variance": 0.9, "entropy_loss": -0.3}] * 5,
-        }
+        )
 
     runs = [(0, 0, 0.40, 0.50, 0.6), (1, 0, 0.40, 0.46, 0.6), (2, 0, 0.40, 0.48, 0.6)]
     runs += [(1, 1, 0.30, 0.40, 0.3), (2, 2, 0.50, 0.52, 0.3)]
@@ -140,21 +147,15 @@ def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
     from benchmarks import generator_oracle
 
     def record(variant, seed, final, speed, bc_seed=0, budget=1000, bc_start=0.4):
-        return {
-            "task": "coop-nav",
-            "demos": 10,
-            "reward": "discriminator",
-            "variant": variant,
-            "keywords": {},
-            "seed": seed,
-            "bc_seed": bc_seed,
-            "budget": budget,
-            "bc_start": bc_start,
-            "final": final,
-            "lowest_after_warmup": 0.4,
-            "steps_per_second": speed,
-            "diagnostics": [{"reward_env_corr": 0.1}],
-        }
+        return oracle_record(
+            variant=variant,
+            seed=seed,
+            bc_seed=bc_seed,
+            budget=budget,
+            bc_start=bc_start,
+            final=final,
+            steps_per_second=speed,
+        )
 
     runs = [record("a", s, 0.50 + 0.01 * s, 100.0) for s in range(3)]
     runs += [record("e", s, 0.99, 100.0, bc_start=0.95) for s in range(3)]  # augmented BC: starts of its own
@@ -232,24 +233,9 @@ def test_generator_oracle_table_labels_a_variants_rows_by_the_keywords_laid_over
 
     from benchmarks import _oracle_table
 
-    def record(keywords):
-        return {
-            "task": "coop-nav",
-            "demos": 10,
-            "reward": "discriminator",
-            "variant": "v",
-            "keywords": keywords,
-            "seed": 0,
-            "budget": 1000,
-            "bc_start": 0.4,
-            "final": 0.5,
-            "lowest_after_warmup": 0.4,
-            "steps_per_second": 100.0,
-            "diagnostics": [{"reward_env_corr": 0.1}],
-        }
-
-    (tmp_path / "coop-nav-a.json").write_text(json.dumps(record({"gradient_penalty": 1.0})))
-    (tmp_path / "coop-nav-b.json").write_text(json.dumps(record({"gradient_penalty": 1.0, "learning_rate": 1.0})))
+    (tmp_path / "coop-nav-a.json").write_text(json.dumps(oracle_record(keywords={"gradient_penalty": 1.0})))
+    both = {"gradient_penalty": 1.0, "learning_rate": 1.0}
+    (tmp_path / "coop-nav-b.json").write_text(json.dumps(oracle_record(keywords=both)))
     args = argparse.Namespace(task="coop-nav", out=tmp_path)
     text = _oracle_table.table(args, {"v": {"gradient_penalty": 1.0}})
     scores = text.split("\n\nDiagnostics")[0]
