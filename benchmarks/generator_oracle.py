@@ -1,7 +1,8 @@
 """Does MAGAIL's generator improve the policy it is given? The env-reward oracle, variant by variant.
 
 Each run is ``MAGAIL(..., reward="env")`` (or the discriminator's reward with ``--reward discriminator``) on the
-task's ``zoo_configs/magail.yml`` entry as these studies started from it (:data:`STUDY_BASE`),
+task's ``zoo_configs/magail.yml`` entry as these studies started from it (``STUDY_BASE`` in
+:mod:`benchmarks._oracle_variants`),
 with a named variant's keywords laid over it, evaluated right after BC and
 every ``--eval-every`` joint steps (``evaluate(model, task, n_episodes, seed=10_000 + seed, backend="batched")``,
 stochastic actions drawn from torch's generator seeded with the same seed at every evaluation of a run, and torch's
@@ -50,6 +51,7 @@ sys.path.insert(0, str(ROOT))  # python benchmarks/X.py and python -m benchmarks
 from benchmarks import magail_curve  # noqa: E402  (the benchmark whose evaluation schedule this reuses)
 from benchmarks._common import json_object, run_stamp  # noqa: E402
 from benchmarks._oracle_table import table  # noqa: E402  (the records' tables)
+from benchmarks._oracle_variants import STUDY_BASE, VARIANTS  # noqa: E402  (the configurations it runs)
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
@@ -61,190 +63,8 @@ from sb3_magail.experiments.recovery import reward_recovery  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
 EVAL_SEED_OFFSET = 10_000
-#: each task's zoo entry as every record here was run on, kept after the entry itself became one of the variants
-#: (:data:`ENTRIES`): each variant is laid over this, so a record's command reruns its configuration
-STUDY_BASE = {
-    "coop-nav": {
-        "backend": "batched",
-        "n_envs": 512,
-        "n_timesteps": 1000000,
-        "policy": "MlpPolicy",
-        "augment": "symmetries",
-        "bc_pretrain_steps": 100000,
-        "bc_lr_decay": "linear",
-        "bc_coef": 1.0,
-        "policy_kwargs": {"net_arch": {"pi": [256, 256]}},
-        "n_steps": 50,
-        "vf_warmup_updates": 10,
-        "kfac_kwargs": {"kl_clip": 0.01},
-        "max_policy_kl": 0.01,
-        "critic_kl_clip": 0.1,
-    },
-    "coop-comm": {"backend": "batched", "n_envs": 20, "n_timesteps": 1000000, "policy": "MlpPolicy"},
-}
-#: the (variant, budget) a task's zoo entry now is, over its STUDY_BASE (tests/test_studies.py checks it); coop-comm's
-#: entry is still its STUDY_BASE
-ENTRIES = {"coop-nav": ("huge-l9-c5-w30-gp1-q", 1_600_000)}
-
 #: MAGAIL keywords that decide the BC start (the cache key)
 BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
-
-BIG = {"n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12}
-OLD_ENTRY = {
-    "n_envs": 20,
-    "n_steps": 10,
-    "vf_warmup_updates": 100,
-    "kfac_kwargs": {"kl_clip": 0.01},
-    "max_policy_kl": 0.01,
-    "critic_kl_clip": "joint",
-}
-#: the generator of coop-nav's zoo entry since 2026-12-24: 512 games x 50 steps, KL 0.01 steps, the critics' own block
-HUGE = {
-    "n_envs": 512,
-    "n_steps": 50,
-    "vf_warmup_updates": 10,
-    "kfac_kwargs": {"kl_clip": 0.01},
-    "max_policy_kl": 0.01,
-    "critic_kl_clip": 0.1,
-}
-#: from scratch (no BC, no warm-up) at 25-step rollouts with GAE lambda 0.95 and the entry's KL 0.01 steps
-SCRATCH_L95 = {
-    "bc_coef": 0.0,
-    "bc_pretrain_steps": 0,
-    **HUGE,
-    "n_steps": 25,
-    "vf_warmup_updates": 0,
-    "gae_lambda": 0.95,
-}
-#: the generator that climbs from the BC start on the true reward (docs/generator.md): the HUGE batch with GAE lambda
-#: 0.9, five critic steps per rollout and 30 critic-only updates
-CLIMB = {**HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30}
-#: that generator without a BC term, on a discriminator with a gradient penalty of 1 (docs/generator.md)
-GP1 = {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 1.0}
-LONG = {"n_envs": 64, "n_steps": 50, "vf_warmup_updates": 12}
-KL05 = {"kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05}
-#: named keyword sets laid over the zoo entry; "n_envs" and "backend" go to the VecEnv
-VARIANTS: dict[str, dict] = {
-    # the zoo entry as it is, without the BC term: the generator's RL alone
-    "zoo": {"bc_coef": 0.0},
-    "zoo-bc": {},
-    # coop-nav's generator before 2026-12-24 (20 games x 10 steps, 100 critic-only updates, one KL clip of 0.01
-    # for actor and critic), without and with the entry's BC term
-    "old-entry": {"bc_coef": 0.0, **OLD_ENTRY},
-    "old-entry-bc": OLD_ENTRY,
-    # one suspect at a time, at the zoo batch of 20 games x 10 steps
-    "lambda95": {"bc_coef": 0.0, "gae_lambda": 0.95},
-    "critic-own": {"bc_coef": 0.0, "critic_kl_clip": 0.1},
-    "ent01": {"bc_coef": 0.0, "ent_coef": 0.01},
-    # bigger batches: 128 games x 25 steps = 3200 joint samples per update (16x), warm-up past K-FAC's 10 cold SGD steps
-    "big": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12},
-    "big-lambda95": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12, "gae_lambda": 0.95},
-    "big-critic-own": {"bc_coef": 0.0, "n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12, "critic_kl_clip": 0.1},
-    # bigger batches with bigger steps: 16x fewer updates, each bounded at KL 0.05 instead of 0.01
-    "big-kl05": {"bc_coef": 0.0, **BIG, **KL05},
-    "big-kl05-own": {"bc_coef": 0.0, **BIG, **KL05, "critic_kl_clip": 0.1},
-    "big-kl05-own-l95": {"bc_coef": 0.0, **BIG, **KL05, "critic_kl_clip": 0.1, "gae_lambda": 0.95},
-    "big-kl05-own-ent": {"bc_coef": 0.0, **BIG, **KL05, "critic_kl_clip": 0.1, "ent_coef": 0.01},
-    "big-kl05-team": {"bc_coef": 0.0, **BIG, **KL05, "team_reward": True},
-    "big-kl05-own-team": {"bc_coef": 0.0, **BIG, **KL05, "critic_kl_clip": 0.1, "team_reward": True},
-    # whole-episode rollouts (64 games x 50 steps, the episode length): returns lean on the critic only at the end
-    "long-kl05": {"bc_coef": 0.0, **LONG, **KL05},
-    "long-kl05-own": {"bc_coef": 0.0, **LONG, **KL05, "critic_kl_clip": 0.1},
-    "long-kl05-own-team": {"bc_coef": 0.0, **LONG, **KL05, "critic_kl_clip": 0.1, "team_reward": True},
-    # a much bigger batch (512 games x 50 steps = 25600 joint samples) with small steps: a test of the gradient's
-    # signal to noise near a good policy
-    "huge-kl01-own": {"bc_coef": 0.0, **HUGE},
-    # the 25600-sample batch with steps five times larger (measured KL bound 0.05)
-    "huge-kl05-own": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05},
-    # the 25600-sample batch with GAE lambda below 1: with lambda 1 two independent 25600-sample policy gradients at the
-    # BC start are nearly orthogonal (cosine 0.03), with 0.9 their cosine is 0.42 (benchmarks/generator_snr.py)
-    "huge-l95": {"bc_coef": 0.0, **HUGE, "gae_lambda": 0.95},
-    "huge-l9": {"bc_coef": 0.0, **HUGE, "gae_lambda": 0.9},
-    "huge-l9-kl03": {
-        "bc_coef": 0.0,
-        **HUGE,
-        "gae_lambda": 0.9,
-        "kfac_kwargs": {"kl_clip": 0.03},
-        "max_policy_kl": 0.03,
-    },
-    # K-FAC's damping (0.01 in the entry, Baselines' value): larger damping keeps the step nearer the plain gradient in
-    # the directions where the policy's Fisher is small, which the natural gradient amplifies
-    "huge-d1": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.01, "damping": 0.1}},
-    "huge-d10": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.01, "damping": 1.0}},
-    # critics refitted on every rollout (critic_updates: the joint step and 4 more value-only steps), lambda 1 and 0.9
-    "huge-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5},
-    "huge-l9-c5": {"bc_coef": 0.0, **HUGE, "critic_updates": 5, "gae_lambda": 0.9},
-    # the same with 30 critic-only updates (150 critic steps) before the actors move, against the early dip
-    "huge-l9-c5-w30": {"bc_coef": 0.0, **CLIMB},
-    # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
-    "huge-l9-c5-w30-bc": CLIMB,
-    # the same generator on the discriminator's reward with a zero-centred gradient penalty on interpolates
-    # (gradient_penalty=10), against a discriminator whose reward turns against the game's (docs/generator.md)
-    "huge-l9-c5-w30-gp10": {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 10.0},
-    "huge-l9-c5-w30-gp1": GP1,
-    # the same with each of the 4 critic refits on a fresh quarter of the rollout's 76800 agent samples (19200):
-    # together one pass over the rollout instead of four, for the speed the refits cost (coop-nav's entry now)
-    "huge-l9-c5-w30-gp1-q": {**GP1, "critic_refit_batch_size": 19200},
-    # that entry with each policy group's advantages scaled to unit standard deviation (comm-gp1-q-na's remedy)
-    "huge-l9-c5-w30-gp1-q-na": {**GP1, "critic_refit_batch_size": 19200, "normalize_advantage": True},
-    # that entry with a penalty of 3, between the 1 that holds the 200-demonstration start and the 10 that stalls
-    "huge-l9-c5-w30-gp3-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 3.0},
-    # coop-comm (2 agents, one per policy group): coop-nav's entry generator, its refits on a quarter of a group's 25600
-    "comm-gp1-q": {**GP1, "critic_refit_batch_size": 6400},
-    # the same with the task's symmetry augmentation (landmark and message relabelling, the plane's rotations and
-    # reflections) of every BC and discriminator minibatch, so its BC starts are its own
-    "comm-gp1-q-aug": {**GP1, "critic_refit_batch_size": 6400, "augment": "symmetries"},
-    # comm-gp1-q with each policy group's advantages scaled to unit standard deviation: the actors' step no longer
-    # depends on the discriminator's reward scale, and, unlike a larger learning_rate, the critics' steps stay put
-    "comm-gp1-q-na": {**GP1, "critic_refit_batch_size": 6400, "normalize_advantage": True},
-    # discriminator remedies against that turn: 25 minibatch steps per rollout instead of 5 (each of the rollout's
-    # 25600 samples drawn about once; the 20 x 10 entry drew each of its 200 about 5 times), a FIFO of the last
-    # 10 rollouts for half of each generator minibatch, and the generator's reward from the discriminator before
-    # this rollout's updates (relabel_rewards=False)
-    "huge-l9-c5-w30-d25": {"bc_coef": 0.0, **CLIMB, "n_disc_updates": 25},
-    "huge-l9-c5-w30-buf05": {"bc_coef": 0.0, **CLIMB, "gen_buffer_freshness": 0.5},
-    "huge-l9-c5-w30-norelabel": {"bc_coef": 0.0, **CLIMB, "relabel_rewards": False},
-    # the same with the entry's BC term kept (coop-nav: bc_coef 1.0), for the discriminator's reward
-    "huge-kl01-own-bc": HUGE,
-    # from scratch: no BC, no BC term, no critic-only warm-up
-    "scratch": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0},
-    "scratch-big": {"bc_coef": 0.0, "bc_pretrain_steps": 0, "vf_warmup_updates": 0, "n_envs": 128, "n_steps": 25},
-    # from scratch at the 25600-sample batch, with the large steps a start far from the optimum can afford
-    "scratch-huge-kl1": {
-        "bc_coef": 0.0,
-        "bc_pretrain_steps": 0,
-        **HUGE,
-        "vf_warmup_updates": 0,
-        "kfac_kwargs": {"kl_clip": 0.1},
-        "max_policy_kl": 0.1,
-    },
-    # from scratch at 128 games x 25 steps with GAE lambda 0.95, KL 0.01 steps and the critics' own block, without and
-    # with critic refits (far from the optimum the gradient's signal is large, and lambda's bias is cheap there)
-    "scratch-mid-l95": {**SCRATCH_L95, "n_envs": 128},
-    "scratch-mid-l95-c3": {**SCRATCH_L95, "n_envs": 128, "critic_updates": 3},
-    # from scratch at MACK's expert batch (64 games x 25 steps = 1600 joint samples): more, smaller updates
-    "scratch-1600-l95": {**SCRATCH_L95, "n_envs": 64},
-    # the same on the discriminator's reward with the entry's gradient penalty of 1 (issue: MAGAIL from scratch
-    # against the oracle at the same budget)
-    "scratch-1600-l95-gp1": {**SCRATCH_L95, "n_envs": 64, "gradient_penalty": 1.0},
-    # the same from the demonstrations' observations only (demos.without_actions()), on a state-only discriminator
-    # ("observation_only" is the study's switch, not a MAGAIL keyword)
-    "scratch-1600-l95-gp1-obs": {
-        **SCRATCH_L95,
-        "n_envs": 64,
-        "gradient_penalty": 1.0,
-        "disc_kwargs": {"use_actions": False},
-        "observation_only": True,
-    },
-    "scratch-big-own": {
-        "bc_coef": 0.0,
-        "bc_pretrain_steps": 0,
-        "vf_warmup_updates": 0,
-        "n_envs": 128,
-        "n_steps": 25,
-        "critic_kl_clip": 0.1,
-    },
-}
 
 
 class TeamRewardMAGAIL(MAGAIL):

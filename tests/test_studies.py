@@ -181,11 +181,11 @@ def test_zoo_entry_is_the_measured_generator_oracle_variant_or_the_studies_base(
     """A cooperative task's zoo entry is the variant docs/generator.md measured (laid over the entry the studies
     started from, at the measured budget), so the page's figures are the entry's; a task whose entry is not one of
     the variants (coop-comm) is still the base its records were run on."""
-    from benchmarks import generator_oracle as go
+    from benchmarks import _oracle_variants as ov
     from sb3_magail.common.config import load_hyperparams
 
-    variant, budget = go.ENTRIES.get(task, (None, None))
-    measured = go.STUDY_BASE[task] if variant is None else {**go.STUDY_BASE[task], **go.VARIANTS[variant]}
+    variant, budget = ov.ENTRIES.get(task, (None, None))
+    measured = ov.STUDY_BASE[task] if variant is None else {**ov.STUDY_BASE[task], **ov.VARIANTS[variant]}
     if budget is not None:
         measured = {**measured, "n_timesteps": budget}
     assert load_hyperparams("magail", task) == measured
