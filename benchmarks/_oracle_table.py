@@ -10,6 +10,10 @@ import numpy as np
 
 from sb3_magail.common.stats import paired_difference, verdict
 
+#: MAGAIL keywords that decide the BC start (the BC cache's key in generator_oracle.py; two rows that differ only in
+#: these are two BC recipes of one generator)
+BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
+
 
 def _series(record: dict, key: str, after_warmup: bool | None = None) -> list[float]:
     """``key`` over ``record``'s logged updates: all of them, only those after the critic-only warm-up (``True``), or
@@ -116,6 +120,46 @@ def comparisons(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
     ]
 
 
+def bc_recipes(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
+    """Paired comparisons of two BC recipes of one generator: rows with the same demonstrations, budget, reward and
+    expert, each seed from its own BC start, whose keywords differ only in BC keywords (:data:`BC_KEYS`). On each
+    common seed (the same demonstrations, the same RL seed, other BC starts): B's BC start minus A's, B's final score
+    minus A's, and the median of B's BC seconds over A's where both trained their starts (cached starts record
+    none)."""
+    lines = []
+    own = [(key, rs) for label, key, rs in rows if label == "own"]
+    for i, (key_a, rs_a) in enumerate(own):
+        for key_b, rs_b in own[i + 1 :]:
+            if key_a._replace(keywords="") != key_b._replace(keywords=""):
+                continue
+            kw_a, kw_b = rs_a[0]["keywords"], rs_b[0]["keywords"]
+            differ = {k for k in kw_a.keys() | kw_b.keys() if kw_a.get(k) != kw_b.get(k)}
+            if not differ or not differ <= set(BC_KEYS):
+                continue
+            by_seed = {r["seed"]: r for r in rs_b}
+            pairs = [(a, by_seed[a["seed"]]) for a in rs_a if a["seed"] in by_seed]
+            if len(pairs) < 2:
+                continue
+            start = paired_difference([b["bc_start"] for _, b in pairs], [a["bc_start"] for a, _ in pairs])
+            final = paired_difference([b["final"] for _, b in pairs], [a["final"] for a, _ in pairs])
+            timed = [b["bc_seconds"] / a["bc_seconds"] for a, b in pairs if a.get("bc_seconds") and b.get("bc_seconds")]
+            lines.append(
+                f"| {key_a.demos} | {key_a.budget:.2g} | {key_a.reward} | {rs_a[0]['label']} | {rs_b[0]['label']} | "
+                f"{', '.join(str(a['seed']) for a, _ in pairs)} | {start}: {verdict(start)} | "
+                f"{final}: {verdict(final)} | {f'{np.median(timed):.2f} ({len(timed)} seeds)' if timed else 'n/a'} |"
+            )
+    if not lines:
+        return []
+    return [
+        "BC recipes of one generator, paired by seed (each seed's own BC start under each recipe): B minus A at the "
+        "BC start and at the end, and B's BC seconds over A's",
+        "",
+        "| demos | budget | reward | A | B | seeds | B - A, BC start (95%) | B - A, final (95%) | B / A, BC seconds |",
+        "| ---: | ---: | --- | --- | --- | --- | --- | --- | ---: |",
+        *lines,
+    ]
+
+
 def labelled(records: list[dict], variants: dict[str, dict] | None) -> list[dict]:
     """``records`` with each one's row label: its variant, the ``--kwargs`` laid over it (the record's keywords
     that differ from the variant's), so that two rows of one variant with other keywords read apart, and "(MACK
@@ -197,7 +241,11 @@ def table(args, variants: dict[str, dict] | None = None) -> str:
         )
     paired = comparisons(rows)
     held_out = recovery_table(rows)
-    return "\n".join([*lines, "", *diag, *(["", *held_out] if held_out else []), *(["", *paired] if paired else [])])
+    recipes = bc_recipes(rows)
+    return "\n".join(
+        [*lines, "", *diag, *(["", *held_out] if held_out else []), *(["", *paired] if paired else [])]
+        + (["", *recipes] if recipes else [])
+    )
 
 
 def recovery_table(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:

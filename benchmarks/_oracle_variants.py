@@ -25,9 +25,8 @@ STUDY_BASE = {
     },
     "coop-comm": {"backend": "batched", "n_envs": 20, "n_timesteps": 1000000, "policy": "MlpPolicy"},
 }
-#: the (variant, budget) a task's zoo entry now is, over its STUDY_BASE (tests/test_studies.py checks it); coop-comm's
-#: entry is still its STUDY_BASE
-ENTRIES = {"coop-nav": ("huge-l9-c5-w30-gp1-q", 1_600_000)}
+#: the (variant, budget) a task's zoo entry now is, over its STUDY_BASE (tests/test_studies.py checks it)
+ENTRIES = {"coop-nav": ("huge-l9-c5-w30-gp1-q", 1_600_000), "coop-comm": ("comm-gp1-q-na", 1_600_000)}
 
 BIG = {"n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12}
 OLD_ENTRY = {

@@ -50,7 +50,7 @@ sys.path.insert(0, str(ROOT))  # python benchmarks/X.py and python -m benchmarks
 
 from benchmarks import magail_curve  # noqa: E402  (the benchmark whose evaluation schedule this reuses)
 from benchmarks._common import json_object, run_stamp  # noqa: E402
-from benchmarks._oracle_table import table  # noqa: E402  (the records' tables)
+from benchmarks._oracle_table import BC_KEYS, table  # noqa: E402  (the records' tables; the BC cache's keys)
 from benchmarks._oracle_variants import STUDY_BASE, VARIANTS  # noqa: E402  (the configurations it runs)
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.common.config import split_env_keys  # noqa: E402
@@ -63,8 +63,6 @@ from sb3_magail.experiments.recovery import reward_recovery  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
 EVAL_SEED_OFFSET = 10_000
-#: MAGAIL keywords that decide the BC start (the cache key)
-BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
 
 
 class TeamRewardMAGAIL(MAGAIL):

@@ -6,8 +6,10 @@ analytic expert and the random policy, each over the same 100 evaluation episode
 with normalized scores ``(R - R_random) / (R_expert - R_random)`` and what to read from them. With ``out_dir``
 it also keeps MAGAIL's SB3 CSV log there and writes its learning curves (``curves.png``,
 :mod:`sb3_magail.plotting`) and a GIF of three episodes of the trained actors (``episodes.gif``,
-:mod:`sb3_magail.render`). SB3's progress bar shows the MAGAIL phase, the long one (about two minutes of the
-default 300,000 steps on one thread).
+:mod:`sb3_magail.render`). SB3's progress bar shows the MAGAIL phase, the long one: by default the task's
+``zoo_configs/magail.yml`` budget (coop-comm: 1.6e6 joint steps, about seven minutes on one thread), of which the
+first updates train the critics alone (``vf_warmup_updates``); a budget inside that warm-up leaves the actors at
+their BC start, and the demo says so.
 
 Every row is scored with sampled actions (:func:`~sb3_magail.evaluation.evaluate`'s default), on the same
 episodes; the bundled demonstrations of the cooperative tasks were played by the analytic experts, which are
@@ -40,7 +42,7 @@ class DemoRow:
 @torch_threads(1)  # the demo's networks are small; the caller's thread count is restored afterwards
 def run_demo(
     task: str = "coop-comm",
-    timesteps: int = 300_000,
+    timesteps: int | None = None,
     n_demos: int = 200,
     episodes: int = 100,
     seed: int = 0,
@@ -53,6 +55,7 @@ def run_demo(
 ) -> list[DemoRow]:
     """Run the demo and return its rows (expert, MAGAIL, BC, random).
 
+    :param timesteps: MAGAIL's budget in joint environment steps (``None``: the task's zoo_configs budget)
     :param out_dir: a folder for the training log, ``curves.png`` and ``episodes.gif`` (``None``: none written)
     :param bc_steps: BC pretraining steps (``None``: MAGAIL's for the task)
     :param overwrite: replace the demo's files in an ``out_dir`` that already holds them (otherwise refused
@@ -91,14 +94,23 @@ def run_demo(
     model.pretrain_bc()
     bc = score(model)
     say(f"BC pretraining done: team score {bc.team_mean:.2f}")
+    if timesteps is None:
+        timesteps = model._default_budget()
+    n_games = model.agent_layout.n_games
+    warmup = model.vf_warmup_updates * model.n_steps * n_games
     say(f"MAGAIL ({discriminator}) for {timesteps:,} joint environment steps ...")
+    if timesteps <= warmup:
+        say(
+            f"note: {timesteps:,} joint steps are within MAGAIL's critic-only warm-up ({model.vf_warmup_updates} "
+            f"updates of {model.n_steps * n_games:,} joint steps, {warmup:,} in all): the actors stay at their BC "
+            "start; pass a larger budget to see the adversarial stage"
+        )
     log_interval = 1
     if out_dir is not None:
         from stable_baselines3.common.logger import configure
 
         os.makedirs(out_dir, exist_ok=True)
         model.set_logger(configure(out_dir, ["csv"]))
-        n_games = model.agent_layout.n_games
         log_interval = max(timesteps // (model.n_steps * n_games) // 100, 1)  # about 100 points on the curve
     # SB3's progress bar, in joint environment steps (tqdm and rich are in the core install)
     with warnings.catch_warnings():
@@ -152,14 +164,14 @@ def notes(rows: list[DemoRow]) -> list[str]:
         out.append(
             f"MAGAIL below BC ({magail.normalized:.3f} < {bc.normalized:.3f}) is expected here: BC, MAGAIL's own "
             "start, is already at the expert's level, and the adversarial stage trains on the discriminator's "
-            "reward, not the true one, so it has no room to gain and can lose a little. docs/reproduction.md "
-            "measures MAGAIL against its BC start over 5 seeds (coop-comm, 100-300 demonstrations: 0.02-0.07 "
-            "below)."
+            "reward, not the true one, so it has no room to gain and can lose a little. docs/generator.md "
+            "measures the zoo entry against its BC start over 5 seeds, from 200 demonstrations and from 10, where BC "
+            "is weak and MAGAIL has room (sb3-magail demo --demos 10)."
         )
     else:
         out.append(
             "BC is MAGAIL's own start (its actors after behaviour cloning); MAGAIL against it over 5 seeds, with "
-            "95% intervals: docs/reproduction.md."
+            "95% intervals: docs/generator.md (the zoo entries) and docs/reproduction.md (the paper's grid)."
         )
     return out
 

@@ -39,9 +39,9 @@ def test_split_env_keys_separates_the_games_from_the_keywords_with_one_set_of_de
 
 def test_the_entry_builds_its_own_games():
     config = load_task_config("magail", "coop-comm")
-    assert config.env.backend == "batched" and config.env.n_envs == 20 and config.env.n_timesteps > 0
+    assert config.env.backend == "batched" and config.env.n_envs == 512 and config.env.n_timesteps > 0
     venv = config.env.make_vec_env("coop-comm", seed=0)
-    assert venv.num_envs == 20 * 2 and venv.agent_layout.task_id == "coop-comm"
+    assert venv.num_envs == 512 * 2 and venv.agent_layout.task_id == "coop-comm"
     venv.close()
 
 

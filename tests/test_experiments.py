@@ -150,7 +150,10 @@ def test_quick_magail_budgets_come_from_zoo_configs_and_pass_the_critic_warm_up(
     from sb3_magail.training import find_config
 
     entry = yaml.safe_load(find_config("magail").read_text())[QUICK_ENTRY]
-    assert quick_magail_budgets() == {k: int(v) for k, v in entry.items()}
+    common = {k: int(v) for k, v in entry.items() if not isinstance(v, dict)}
+    assert quick_magail_budgets() == quick_magail_budgets("keep-away") == common
+    # a task's sub-entry replaces the common budgets for that task only
+    assert quick_magail_budgets("coop-comm") == {**common, **{k: int(v) for k, v in entry["coop-comm"].items()}}
     defaults = {k: p.default for k, p in inspect.signature(MAGAIL.__init__).parameters.items()}
     cells = [c for c in build_grid(quick=True, **{k: QUICK[k] for k in ("tasks", "demos", "seeds", "experts")})]
     magail = [c for c in cells if c.kind == "train" and METHODS[c.method].kind == "magail"]
@@ -159,7 +162,8 @@ def test_quick_magail_budgets_come_from_zoo_configs_and_pass_the_critic_warm_up(
         hp = cell.config["hyperparams"]
         warmup = hp.get("vf_warmup_updates", defaults["vf_warmup_updates"]) * hp.get("n_steps", defaults["n_steps"])
         assert hp["n_timesteps"] >= 2 * warmup * hp["n_envs"], (cell.key, hp)  # as many adversarial steps as warm-up
-        assert hp["n_timesteps"] <= int(entry["n_timesteps"]) and hp["bc_pretrain_steps"] <= entry["bc_pretrain_steps"]
+        quick = quick_magail_budgets(cell.task)
+        assert hp["n_timesteps"] <= quick["n_timesteps"] and hp["bc_pretrain_steps"] <= quick["bc_pretrain_steps"]
     # another file (SB3_MAGAIL_ZOO_CONFIGS) without the entry is refused, naming what is missing
     own = tmp_path / "magail.yml"
     own.write_text(
@@ -168,6 +172,11 @@ def test_quick_magail_budgets_come_from_zoo_configs_and_pass_the_critic_warm_up(
     monkeypatch.setenv("SB3_MAGAIL_ZOO_CONFIGS", str(own))
     with pytest.raises(ValueError, match="reproduce-quick"):
         build_grid(["coop-comm"], [100], ["centralized"], [0], ["analytic"], quick=True)
+    # a key the quick entry cannot cap, at the top or in a task's sub-entry, is refused by name
+    for bad in ({**entry, "learning_rate": 0.1}, {**entry, "coop-comm": {"n_envs": 4}}):
+        own.write_text(yaml.safe_dump({**yaml.safe_load(find_config("magail").read_text()), QUICK_ENTRY: bad}))
+        with pytest.raises(ValueError, match=r"unknown keys \['(learning_rate|coop-comm.n_envs)'\]"):
+            quick_magail_budgets("coop-comm")
 
 
 def test_failing_cell_is_recorded_and_the_grid_goes_on(tmp_path):

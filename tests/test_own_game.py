@@ -327,7 +327,7 @@ def test_the_demo_table_says_why_magail_can_sit_below_a_saturated_bc():
         return DemoRow(name, result, value)
 
     saturated = format_table([row("expert", 1.0), row("MAGAIL (centralized)", 0.983), row("BC", 0.997)], 2)
-    assert "MAGAIL below BC (0.983 < 0.997) is expected here" in saturated and "docs/reproduction.md" in saturated
+    assert "MAGAIL below BC (0.983 < 0.997) is expected here" in saturated and "docs/generator.md" in saturated
     assert "sampled actions" in saturated
     below = format_table([row("expert", 1.0), row("MAGAIL (centralized)", 0.9), row("BC", 0.5)], 2)
     assert "is expected here" not in below and "docs/reproduction.md" in below

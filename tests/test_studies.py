@@ -177,18 +177,50 @@ def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
 
 
 @pytest.mark.parametrize("task", ["coop-nav", "coop-comm"])
-def test_zoo_entry_is_the_measured_generator_oracle_variant_or_the_studies_base(task):
-    """A cooperative task's zoo entry is the variant docs/generator.md measured (laid over the entry the studies
-    started from, at the measured budget), so the page's figures are the entry's; a task whose entry is not one of
-    the variants (coop-comm) is still the base its records were run on."""
+def test_zoo_entry_is_the_measured_generator_oracle_variant(task):
+    """A cooperative task's zoo entry is the variant docs/generator.md measured, laid over the entry the studies
+    started from, at the measured budget: the page's figures are the entry's."""
     from benchmarks import _oracle_variants as ov
     from sb3_magail.common.config import load_hyperparams
 
-    variant, budget = ov.ENTRIES.get(task, (None, None))
-    measured = ov.STUDY_BASE[task] if variant is None else {**ov.STUDY_BASE[task], **ov.VARIANTS[variant]}
-    if budget is not None:
-        measured = {**measured, "n_timesteps": budget}
-    assert load_hyperparams("magail", task) == measured
+    variant, budget = ov.ENTRIES[task]
+    assert load_hyperparams("magail", task) == {**ov.STUDY_BASE[task], **ov.VARIANTS[variant], "n_timesteps": budget}
+
+
+def test_generator_oracle_table_pairs_two_bc_recipes_of_one_generator_by_seed(tmp_path):
+    """Two rows whose keywords differ only in BC keywords (a cheaper BC under the same generator), each seed from its
+    own start, are compared seed by seed at the BC start and at the end, with the BC time ratio; a row that differs
+    in a generator keyword, or whose runs share one start, is not."""
+    import argparse
+
+    from benchmarks import generator_oracle
+
+    def record(seed, keywords, bc_start, final, bc_seconds, bc_seed=None):
+        return oracle_record(
+            variant="v",
+            keywords=keywords,
+            seed=seed,
+            bc_seed=seed if bc_seed is None else bc_seed,
+            bc_start=bc_start,
+            final=final,
+            bc_seconds=bc_seconds,
+        )
+
+    cheap = {"x": 1, "bc_pretrain_steps": 20000}
+    runs = [record(s, {"x": 1}, 0.60 + 0.01 * s, 0.65 + 0.01 * s, 100.0) for s in range(3)]
+    runs += [record(s, cheap, 0.58 + 0.011 * s, 0.66 + 0.012 * s, 20.0) for s in range(3)]
+    runs += [record(s, {"x": 2}, 0.5, 0.5, 10.0) for s in range(3)]  # another generator keyword
+    runs += [record(s, {"x": 1, "augment": None}, 0.5, 0.5, 10.0, bc_seed=0) for s in range(3)]  # one shared start
+    for i, r in enumerate(runs):
+        (tmp_path / f"coop-nav-10-{i}.json").write_text(json.dumps(r))
+    text = generator_oracle.table(argparse.Namespace(task="coop-nav", out=tmp_path), {"v": {"x": 1}})
+    recipes = text.split("BC recipes of one generator")[1]
+    rows = [line.split(" | ") for line in recipes.splitlines() if line.startswith("| 10 |")]
+    assert len(rows) == 1
+    (row,) = rows
+    assert row[3:6] == ["v", 'v + {"bc_pretrain_steps": 20000}', "0, 1, 2"]
+    assert row[6].startswith("-0.019 [") and row[6].endswith(": below")
+    assert row[7].startswith("+0.012 [") and row[8] == "0.20 (3 seeds) |"
 
 
 def test_generator_oracle_run_records_held_out_reward_recovery_and_the_table_shows_it(tmp_path):

@@ -261,7 +261,12 @@ def fresh_dir(base: str) -> str:
 
 def _demo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", type=task_id, default="coop-comm", help="task id")
-    p.add_argument("--timesteps", type=steps, default=300_000, help="MAGAIL budget in joint environment steps")
+    p.add_argument(
+        "--timesteps",
+        type=steps,
+        default=None,
+        help="MAGAIL budget in joint environment steps (default: the task's zoo_configs/magail.yml n_timesteps)",
+    )
     p.add_argument("--demos", type=steps, default=200, help="bundled demonstration episodes")
     p.add_argument("--episodes", type=steps, default=100, help="evaluation episodes")
     p.add_argument("--seed", type=int, default=0, help="random seed")

@@ -58,22 +58,44 @@ def zoo_entry(algo: str, task: str) -> dict[str, Any]:
         return {}
 
 
-def quick_magail_budgets() -> dict[str, int]:
-    """The ``--quick`` grid's MAGAIL budgets: the :data:`QUICK_ENTRY` entry of ``zoo_configs/magail.yml`` (or of the
-    file ``$SB3_MAGAIL_ZOO_CONFIGS`` names), ``n_timesteps`` and optionally ``bc_pretrain_steps``."""
+#: the budget keywords the --quick entry may cap (each replaces a task's value where it is smaller)
+QUICK_KEYS = ("n_timesteps", "bc_pretrain_steps", "vf_warmup_updates")
 
-    file = find_config("magail")
-    entry = read_config_file(file).get(QUICK_ENTRY)
-    if not isinstance(entry, dict) or "n_timesteps" not in entry or set(entry) - {"n_timesteps", "bc_pretrain_steps"}:
-        raise UsageError(
-            f"{file} needs a {QUICK_ENTRY!r} entry with the --quick grid's MAGAIL budgets: n_timesteps and optionally "
-            f"bc_pretrain_steps (whole numbers), got {entry!r}"
-        )
+
+def _whole_numbers(file: Path, where: str, entry: dict) -> dict[str, int]:
     budgets = {}
     for key, value in entry.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 1 or value != int(value):
-            raise UsageError(f"{file}: {QUICK_ENTRY}.{key} must be a positive whole number, got {value!r}")
+            raise UsageError(f"{file}: {where}.{key} must be a positive whole number, got {value!r}")
         budgets[key] = int(value)
+    return budgets
+
+
+def quick_magail_budgets(task: str | None = None) -> dict[str, int]:
+    """The ``--quick`` grid's MAGAIL budgets: the :data:`QUICK_ENTRY` entry of ``zoo_configs/magail.yml`` (or of the
+    file ``$SB3_MAGAIL_ZOO_CONFIGS`` names): ``n_timesteps`` and optionally ``bc_pretrain_steps`` and
+    ``vf_warmup_updates``, whole numbers, with optional per-task sub-entries (``coop-comm: {n_timesteps: ...}``) whose
+    keys replace the entry's for that ``task``."""
+
+    file = find_config("magail")
+    entry = read_config_file(file).get(QUICK_ENTRY)
+    expected = (
+        "n_timesteps and optionally bc_pretrain_steps and vf_warmup_updates (whole numbers), and per-task entries of "
+        "the same keys"
+    )
+    if not isinstance(entry, dict) or "n_timesteps" not in entry:
+        raise UsageError(
+            f"{file} needs a {QUICK_ENTRY!r} entry with the --quick grid's MAGAIL budgets: {expected}, got {entry!r}"
+        )
+    tasks = {k: v for k, v in entry.items() if isinstance(v, dict)}
+    unknown = set(entry) - set(tasks) - set(QUICK_KEYS)
+    for name, sub in tasks.items():
+        unknown |= {f"{name}.{k}" for k in set(sub) - set(QUICK_KEYS)}
+    if unknown:
+        raise UsageError(f"{file}: {QUICK_ENTRY} has unknown keys {sorted(unknown)}; expected {expected}")
+    budgets = _whole_numbers(file, QUICK_ENTRY, {k: v for k, v in entry.items() if k not in tasks})
+    if task in tasks:
+        budgets.update(_whole_numbers(file, f"{QUICK_ENTRY}.{task}", tasks[task]))
     return budgets
 
 
@@ -85,17 +107,24 @@ def method_hyperparams(method: MethodLike, task: str, quick: bool) -> dict[str, 
         if not hp:
             raise UsageError(f"zoo_configs/magail.yml has no entry for {task!r}: MAGAIL's budget would be a guess")
         hp["discriminator"] = method.discriminator
-        if quick:  # the quick entry's budgets, where they are smaller than the task's
-            budgets = quick_magail_budgets()
-            hp["n_timesteps"] = min(int(float(hp["n_timesteps"])), budgets["n_timesteps"])
-            if "bc_pretrain_steps" in budgets:
-                hp["bc_pretrain_steps"] = min(int(hp.get("bc_pretrain_steps", 10_000)), budgets["bc_pretrain_steps"])
+        if quick:  # the quick entry's budgets, where they are smaller than the task's (or the class default)
+            defaults = _magail_defaults()
+            for key, cap in quick_magail_budgets(task).items():
+                hp[key] = min(int(float(hp[key] if key in hp else defaults[key])), cap)
         hp["n_timesteps"] = int(float(hp["n_timesteps"]))
         return hp
     hp = {**baseline_defaults(method.kind), **zoo_entry(method.kind, task)}
     if quick:
         hp.update(QUICK["baseline_overrides"].get(method.kind, {}))
     return hp
+
+
+def _magail_defaults() -> dict[str, Any]:
+    import inspect
+
+    from sb3_magail import MAGAIL
+
+    return {k: p.default for k, p in inspect.signature(MAGAIL.__init__).parameters.items() if k in QUICK_KEYS}
 
 
 def magail_bc_hyperparams(task: str, quick: bool, centralized: MethodLike) -> dict[str, Any]:
@@ -125,6 +154,7 @@ __all__ = [
     "MAGAIL_BC",
     "QUICK",
     "QUICK_ENTRY",
+    "QUICK_KEYS",
     "baseline_defaults",
     "magail_bc_hyperparams",
     "method_hyperparams",

@@ -3,10 +3,29 @@
 # `python -m sb3_magail.zoo train --algo magail` use.
 # The other keys are the task's tuned MAGAIL keywords: MAGAIL("MlpPolicy", "<task>") takes each one it is not passed.
 coop-comm:
+  # Generator and discriminator (docs/generator.md, variant comm-gp1-q-na of benchmarks/generator_oracle.py):
+  # coop-nav's below, its critic refits on a quarter of a policy group's 25600 samples, with each policy group's
+  # advantages scaled to unit standard deviation. On the discriminator's reward it ends above its BC start from 10
+  # demonstrations (5 BC starts) and just below it from 200, within the 0.005 docs/generator.md allows on coop-comm
+  # (5 seeds); it runs faster than MACK's expert configuration (benchmarks/generator_speed.py). The records:
+  # benchmarks/generator_oracle.py table --task coop-comm --out docs/generator/magail. BC: the class defaults.
+  # The reproduction grid's cells (docs/reproduction.md) were run with the earlier entry (20 games x 10 steps).
   backend: batched
-  n_envs: 20
-  n_timesteps: !!float 1e6
+  n_envs: 512
+  n_timesteps: !!float 1.6e6
   policy: MlpPolicy
+  bc_coef: 0.0
+  n_steps: 50
+  vf_warmup_updates: 30
+  gae_lambda: 0.9
+  critic_updates: 5
+  critic_refit_batch_size: 6400
+  normalize_advantage: true
+  gradient_penalty: 1.0
+  kfac_kwargs:
+    kl_clip: 0.01
+  max_policy_kl: 0.01
+  critic_kl_clip: 0.1
 
 coop-nav:
   # BC: the "wider actor" configuration of docs/magail.md ("Symmetry augmentation"): symmetry augmentation and a long
@@ -77,8 +96,12 @@ multiwalker-hard:
 
 reproduce-quick:
   # not a task: the MAGAIL budgets of `sb3-magail reproduce --quick` (docs/reproduction.md), each replacing a task's
-  # value above where it is smaller. At the 20 games x 10 steps of most particle entries (200 joint steps), 4e4 joint
-  # steps are the 100 critic-only warm-up updates (vf_warmup_updates) and then 100 adversarial updates; coop-nav's
-  # 25600-step updates make its quick MAGAIL cells 2 critic-only updates, so they score their BC start.
+  # value above (or the class default) where it is smaller; a task's own sub-entry replaces these for that task.
+  # At the 20 games x 10 steps of keep-away's entry (200 joint steps), 4e4 joint steps are the 100 critic-only
+  # warm-up updates (vf_warmup_updates) and then 100 adversarial updates. coop-comm's entry makes updates of 25600
+  # joint steps: 2 critic-only updates, then 3 adversarial ones. coop-nav is not in the quick grid.
   n_timesteps: !!float 4e4
   bc_pretrain_steps: 1000
+  coop-comm:
+    n_timesteps: !!float 1.28e5
+    vf_warmup_updates: 2
