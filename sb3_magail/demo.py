@@ -12,8 +12,8 @@ first updates train the critics alone (``vf_warmup_updates``); a budget inside t
 their BC start, and the demo says so.
 
 Every row is scored with sampled actions (:func:`~sb3_magail.evaluation.evaluate`'s default), on the same
-episodes; the bundled demonstrations of the cooperative tasks were played by the analytic experts, which are
-deterministic.
+episodes and from the same random stream (so that two identical policies score alike); the bundled demonstrations
+of the cooperative tasks were played by the analytic experts, which are deterministic.
 """
 
 from __future__ import annotations
@@ -83,7 +83,16 @@ def run_demo(
             print(f"[{time.time() - t0:6.1f}s] {msg}", flush=True)
 
     def score(policy) -> EvaluationResult:
-        return evaluate(policy, task, n_episodes=episodes, seed=10_000 + seed, backend=backend)
+        # common random numbers: every row samples its actions from the same torch stream, so that two identical
+        # policies (MAGAIL inside its critic-only warm-up and BC) score alike; the caller's stream is restored
+        import torch
+
+        state = torch.get_rng_state()
+        torch.manual_seed(10_000 + seed)
+        try:
+            return evaluate(policy, task, n_episodes=episodes, seed=10_000 + seed, backend=backend)
+        finally:
+            torch.set_rng_state(state)
 
     demos = load_demonstrations(task, n_episodes=n_demos)
     say(f"{len(demos)} bundled expert episodes of {task!r} ({demos.n_transitions} joint steps)")

@@ -197,6 +197,11 @@ def test_demo_writes_curves_and_gif_and_says_where(capsys, in_tmp):
     code, out, _ = run(capsys, *argv)
     assert code == 0
     assert "| MAGAIL (centralized) |" in out and "sb3-magail-demo/curves.png" in out
+    # 2000 joint steps are one update of coop-comm's entry, inside its critic-only warm-up: the demo says so, and the
+    # unchanged actors score exactly their BC start (every row samples from the same random stream)
+    assert "within MAGAIL's critic-only warm-up" in out
+    scores = {line.split(" | ")[0]: line.split(" | ")[1:] for line in out.splitlines() if line.startswith("| ")}
+    assert scores["| MAGAIL (centralized)"] == scores["| BC"]
     assert imageio.imread(in_tmp / "sb3-magail-demo" / "curves.png").ndim == 3
     assert len(imageio.mimread(in_tmp / "sb3-magail-demo" / "episodes.gif")) == 3 * 50
     code, out, _ = run(capsys, *argv)
