@@ -1,7 +1,8 @@
 """How much of one generator update is signal? The policy gradient's agreement across independent rollouts.
 
 From a task's cached BC start (``benchmarks/generator_oracle.py``'s cache; ``--bc-seed``) with a variant's keywords
-laid over the ``zoo_configs/magail.yml`` entry, the critic is warmed up on the environment's reward
+laid over the task's base in ``benchmarks/_oracle_variants.py`` (``STUDY_BASE``, the zoo entry the records were run
+on), the critic is warmed up on the environment's reward
 (``reward="env"``, the variant's critic-only updates), then ``--rollouts`` independent rollouts are collected at the
 same parameters. For each rollout and each advantage estimator (GAE lambda, each agent's own reward or the game's
 mean reward), the plain policy-gradient direction of the actor is computed from the same samples, and the K-FAC step
@@ -48,7 +49,7 @@ from stable_baselines3.common.logger import configure  # noqa: E402
 
 from benchmarks import generator_oracle as oracle  # noqa: E402  (its variants and its BC cache)
 from sb3_magail import MAGAIL  # noqa: E402
-from sb3_magail.common.config import load_hyperparams, split_env_keys  # noqa: E402
+from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.data import load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
@@ -67,7 +68,8 @@ SECTION = "generator-snr"
 
 
 def build(args) -> MAGAIL:
-    hp = load_hyperparams("magail", args.task)
+    # the base the oracle's variants are laid over (the entry the records were run on), not the live zoo entry
+    hp = copy.deepcopy(oracle.STUDY_BASE[args.task])
     hp.update(oracle.VARIANTS[args.variant])
     env, hp = split_env_keys(hp)
     hp.pop("demonstrations", None)
