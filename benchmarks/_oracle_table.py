@@ -120,12 +120,23 @@ def comparisons(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
     ]
 
 
-def bc_recipes(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
+def _bc_key(record: dict) -> tuple:
+    """What decides a record's BC start: its demonstrations, their expert, the start's seed and its BC keywords."""
+    bc = {k: v for k, v in record["keywords"].items() if k in BC_KEYS}
+    return record["demos"], record.get("expert_protocol", "analytic"), start_of(record), json.dumps(bc, sort_keys=True)
+
+
+def bc_recipes(rows: list[tuple[str, RowKey, list[dict]]], records: list[dict] | None = None) -> list[str]:
     """Paired comparisons of two BC recipes of one generator: rows with the same demonstrations, budget, reward and
     expert, each seed from its own BC start, whose keywords differ only in BC keywords (:data:`BC_KEYS`). On each
     common seed (the same demonstrations, the same RL seed, other BC starts): B's BC start minus A's, B's final score
-    minus A's, and the median of B's BC seconds over A's where both trained their starts (cached starts record
-    none)."""
+    minus A's, and the median of B's BC seconds over A's. A run from a cached start records no BC time; its start's
+    time is taken from the run of ``records`` (any variant) that trained that start."""
+    trained = {_bc_key(r): r["bc_seconds"] for r in records or [] if r.get("bc_seconds")}
+
+    def bc_seconds(record: dict) -> float | None:
+        return record.get("bc_seconds") or trained.get(_bc_key(record))
+
     lines = []
     own = [(key, rs) for label, key, rs in rows if label == "own"]
     for i, (key_a, rs_a) in enumerate(own):
@@ -142,7 +153,7 @@ def bc_recipes(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
                 continue
             start = paired_difference([b["bc_start"] for _, b in pairs], [a["bc_start"] for a, _ in pairs])
             final = paired_difference([b["final"] for _, b in pairs], [a["final"] for a, _ in pairs])
-            timed = [b["bc_seconds"] / a["bc_seconds"] for a, b in pairs if a.get("bc_seconds") and b.get("bc_seconds")]
+            timed = [bc_seconds(b) / bc_seconds(a) for a, b in pairs if bc_seconds(a) and bc_seconds(b)]
             lines.append(
                 f"| {key_a.demos} | {key_a.budget:.2g} | {key_a.reward} | {rs_a[0]['label']} | {rs_b[0]['label']} | "
                 f"{', '.join(str(a['seed']) for a, _ in pairs)} | {start}: {verdict(start)} | "
@@ -241,7 +252,7 @@ def table(args, variants: dict[str, dict] | None = None) -> str:
         )
     paired = comparisons(rows)
     held_out = recovery_table(rows)
-    recipes = bc_recipes(rows)
+    recipes = bc_recipes(rows, records)
     return "\n".join(
         [*lines, "", *diag, *(["", *held_out] if held_out else []), *(["", *paired] if paired else [])]
         + (["", *recipes] if recipes else [])

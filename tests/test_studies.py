@@ -189,8 +189,9 @@ def test_zoo_entry_is_the_measured_generator_oracle_variant(task):
 
 def test_generator_oracle_table_pairs_two_bc_recipes_of_one_generator_by_seed(tmp_path):
     """Two rows whose keywords differ only in BC keywords (a cheaper BC under the same generator), each seed from its
-    own start, are compared seed by seed at the BC start and at the end, with the BC time ratio; a row that differs
-    in a generator keyword, or whose runs share one start, is not."""
+    own start, are compared seed by seed at the BC start and at the end, with the BC time ratio (a cached start's time
+    from the run that trained it); a row that differs in a generator keyword, or whose runs share one start, is
+    not."""
     import argparse
 
     from benchmarks import generator_oracle
@@ -207,7 +208,8 @@ def test_generator_oracle_table_pairs_two_bc_recipes_of_one_generator_by_seed(tm
         )
 
     cheap = {"x": 1, "bc_pretrain_steps": 20000}
-    runs = [record(s, {"x": 1}, 0.60 + 0.01 * s, 0.65 + 0.01 * s, 100.0) for s in range(3)]
+    runs = [record(s, {"x": 1}, 0.60 + 0.01 * s, 0.65 + 0.01 * s, 100.0 if s else 0.0) for s in range(3)]
+    runs.append({**record(0, {}, 0.60, 0.6, 100.0), "variant": "w"})  # seed 0's start, trained by another variant
     runs += [record(s, cheap, 0.58 + 0.011 * s, 0.66 + 0.012 * s, 20.0) for s in range(3)]
     runs += [record(s, {"x": 2}, 0.5, 0.5, 10.0) for s in range(3)]  # another generator keyword
     runs += [record(s, {"x": 1, "augment": None}, 0.5, 0.5, 10.0, bc_seed=0) for s in range(3)]  # one shared start
