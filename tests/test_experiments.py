@@ -177,6 +177,12 @@ def test_quick_magail_budgets_come_from_zoo_configs_and_pass_the_critic_warm_up(
         own.write_text(yaml.safe_dump({**yaml.safe_load(find_config("magail").read_text()), QUICK_ENTRY: bad}))
         with pytest.raises(ValueError, match=r"unknown keys \['(learning_rate|coop-comm.n_envs)'\]"):
             quick_magail_budgets("coop-comm")
+    # a misspelt task's sub-entry would never apply: it is refused by name
+    own.write_text(
+        yaml.safe_dump({**yaml.safe_load(find_config("magail").read_text()), QUICK_ENTRY: {**entry, "coop-com": {}}})
+    )
+    with pytest.raises(ValueError, match=r"unknown tasks \['coop-com'\]"):
+        quick_magail_budgets("coop-comm")
 
 
 def test_failing_cell_is_recorded_and_the_grid_goes_on(tmp_path):

@@ -93,6 +93,13 @@ def quick_magail_budgets(task: str | None = None) -> dict[str, int]:
         unknown |= {f"{name}.{k}" for k in set(sub) - set(QUICK_KEYS)}
     if unknown:
         raise UsageError(f"{file}: {QUICK_ENTRY} has unknown keys {sorted(unknown)}; expected {expected}")
+    from sb3_magail.envs import TASKS
+
+    if set(tasks) - set(TASKS):
+        raise UsageError(
+            f"{file}: {QUICK_ENTRY} has sub-entries for unknown tasks {sorted(set(tasks) - set(TASKS))}; "
+            f"expected task ids among {sorted(TASKS)}"
+        )
     budgets = _whole_numbers(file, QUICK_ENTRY, {k: v for k, v in entry.items() if k not in tasks})
     if task in tasks:
         budgets.update(_whole_numbers(file, f"{QUICK_ENTRY}.{task}", tasks[task]))
