@@ -23,7 +23,7 @@ import time
 import warnings
 from dataclasses import dataclass
 
-from sb3_magail.common.scoped import torch_threads
+from sb3_magail.common.scoped import global_random_state, torch_threads
 from sb3_magail.evaluation import EvaluationResult, evaluate, normalized_score
 
 #: the folder ``sb3-magail demo`` writes into by default (git-ignored in a checkout, with its numbered siblings)
@@ -84,15 +84,12 @@ def run_demo(
 
     def score(policy) -> EvaluationResult:
         # common random numbers: every row samples its actions from the same torch stream, so that two identical
-        # policies (MAGAIL inside its critic-only warm-up and BC) score alike; the caller's stream is restored
+        # policies (MAGAIL inside its critic-only warm-up and BC) score alike; the caller's streams are restored
         import torch
 
-        state = torch.get_rng_state()
-        torch.manual_seed(10_000 + seed)
-        try:
+        with global_random_state():
+            torch.manual_seed(10_000 + seed)
             return evaluate(policy, task, n_episodes=episodes, seed=10_000 + seed, backend=backend)
-        finally:
-            torch.set_rng_state(state)
 
     demos = load_demonstrations(task, n_episodes=n_demos)
     say(f"{len(demos)} bundled expert episodes of {task!r} ({demos.n_transitions} joint steps)")
