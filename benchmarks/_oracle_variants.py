@@ -29,23 +29,12 @@ STUDY_BASE = {
 ENTRIES = {"coop-nav": ("huge-l9-c5-w30-gp1-q", 1_600_000), "coop-comm": ("comm-gp1-q-na", 1_600_000)}
 
 BIG = {"n_envs": 128, "n_steps": 25, "vf_warmup_updates": 12}
-OLD_ENTRY = {
-    "n_envs": 20,
-    "n_steps": 10,
-    "vf_warmup_updates": 100,
-    "kfac_kwargs": {"kl_clip": 0.01},
-    "max_policy_kl": 0.01,
-    "critic_kl_clip": "joint",
-}
+#: steps bounded at KL 0.01 (K-FAC's clip and the measured bound), and five times larger
+KL01 = {"kfac_kwargs": {"kl_clip": 0.01}, "max_policy_kl": 0.01}
+KL05 = {"kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05}
+OLD_ENTRY = {"n_envs": 20, "n_steps": 10, "vf_warmup_updates": 100, **KL01, "critic_kl_clip": "joint"}
 #: the generator of coop-nav's zoo entry since 2026-12-24: 512 games x 50 steps, KL 0.01 steps, the critics' own block
-HUGE = {
-    "n_envs": 512,
-    "n_steps": 50,
-    "vf_warmup_updates": 10,
-    "kfac_kwargs": {"kl_clip": 0.01},
-    "max_policy_kl": 0.01,
-    "critic_kl_clip": 0.1,
-}
+HUGE = {"n_envs": 512, "n_steps": 50, "vf_warmup_updates": 10, **KL01, "critic_kl_clip": 0.1}
 #: from scratch (no BC, no warm-up) at 25-step rollouts with GAE lambda 0.95 and the entry's KL 0.01 steps
 SCRATCH_L95 = {
     "bc_coef": 0.0,
@@ -61,7 +50,6 @@ CLIMB = {**HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30
 #: that generator without a BC term, on a discriminator with a gradient penalty of 1 (docs/generator.md)
 GP1 = {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 1.0}
 LONG = {"n_envs": 64, "n_steps": 50, "vf_warmup_updates": 12}
-KL05 = {"kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05}
 #: named keyword sets laid over the zoo entry; "n_envs" and "backend" go to the VecEnv
 VARIANTS: dict[str, dict] = {
     # the zoo entry as it is, without the BC term: the generator's RL alone
@@ -94,7 +82,7 @@ VARIANTS: dict[str, dict] = {
     # signal to noise near a good policy
     "huge-kl01-own": {"bc_coef": 0.0, **HUGE},
     # the 25600-sample batch with steps five times larger (measured KL bound 0.05)
-    "huge-kl05-own": {"bc_coef": 0.0, **HUGE, "kfac_kwargs": {"kl_clip": 0.05}, "max_policy_kl": 0.05},
+    "huge-kl05-own": {"bc_coef": 0.0, **HUGE, **KL05},
     # the 25600-sample batch with GAE lambda below 1: with lambda 1 two independent 25600-sample policy gradients at the
     # BC start are nearly orthogonal (cosine 0.03), with 0.9 their cosine is 0.42 (benchmarks/generator_snr.py)
     "huge-l95": {"bc_coef": 0.0, **HUGE, "gae_lambda": 0.95},
