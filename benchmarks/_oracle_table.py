@@ -122,7 +122,7 @@ def comparisons(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
 
 def _bc_key(record: dict) -> tuple:
     """What decides a record's BC start: its demonstrations, their expert, the start's seed and its BC keywords."""
-    bc = {k: v for k, v in record["keywords"].items() if k in BC_KEYS}
+    bc = {k: v for k, v in record["keywords"].items() if k in (*BC_KEYS, "demo_subsample")}
     return record["demos"], record.get("expert_protocol", "analytic"), start_of(record), json.dumps(bc, sort_keys=True)
 
 
@@ -241,7 +241,8 @@ def table(args, variants: dict[str, dict] | None = None) -> str:
             f"{fmt(last5, '+.2f')} | {np.median([r['steps_per_second'] for r in rs]):,.0f} |"
         )
         actor_kl = [k for r in rs for k in _series(r, "actor_kl", after_warmup=True)]
-        entropy = [-r["diagnostics"][-1]["entropy_loss"] for r in rs if "entropy_loss" in r["diagnostics"][-1]]
+        # a run of one update logs no diagnostics (they are read before each rollout)
+        entropy = [-d[-1]["entropy_loss"] for r in rs if (d := r["diagnostics"]) and "entropy_loss" in d[-1]]
         ev_warm = [ev[-1] for r in rs if (ev := _series(r, "explained_variance", after_warmup=False))]
         ev_low = [min(ev) for r in rs if (ev := _series(r, "explained_variance", after_warmup=True))]
         below_peak = sum(r["final"] < max(x["normalized"] for x in r["curve"]) for r in rs if r.get("curve"))

@@ -23,6 +23,8 @@ score after the critic warm-up, the paired per-seed differences (final - BC star
 t-intervals, and training joint steps per second. Each run ends with the final discriminator's held-out reward
 recovery (``--recovery-episodes`` of the final policy and of the demonstrator,
 :func:`sb3_magail.experiments.recovery.reward_recovery`), which ``table`` reports in a section of its own.
+``--kwargs '{"demo_subsample": K}'`` keeps every K-th transition of each demonstrated episode
+(``load_demonstrations(..., subsample=K)``), for BC and the discriminator alike; its BC starts are cached apart.
 Normalized scores: 0 the random policy, 1 the task's analytic expert (deterministic), on the same evaluation seed.
 """
 
@@ -138,7 +140,9 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     eval_seed = EVAL_SEED_OFFSET + seed
     random_score, expert_score = references(args.task, args.episodes, eval_seed, args.cache)
     mack = args.expert == "mack"
-    demos = load_demonstrations(args.task, n_episodes=args.demos, expert="mack" if mack else None)
+    # "demo_subsample" (a study switch, not a MAGAIL keyword): every K-th demonstrated transition of each episode
+    subsample = int(hp.pop("demo_subsample", 1))
+    demos = load_demonstrations(args.task, n_episodes=args.demos, expert="mack" if mack else None, subsample=subsample)
     if hp.pop("observation_only", False):
         demos = demos.without_actions()
     venv = make_vec_env(args.task, n_envs=env.n_envs, seed=seed, backend=env.backend)
@@ -147,6 +151,8 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     model = cls("MlpPolicy", venv, demonstrations=demos, reward=reward, seed=seed, **hp)
     model.set_logger(configure(None, [""]))
     bc = {k: hp.get(k, getattr(model, k, None)) for k in BC_KEYS}
+    if subsample != 1:  # other demonstrations, another BC start (the unsubsampled starts keep their cache keys)
+        bc["demo_subsample"] = subsample
     bc_seconds = 0.0
     bc_seed = seed if args.bc_seed is None else args.bc_seed
     if model.bc_pretrain_steps > 0:

@@ -312,6 +312,36 @@ def test_generator_oracle_runs_on_the_mack_experts_demonstrations_apart_from_the
     assert labels == ["| zoo", "| zoo (MACK demos)"]
 
 
+def test_generator_oracle_subsampled_demonstrations_train_their_own_bc_start_and_row(tmp_path):
+    """``--kwargs '{"demo_subsample": K}'`` trains on every K-th demonstrated transition: BC and the discriminator see
+    fewer samples, the BC start is cached apart from the full episodes', and the table labels the row by the
+    switch."""
+    import argparse
+
+    import torch as th
+
+    from benchmarks import generator_oracle
+
+    out, cache = tmp_path / "records", tmp_path / "cache"
+    kwargs = {"n_envs": 4, "n_steps": 5, "vf_warmup_updates": 0, "bc_pretrain_steps": 5}
+    argv = ["run", "--task", "coop-comm", "--demos", "2", "--reward", "discriminator", "--variants", "zoo"]
+    argv += ["--budget", "20", "--eval-every", "20", "--episodes", "2", "--recovery-episodes", "0"]
+    argv += ["--out", str(out), "--cache", str(cache)]
+    assert generator_oracle.main([*argv, "--kwargs", json.dumps(kwargs)]) == 0
+    sub = generator_oracle.main([*argv, "--kwargs", json.dumps({**kwargs, "demo_subsample": 5})])
+    assert sub == 0
+    starts = sorted(cache.glob("bc-*.pt"))
+    assert len(starts) == 2
+    a, b = (th.load(p, weights_only=True) for p in starts)
+    assert any(not th.equal(a[k], b[k]) for k in a)
+    records = [json.loads(p.read_text()) for p in sorted(out.glob("*.json"))]
+    assert sorted(r["keywords"].get("demo_subsample", 1) for r in records) == [1, 5]
+    text = generator_oracle.table(argparse.Namespace(task="coop-comm", out=out), {"zoo": {}})
+    scores = text.split("\n\nDiagnostics")[0]
+    labels = sorted(line.split(" | ")[0] for line in scores.splitlines() if line.startswith("| zoo"))
+    assert len(labels) == 2 and any('"demo_subsample": 5' in label for label in labels)
+
+
 def test_generator_speed_splices_its_table_into_the_named_section_and_stamps_the_measurement_only(tmp_path):
     """``--doc PAGE --section NAME`` replaces that marked section of the page with the table (another section stays
     as it was), and the stamp's command is the measurement's, without where its table went."""
