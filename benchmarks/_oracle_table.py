@@ -13,6 +13,9 @@ from sb3_magail.common.stats import paired_difference, verdict
 #: MAGAIL keywords that decide the BC start (the BC cache's key in generator_oracle.py; two rows that differ only in
 #: these are two BC recipes of one generator)
 BC_KEYS = ("bc_pretrain_steps", "bc_batch_size", "bc_learning_rate", "bc_lr_decay", "augment", "policy_kwargs")
+#: the study switch that thins the demonstrations (every K-th transition): it too decides the BC start, though it is
+#: no MAGAIL keyword (generator_oracle.py adds it to the BC cache's key only when it is not 1)
+SUBSAMPLE_KEY = "demo_subsample"
 
 
 def _series(record: dict, key: str, after_warmup: bool | None = None) -> list[float]:
@@ -122,7 +125,7 @@ def comparisons(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
 
 def _bc_key(record: dict) -> tuple:
     """What decides a record's BC start: its demonstrations, their expert, the start's seed and its BC keywords."""
-    bc = {k: v for k, v in record["keywords"].items() if k in (*BC_KEYS, "demo_subsample")}
+    bc = {k: v for k, v in record["keywords"].items() if k in (*BC_KEYS, SUBSAMPLE_KEY)}
     return record["demos"], record.get("expert_protocol", "analytic"), start_of(record), json.dumps(bc, sort_keys=True)
 
 

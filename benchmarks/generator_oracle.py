@@ -52,7 +52,7 @@ sys.path.insert(0, str(ROOT))  # python benchmarks/X.py and python -m benchmarks
 
 from benchmarks import magail_curve  # noqa: E402  (the benchmark whose evaluation schedule this reuses)
 from benchmarks._common import json_object, run_stamp  # noqa: E402
-from benchmarks._oracle_table import BC_KEYS, table  # noqa: E402  (the records' tables; the BC cache's keys)
+from benchmarks._oracle_table import BC_KEYS, SUBSAMPLE_KEY, table  # noqa: E402  (the records' tables; the BC cache's keys)
 from benchmarks._oracle_variants import STUDY_BASE, VARIANTS  # noqa: E402  (the configurations it runs)
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.common.config import split_env_keys  # noqa: E402
@@ -140,8 +140,9 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     eval_seed = EVAL_SEED_OFFSET + seed
     random_score, expert_score = references(args.task, args.episodes, eval_seed, args.cache)
     mack = args.expert == "mack"
-    # "demo_subsample" (a study switch, not a MAGAIL keyword): every K-th demonstrated transition of each episode
-    subsample = int(hp.pop("demo_subsample", 1))
+    # a study switch, not a MAGAIL keyword: every K-th demonstrated transition of each episode (load_demonstrations
+    # refuses a K that is not a positive integer)
+    subsample = hp.pop(SUBSAMPLE_KEY, 1)
     demos = load_demonstrations(args.task, n_episodes=args.demos, expert="mack" if mack else None, subsample=subsample)
     if hp.pop("observation_only", False):
         demos = demos.without_actions()
@@ -152,7 +153,7 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     model.set_logger(configure(None, [""]))
     bc = {k: hp.get(k, getattr(model, k, None)) for k in BC_KEYS}
     if subsample != 1:  # other demonstrations, another BC start (the unsubsampled starts keep their cache keys)
-        bc["demo_subsample"] = subsample
+        bc[SUBSAMPLE_KEY] = subsample
     bc_seconds = 0.0
     bc_seed = seed if args.bc_seed is None else args.bc_seed
     if model.bc_pretrain_steps > 0:

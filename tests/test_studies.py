@@ -336,6 +336,8 @@ def test_generator_oracle_subsampled_demonstrations_train_their_own_bc_start_and
     assert any(not th.equal(a[k], b[k]) for k in a)
     records = [json.loads(p.read_text()) for p in sorted(out.glob("*.json"))]
     assert sorted(r["keywords"].get("demo_subsample", 1) for r in records) == [1, 5]
+    with pytest.raises(TypeError, match="positive integer"):  # not truncated to every 2nd
+        generator_oracle.main([*argv, "--kwargs", json.dumps({**kwargs, "demo_subsample": 2.5})])
     text = generator_oracle.table(argparse.Namespace(task="coop-comm", out=out), {"zoo": {}})
     scores = text.split("\n\nDiagnostics")[0]
     labels = sorted(line.split(" | ")[0] for line in scores.splitlines() if line.startswith("| zoo"))
