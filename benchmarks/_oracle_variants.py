@@ -114,8 +114,8 @@ VARIANTS: dict[str, dict] = {
     "huge-l9-c5-w30-gp1-q": {**GP1, "critic_refit_batch_size": 19200},
     # that entry with each policy group's advantages scaled to unit standard deviation (comm-gp1-q-na's remedy)
     "huge-l9-c5-w30-gp1-q-na": {**GP1, "critic_refit_batch_size": 19200, "normalize_advantage": True},
-    # that entry with a state-only discriminator D(o_1..o_N) (BC still clones the demonstrated actions): against the
-    # MACK expert's sampled actions, which a near-deterministic BC policy's never match action by action
+    # that entry with a state-only discriminator D(o_1..o_N) (BC still clones the demonstrated actions): does the
+    # discriminator key on the MACK expert's sampled actions, which a near-deterministic BC policy's do not match?
     "huge-l9-c5-w30-gp1-q-so": {**GP1, "critic_refit_batch_size": 19200, "disc_kwargs": {"use_actions": False}},
     # that entry with a penalty of 3, between the 1 that holds the 200-demonstration start and the 10 that stalls
     "huge-l9-c5-w30-gp3-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 3.0},
