@@ -154,6 +154,10 @@ VARIANTS: dict[str, dict] = {
     "scratch-mid-l95-c3": {**SCRATCH_L95, "n_envs": 128, "critic_updates": 3},
     # from scratch at MACK's expert batch (64 games x 25 steps = 1600 joint samples): more, smaller updates
     "scratch-1600-l95": {**SCRATCH_L95, "n_envs": 64},
+    # the same with a KL clip of 0.03 (its realized KL per update was 0.003, a third of the 0.01 clip: K-FAC's
+    # quadratic model overstates the step's KL there), and with the MACK experts' discount of 0.95 (50-step games)
+    "scratch-1600-l95-kl03": {**SCRATCH_L95, "n_envs": 64, "kfac_kwargs": {"kl_clip": 0.03}, "max_policy_kl": 0.03},
+    "scratch-1600-l95-g95": {**SCRATCH_L95, "n_envs": 64, "gamma": 0.95},
     # the same on the discriminator's reward with the entry's gradient penalty of 1 (issue: MAGAIL from scratch
     # against the oracle at the same budget)
     "scratch-1600-l95-gp1": {**SCRATCH_L95, "n_envs": 64, "gradient_penalty": 1.0},
