@@ -12,6 +12,7 @@ import torch as th
 from gymnasium.utils.env_checker import check_env
 
 from sb3_magail.baselines import BC, GAIL, SingleAgentView
+from sb3_magail.baselines.bc import ShuffledMinibatches, group_transitions
 from sb3_magail.data import load_demonstrations
 from sb3_magail.envs import make_vec_env
 from sb3_magail.evaluation import cross_play, evaluate, normalized_score
@@ -40,6 +41,25 @@ def test_bc_training_does_not_pass_on_imitations_logging_warning():
         warnings.simplefilter("always")
         BC("coop-comm", seed=0, n_batches=2).learn()
     assert not [w for w in caught if "requires_grad=True to a scalar" in str(w.message)]
+
+
+def test_bc_and_gail_train_on_fewer_transitions_than_a_batch():
+    """A few demonstrations thinned in time hold fewer transitions than the default batches (BC's 256, GAIL's
+    1024): every minibatch is then all of them, as in MAGAIL's own BC, instead of an error (the low-count grid)."""
+    demos = load_demonstrations("coop-comm", n_episodes=2, subsample=10)  # 2 x 5 transitions per agent
+    assert demos.n_transitions == 10
+    bc = BC("coop-comm", demonstrations=demos, seed=0, n_batches=3).learn()
+    assert len(bc.final_loss) == 2 and all(np.isfinite(bc.final_loss))
+    batches = ShuffledMinibatches(group_transitions(demos, ["speaker_0"]), 256, np.random.default_rng(0))
+    drawn = list(batches)
+    assert (
+        batches.batch_size == 10
+        and len(drawn) == 1
+        and sorted(drawn[0]["obs"][:, 0]) == sorted(np.asarray(group_transitions(demos, ["speaker_0"]).obs)[:, 0])
+    )
+    gail = GAIL("coop-comm", demonstrations=demos, seed=0, bc=bc, n_envs=1, n_steps=64, demo_batch_size=1024)
+    gail.learn(total_timesteps=64)
+    assert gail.num_timesteps == 2 * 64
 
 
 def test_bc_groups_follow_the_task_sharing():

@@ -58,13 +58,15 @@ class ShuffledMinibatches:
     imitation accepts an iterable of transition batches as BC's demonstrations; collating arrays once per
     minibatch here replaces its default ``DataLoader``, which collates every sample's dict separately (the
     slower part of a BC step on these small networks). Incomplete last minibatches are dropped, as there.
+    Fewer transitions than ``batch_size`` (a few demonstrations, or demonstrations thinned in time) make every
+    minibatch all of them, as MAGAIL's own BC does (``MAGAIL.pretrain_bc``); ``batch_size`` is then that number.
     """
 
     def __init__(self, transitions: Any, batch_size: int, rng: np.random.Generator):
-        if len(transitions.obs) < batch_size:
-            raise ValueError(f"{len(transitions.obs)} demonstrated transitions are fewer than batch_size={batch_size}")
         self.obs, self.acts = np.asarray(transitions.obs), np.asarray(transitions.acts)
-        self.batch_size = batch_size
+        if len(self.obs) < 1:
+            raise ValueError("no demonstrated transitions to clone")
+        self.batch_size = min(int(batch_size), len(self.obs))
         self.rng = rng
 
     def __iter__(self):
@@ -92,7 +94,8 @@ class BC(MultiAgentBaseline):
         ``None``: the task's bundled 200 episodes
     :param seed: seed of the networks' initialization and of the minibatch order
     :param n_batches: minibatches per group that ``learn()`` runs by default (``DEFAULT_BC_BATCHES``)
-    :param batch_size: samples per minibatch
+    :param batch_size: samples per minibatch; a group with fewer demonstrated transitions takes all of them in
+        every minibatch (as ``MAGAIL.pretrain_bc`` does), so that a handful of demonstrations still trains
     :param learning_rate: Adam's learning rate
     :param ent_weight: imitation's entropy bonus weight
     :param l2_weight: imitation's L2 penalty weight
@@ -161,15 +164,15 @@ class BC(MultiAgentBaseline):
         self.final_loss: list[float] = []
         for g, members in enumerate(self.groups):
             obs_space, act_space = self._group_spaces(g)
+            data = group_transitions(demos, [layout.agent_ids[i] for i in members])
+            batches = ShuffledMinibatches(data, self.batch_size, rng)
             trainer = bc_module.BC(
                 observation_space=obs_space,
                 action_space=act_space,
                 rng=rng,
                 policy=self.policies[g],
-                demonstrations=ShuffledMinibatches(
-                    group_transitions(demos, [layout.agent_ids[i] for i in members]), self.batch_size, rng
-                ),
-                batch_size=self.batch_size,
+                demonstrations=batches,
+                batch_size=batches.batch_size,
                 optimizer_kwargs={"lr": self.learning_rate},
                 ent_weight=self.ent_weight,
                 l2_weight=self.l2_weight,

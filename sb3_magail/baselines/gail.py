@@ -98,7 +98,8 @@ class GAIL(MultiAgentBaseline):
     :param bc_kwargs: keywords of that BC (``n_batches``, ...)
     :param n_envs: copies of the single-agent view each generator collects from
     :param n_steps: PPO steps per view copy between updates (a GAIL round is ``n_envs * n_steps`` steps)
-    :param demo_batch_size: expert samples (and as many generator samples) per discriminator step
+    :param demo_batch_size: expert samples (and as many generator samples) per discriminator step; an agent with
+        fewer demonstrated transitions takes all of them in every step
     :param n_disc_updates_per_round: discriminator steps per round
     :param disc_hidden: hidden sizes of the discriminator (the paper's: 128, 128)
     :param disc_learning_rate: the discriminator's Adam learning rate
@@ -259,9 +260,11 @@ class GAIL(MultiAgentBaseline):
                 hid_sizes=self.disc_hidden,
                 normalize_input_layer=networks.RunningNorm,
             )
+            trajectories = to_imitation_trajectories(demos, i)
             trainer = trainer_class(
-                demonstrations=to_imitation_trajectories(demos, i),
-                demo_batch_size=self.demo_batch_size,
+                demonstrations=trajectories,
+                # at most the agent's demonstrated transitions (imitation refuses a larger batch)
+                demo_batch_size=min(self.demo_batch_size, sum(len(t.acts) for t in trajectories)),
                 venv=venv,
                 gen_algo=gen,
                 reward_net=reward_net,
