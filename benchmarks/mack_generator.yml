@@ -1,0 +1,38 @@
+# MACK with the generator settings that reach 0.86 of the analytic expert from scratch on coop-nav's true reward in
+# 2e6 joint steps (docs/generator.md, "From scratch": benchmarks/generator_oracle.py's variant scratch-1600-l95-g95):
+# 64 games x 25 steps, discount 0.95, GAE lambda 0.95, steps bounded at KL 0.01 with the critics' own block of 0.1,
+# a constant learning rate, a 256-256 actor. zoo_configs/mack.yml's coop-nav entry (learning rate 1.0, KL clip 0.1,
+# one KL budget for actor and critic, GAE lambda 1) trains the bundled MACK expert (docs/experts.md). Can these
+# settings train experts at 0.9 of the analytic ones?
+#   sb3-magail train-expert coop-nav --hyperparams benchmarks/mack_generator.yml --timesteps 5e6 --seed 0 \
+#       --out runs/mack-generator-coop-nav-0.zip
+coop-nav:
+  backend: batched
+  n_envs: 64
+  n_timesteps: !!float 5e6
+  policy: MlpPolicy
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256]))"
+  n_steps: 25
+  gamma: 0.95
+  gae_lambda: 0.95
+  learning_rate: 0.25
+  lr_decay: constant
+  kfac_kwargs:
+    kl_clip: 0.01
+  critic_kl_clip: 0.1
+  ent_coef: 0.0
+coop-comm:
+  backend: batched
+  n_envs: 64
+  n_timesteps: !!float 5e6
+  policy: MlpPolicy
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256]))"
+  n_steps: 25
+  gamma: 0.95
+  gae_lambda: 0.95
+  learning_rate: 0.25
+  lr_decay: constant
+  kfac_kwargs:
+    kl_clip: 0.01
+  critic_kl_clip: 0.1
+  ent_coef: 0.0
