@@ -161,6 +161,8 @@ VARIANTS: dict[str, dict] = {
     # the same on the discriminator's reward with the entry's gradient penalty of 1 (issue: MAGAIL from scratch
     # against the oracle at the same budget)
     "scratch-1600-l95-gp1": {**SCRATCH_L95, "n_envs": 64, "gradient_penalty": 1.0},
+    # MAGAIL from scratch on the discount-0.95 generator (the oracle's best from scratch), gradient penalty of 1
+    "scratch-1600-l95-g95-gp1": {**SCRATCH_L95, "n_envs": 64, "gamma": 0.95, "gradient_penalty": 1.0},
     # the same from the demonstrations' observations only (demos.without_actions()), on a state-only discriminator
     # ("observation_only" is the study's switch, not a MAGAIL keyword)
     "scratch-1600-l95-gp1-obs": {
