@@ -907,3 +907,22 @@ def test_expected_time_scales_the_measured_rates_by_the_budgets(tmp_path):
         "  coop-comm mack centralized: 2 cells, 2.0 h of one worker",
         "  coop-comm analytic centralized: 1 cell, 0.0 h of one worker",
     ]
+
+
+def test_the_page_says_which_cells_trained_on_thinned_demonstrations(tmp_path):
+    """Cells of ``--demo-subsample K`` keep every K-th transition: the page says so, since "demos" counts episodes."""
+    store = ResultsDir(tmp_path)
+    for seed, k in ((0, 10), (1, 10), (2, 2), (3, 1)):
+        cell = Cell("train", "coop-comm", "mack", seed, 10, "bc")
+        write_done_record(store, cell, {"score": {"team_mean": -40.0}})
+        record = store.record(cell.key)
+        config = record["config"] if k == 1 else {**record["config"], "demo_subsample": k}
+        store.write({**record, "config": config})
+    lines = render(store).splitlines()
+    assert (
+        "- demonstrations thinned in time (`--demo-subsample`): every 2nd transition in 1 of the 4 training cells; "
+        'every 10th transition in 2 of the 4 training cells ("demos" counts episodes)' in lines
+    )
+    plain = ResultsDir(tmp_path / "plain")
+    write_done_record(plain, Cell("train", "coop-comm", "mack", 0, 10, "bc"), {"score": {"team_mean": -40.0}})
+    assert not [line for line in render(plain).splitlines() if "thinned" in line]

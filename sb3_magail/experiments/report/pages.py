@@ -61,6 +61,7 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
         "- normalized score: `(R - R_random) / (R_expert - R_random)`, with the expert and the random policy measured "
         "on each cell's own evaluation seed in the same grid; team score: mean over agents of per-agent episode "
         "return on the true reward; mean +- std over seeds (sample std); 95% intervals are t-intervals over seeds",
+        *_thinning_lines(results),
         "",
     ]
     if drawn:
@@ -86,6 +87,31 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
             lines.append(f"| {record['key']} | {error} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def _thinning_lines(results: Results) -> list[str]:
+    """Say which training cells kept only every K-th demonstrated transition (``--demo-subsample``): the tables'
+    "demos" column counts episodes, not transitions."""
+    counts: dict[int, int] = {}
+    train = 0
+    for record in results.records:
+        c = record.get("config", {})
+        if record.get("status") == "done" and c.get("kind") == "train":
+            train += 1
+            k = int(c.get("demo_subsample", 1))
+            if k != 1:
+                counts[k] = counts.get(k, 0) + 1
+    if not counts:
+        return []
+    kept = "; ".join(
+        f"every {_ordinal(k)} transition in {n} of the {train} training cells" for k, n in sorted(counts.items())
+    )
+    return [f'- demonstrations thinned in time (`--demo-subsample`): {kept} ("demos" counts episodes)']
+
+
+def _ordinal(k: int) -> str:
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
 
 
 def _coop_note() -> list[str]:
