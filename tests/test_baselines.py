@@ -137,7 +137,7 @@ def test_single_agent_view_episodes_depend_on_the_seed_only(comm_bc):
     assert a[0] != c[0]
 
 
-def test_gail_end_to_end_and_round_trip(comm_bc, tmp_path):
+def test_gail_end_to_end_and_round_trip(comm_bc, tmp_path, capsys):
     rounds = []
 
     def after_round(agent, round_index, trainer):  # the true returns of the view's episodes are at hand
@@ -146,6 +146,8 @@ def test_gail_end_to_end_and_round_trip(comm_bc, tmp_path):
 
     gail = GAIL("coop-comm", seed=0, bc=comm_bc, n_envs=2, n_steps=64, demo_batch_size=64)
     gail.learn(total_timesteps=256, callback=after_round)
+    # verbose=0 is silent: imitation's "round" progress bar is not drawn (it has no switch of its own)
+    assert "round" not in capsys.readouterr().err
     assert gail.groups == ((0,), (1,)) and gail.num_timesteps == 2 * 256
     # one call per round (256 steps of 2 x 64) and agent; 2 views x 128 steps hold 2 x 2 whole 50-step episodes
     assert [(a, r) for a, r, _ in rounds] == [(0, 0), (0, 1), (1, 0), (1, 1)]

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import types
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -31,6 +33,23 @@ def _make_view(game_fn, agent: int, others: Any, env_kwargs: Mapping[str, Any]):
     from stable_baselines3.common.monitor import Monitor
 
     return Monitor(SingleAgentView(game_fn, agent, others, env_kwargs=env_kwargs))
+
+
+@contextlib.contextmanager
+def _rounds_bar(shown: bool):
+    """imitation's adversarial trainer draws a "round" progress bar it offers no switch for; with ``verbose=0``
+    (silent) its module sees a ``tqdm`` whose bars are disabled, for the duration of one ``train()``."""
+    from imitation.algorithms.adversarial import common
+
+    if shown:
+        yield
+        return
+    real = common.tqdm
+    common.tqdm = types.SimpleNamespace(tqdm=functools.partial(real.tqdm, disable=True))
+    try:
+        yield
+    finally:
+        common.tqdm = real
 
 
 @functools.cache
@@ -276,7 +295,8 @@ class GAIL(MultiAgentBaseline):
             if self.verbose >= 1:
                 print(f"GAIL: agent {layout.agent_ids[i]!r}, {total_timesteps} steps")
             each_round = None if callback is None else functools.partial(_after_round, callback, i, trainer)
-            trainer.train(total_timesteps, callback=each_round)
+            with _rounds_bar(self.verbose >= 1):
+                trainer.train(total_timesteps, callback=each_round)
             self.num_timesteps += int(gen.num_timesteps)
             policies.append(gen.policy)
             venv.close()
