@@ -163,6 +163,32 @@ VARIANTS: dict[str, dict] = {
     "scratch-1600-l95-gp1": {**SCRATCH_L95, "n_envs": 64, "gradient_penalty": 1.0},
     # MAGAIL from scratch on the discount-0.95 generator (the oracle's best from scratch), gradient penalty of 1
     "scratch-1600-l95-g95-gp1": {**SCRATCH_L95, "n_envs": 64, "gamma": 0.95, "gradient_penalty": 1.0},
+    # remedies for the discriminator's reward from scratch, each on that run (issue: a discriminator that keeps
+    # teaching): an entropy bonus (the policy's entropy ends at 0.32 nats against the oracle's 0.49), one
+    # discriminator step per update instead of 5, a ten times larger penalty, and a replay of past policy samples
+    # (half of each discriminator batch from the last 10 rollouts)
+    "scratch-1600-l95-g95-gp1-ent": {
+        **SCRATCH_L95,
+        "n_envs": 64,
+        "gamma": 0.95,
+        "gradient_penalty": 1.0,
+        "ent_coef": 0.01,
+    },
+    "scratch-1600-l95-g95-gp1-d1": {
+        **SCRATCH_L95,
+        "n_envs": 64,
+        "gamma": 0.95,
+        "gradient_penalty": 1.0,
+        "n_disc_updates": 1,
+    },
+    "scratch-1600-l95-g95-gp10": {**SCRATCH_L95, "n_envs": 64, "gamma": 0.95, "gradient_penalty": 10.0},
+    "scratch-1600-l95-g95-gp1-buf": {
+        **SCRATCH_L95,
+        "n_envs": 64,
+        "gamma": 0.95,
+        "gradient_penalty": 1.0,
+        "gen_buffer_freshness": 0.5,
+    },
     # the same from the demonstrations' observations only (demos.without_actions()), on a state-only discriminator
     # ("observation_only" is the study's switch, not a MAGAIL keyword)
     "scratch-1600-l95-gp1-obs": {
