@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from studies._record import write_record
@@ -364,3 +365,34 @@ def test_generator_speed_splices_its_table_into_the_named_section_and_stamps_the
     (row,) = [line for line in spliced.splitlines() if line.startswith("| coop-comm |")]
     assert row.split(" | ")[3] == "10"  # MAGAIL's batch in joint steps: 2 games x 5 steps
     assert "--section" not in spliced and "--doc" not in spliced and "--skip 0" in spliced
+
+
+def test_expert_candidates_measures_a_checkpoint_beside_the_bundled_expert(tmp_path):
+    """``benchmarks/expert_candidates.py`` scores a trained MACK next to the bundled MACK expert, the analytic one and
+    random on the same games, normalizes against the analytic expert and, on coop-comm, measures both speakers'
+    information about the goal; a TASK=MODEL it cannot use is refused with what was wrong."""
+    import argparse
+
+    from benchmarks import expert_candidates
+    from sb3_magail import MACK
+    from sb3_magail.envs import make_vec_env
+    from sb3_magail.evaluation import normalized_score
+
+    model = MACK("MlpPolicy", make_vec_env("coop-comm", n_envs=2, backend="batched"), n_steps=5, seed=0)
+    model.learn(20)
+    model.save(tmp_path / "comm.zip")
+    doc = tmp_path / "experts.md"
+    expert_candidates.main(["--model", f"coop-comm={tmp_path / 'comm.zip'}", "--episodes", "4", "--doc", str(doc)])
+    row = next(line for line in doc.read_text().splitlines() if line.startswith("| coop-comm |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    team, norm, bundled, bundled_norm, analytic, rnd = (float(cells[i]) for i in (3, 4, 6, 7, 8, 9))
+    assert abs(norm - normalized_score(team, rnd, analytic)) < 2e-3
+    assert abs(bundled_norm - normalized_score(bundled, rnd, analytic)) < 2e-3 and analytic > rnd
+    assert 0.0 <= float(cells[10]) <= np.log(3) + 1e-6 and float(cells[11]) < 0.01  # the bundled speaker is mute
+    for bad, said in (
+        ("coop-nav", "TASK=MODEL"),
+        (f"keep-away={doc}", "TASK=MODEL"),
+        ("coop-nav=nope.zip", "no model"),
+    ):
+        with pytest.raises(argparse.ArgumentTypeError, match=said):
+            expert_candidates.candidate(bad)
