@@ -396,3 +396,13 @@ def test_expert_candidates_measures_a_checkpoint_beside_the_bundled_expert(tmp_p
     ):
         with pytest.raises(argparse.ArgumentTypeError, match=said):
             expert_candidates.candidate(bad)
+
+
+def test_bc_profile_finds_the_parts_of_a_bc_step():
+    """``benchmarks/bc_profile.py`` attributes a BC step's time to its parts: each share is found (above zero) and
+    none exceeds the whole."""
+    from benchmarks import bc_profile
+
+    per_step, shares = bc_profile.profile("coop-nav", 2, None, 5)
+    assert per_step > 0 and set(shares) == {label for label, _ in bc_profile.PARTS}
+    assert all(0.0 < share <= 1.0 for share in shares.values()), shares
