@@ -8,7 +8,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sb3_magail.common.stats import paired_difference, verdict
+from sb3_magail.common.stats import mean_interval, paired_difference, verdict
 
 #: MAGAIL keywords that decide the BC start (the BC cache's key in generator_oracle.py; two rows that differ only in
 #: these are two BC recipes of one generator)
@@ -91,10 +91,14 @@ def comparisons(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
     A seed pairs only where both runs began from the same BC start, which their identical evaluations of it show
     (a variant with other BC keywords, such as augmentation, trains other starts and is never paired)."""
     lines = []
-    for i, (label, key_a, rs_a) in enumerate(rows):
-        for label_b, key_b, rs_b in rows[i + 1 :]:
+    for i, first in enumerate(rows):
+        for second in rows[i + 1 :]:
+            (label, key_a, _), (label_b, key_b, _) = first, second
             if (label_b, key_b.demos, key_b.budget, key_b.expert) != (label, key_a.demos, key_a.budget, key_a.expert):
                 continue
+            # the oracle is A where one of the two is: B / A is then MAGAIL's share of what the game's reward gives
+            oracle_second = key_b.reward == "env" and key_a.reward != "env"
+            (_, key_a, rs_a), (_, key_b, rs_b) = (second, first) if oracle_second else (first, second)
             by_seed = {r["seed"]: r for r in rs_b}
             pairs = [
                 (a, by_seed[a["seed"]])
@@ -104,23 +108,37 @@ def comparisons(rows: list[tuple[str, RowKey, list[dict]]]) -> list[str]:
             if len(pairs) < 2:
                 continue
             diff = paired_difference([b["final"] for _, b in pairs], [a["final"] for a, _ in pairs])
+            ratio = (
+                mean_interval([b["final"] / a["final"] for a, b in pairs])
+                if all(a["final"] > 0 for a, _ in pairs)
+                else None
+            )
             speed = np.median([b["steps_per_second"] / a["steps_per_second"] for a, b in pairs])
             lines.append(
                 f"| {key_a.demos} | {label} | {key_a.budget:.2g} | {rs_a[0]['label']} ({key_a.reward}) | "
                 f"{rs_b[0]['label']} ({key_b.reward}) | "
-                f"{', '.join(str(a['seed']) for a, _ in pairs)} | {diff}: {verdict(diff)} | {speed:.2f} |"
+                f"{', '.join(str(a['seed']) for a, _ in pairs)} | {diff}: {verdict(diff)} | "
+                f"{'-' if ratio is None else _ratio(ratio)} | {speed:.2f} |"
             )
     if not lines:
         return []
     return [
         "Paired comparisons of rows with the same demonstrations, BC start and budget, on their common RL seeds: B's "
-        "final score minus A's, and B's joint steps/s over A's (median over the seeds)",
+        "final score minus A's, B's final score over A's (the mean of the per-seed ratios; where every A is above 0), "
+        "A being the env-reward oracle where one of the two is, "
+        "and B's joint steps/s over A's (median over the seeds)",
         "",
         "| demos | BC start of | budget | A (reward) | B (reward) | seeds | B - A, final (95%) "
-        "| B / A, joint steps/s |",
-        "| ---: | --- | ---: | --- | --- | --- | --- | ---: |",
+        "| B / A, final (95%) | B / A, joint steps/s |",
+        "| ---: | --- | ---: | --- | --- | --- | --- | --- | ---: |",
         *lines,
     ]
+
+
+def _ratio(interval) -> str:
+    if not np.isfinite(interval.half_width):
+        return f"{interval.mean:.3f} (no interval)"
+    return f"{interval.mean:.3f} [{interval.low:.3f}, {interval.high:.3f}]"
 
 
 def _bc_key(record: dict) -> tuple:

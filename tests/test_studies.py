@@ -174,7 +174,9 @@ def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
     assert len(rows) == 1
     (row,) = rows
     assert row[3:6] == ["a (discriminator)", "b (discriminator)", "0, 1, 2"]
-    assert row[6].startswith("+0.022 [") and row[6].endswith(": above") and row[7] == "1.50 |"
+    assert row[6].startswith("+0.022 [") and row[6].endswith(": above") and row[8] == "1.50 |"
+    ratios = [(0.52 + 0.012 * s) / (0.50 + 0.01 * s) for s in range(3)]  # B's final over A's, per seed
+    assert row[7].startswith(f"{np.mean(ratios):.3f} [")
 
 
 @pytest.mark.parametrize("task", ["coop-nav", "coop-comm"])
@@ -406,3 +408,24 @@ def test_bc_profile_finds_the_parts_of_a_bc_step():
     per_step, shares = bc_profile.profile("coop-nav", 2, None, 5)
     assert per_step > 0 and set(shares) == {label for label, _ in bc_profile.PARTS}
     assert all(0.0 < share <= 1.0 for share in shares.values()), shares
+
+
+def test_generator_oracle_comparisons_put_the_oracle_first_so_the_ratio_is_magails_share(tmp_path):
+    """Where one of two paired rows is the env-reward oracle, it is A whatever the rows' order, so "B / A, final" is
+    MAGAIL's share of the oracle's score (the adversarial issue's 0.8x), the mean of the per-seed ratios."""
+    import argparse
+
+    from benchmarks import generator_oracle
+
+    finals = {"env": [0.80, 0.90, 0.85], "discriminator": [0.50, 0.60, 0.70]}
+    for reward, values in finals.items():
+        for seed, final in enumerate(values):
+            record = oracle_record(variant="z" if reward == "env" else "a", reward=reward, seed=seed, final=final)
+            (tmp_path / f"coop-nav-10-{reward}-{seed}.json").write_text(json.dumps(record))
+    text = generator_oracle.table(argparse.Namespace(task="coop-nav", out=tmp_path))
+    (row,) = [
+        line.split(" | ") for line in text.split("Paired comparisons")[1].splitlines() if line.startswith("| 10 |")
+    ]
+    assert row[3:5] == ["z (env)", "a (discriminator)"]
+    share = np.mean(np.divide(finals["discriminator"], finals["env"]))
+    assert row[6].startswith("-0.250 [") and row[7].startswith(f"{share:.3f} [")
