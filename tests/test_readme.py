@@ -27,7 +27,9 @@ def test_readme_is_short_and_has_the_two_commands():
 
 
 def test_every_number_of_the_readme_results_is_on_a_generated_page():
-    assert {p.parent.name for p in REPORTS} == {"competitive", "cost", "full", "multiwalker", "quick", "thinned"}, REPORTS
+    assert {p.parent.name for p in REPORTS} == {"competitive", "cost", "full", "multiwalker", "quick", "thinned"}, (
+        REPORTS
+    )
     generated = "\n".join(path.read_text() for path in REPORTS)
     numbers = NUMBER.findall(_section(README.read_text(), "Results"))
     assert len(numbers) >= 5  # the paragraph quotes measured results
