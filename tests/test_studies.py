@@ -384,7 +384,13 @@ def test_expert_candidates_measures_a_checkpoint_beside_the_bundled_expert(tmp_p
     model.learn(20)
     model.save(tmp_path / "comm.zip")
     doc = tmp_path / "experts.md"
-    expert_candidates.main(["--model", f"coop-comm={tmp_path / 'comm.zip'}", "--episodes", "4", "--doc", str(doc)])
+    (tmp_path / "h.yml").write_text("coop-comm: {n_envs: 2}\n")
+    spec = f"coop-comm={tmp_path / 'comm.zip'}@{tmp_path / 'h.yml'}"
+    expert_candidates.main(["--model", spec, "--episodes", "4", "--doc", str(doc)])
+    assert (
+        f"- `sb3-magail train-expert coop-comm --hyperparams {(tmp_path / 'h.yml').as_posix()} --timesteps 20 "
+        f"--seed 0 --out {(tmp_path / 'comm.zip').as_posix()}`" in doc.read_text()
+    )
     row = next(line for line in doc.read_text().splitlines() if line.startswith("| coop-comm |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     team, norm, bundled, bundled_norm, analytic, rnd = (float(cells[i]) for i in (3, 4, 6, 7, 8, 9))
@@ -395,6 +401,7 @@ def test_expert_candidates_measures_a_checkpoint_beside_the_bundled_expert(tmp_p
         ("coop-nav", "TASK=MODEL"),
         (f"keep-away={doc}", "TASK=MODEL"),
         ("coop-nav=nope.zip", "no model"),
+        (f"coop-nav={doc}@none.yml", "no hyperparameter file"),
     ):
         with pytest.raises(argparse.ArgumentTypeError, match=said):
             expert_candidates.candidate(bad)
