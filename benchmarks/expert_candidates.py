@@ -13,7 +13,7 @@ Gap = (R - R_random) / |R_random|, the paper's measure of its experts (0.895 and
 On coop-comm also I(goal; message) of each speaker, in nats (``benchmarks/speaker_information.py``: the speaker's
 action probabilities for each of the 3 goals, goals equally likely; ln 3 = 1.099 is a full code). The learning curve
 next to a model (``MODEL`` with ``.csv``, as ``train-expert`` writes it) is copied to
-``docs/curves/mack-candidate-<task>.csv``. Writes the "mack-expert-candidates" section of ``docs/experts.md``.
+``docs/curves/candidate-<model file's stem>.csv``. Writes the "mack-expert-candidates" section of ``docs/experts.md``.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def measure(task: str, path: Path, episodes: int, hyperparams: Path | None = Non
         row["information"] = {"candidate": speaker_bits(model), "bundled": speaker_bits(bundled)}
     curve = path.with_suffix(".csv")
     if curve.is_file():
-        target = ROOT / "docs" / "curves" / f"mack-candidate-{task}.csv"
+        target = ROOT / "docs" / "curves" / f"candidate-{path.stem}.csv"
         shutil.copyfile(curve, target)
         row["curve"] = str(target.relative_to(ROOT / "docs"))
     return row
