@@ -112,6 +112,8 @@ VARIANTS: dict[str, dict] = {
     # the same with each of the 4 critic refits on a fresh quarter of the rollout's 76800 agent samples (19200):
     # together one pass over the rollout instead of four, for the speed the refits cost (coop-nav's entry now)
     "huge-l9-c5-w30-gp1-q": {**GP1, "critic_refit_batch_size": 19200},
+    # the coop-nav entry at discount 0.95 (the from-scratch generator's best change) from the BC start
+    "huge-l9-c5-w30-gp1-q-g95": {**GP1, "critic_refit_batch_size": 19200, "gamma": 0.95},
     # that entry with each policy group's advantages scaled to unit standard deviation (comm-gp1-q-na's remedy)
     "huge-l9-c5-w30-gp1-q-na": {**GP1, "critic_refit_batch_size": 19200, "normalize_advantage": True},
     # that entry with a state-only discriminator D(o_1..o_N) (BC still clones the demonstrated actions): does the
