@@ -57,7 +57,7 @@ from benchmarks._oracle_variants import STUDY_BASE, VARIANTS  # noqa: E402  (the
 from sb3_magail import MAGAIL  # noqa: E402
 from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
-from sb3_magail.data import load_demonstrations  # noqa: E402
+from sb3_magail.data import bundled_path, load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experiments.grid import RECOVERY_SEED_OFFSET  # noqa: E402
@@ -77,6 +77,11 @@ class TeamRewardMAGAIL(MAGAIL):
             n = self.agent_layout.n_agents
             own = self._rollout_env_rewards[-1]
             self._rollout_env_rewards[-1] = np.repeat(own.reshape(-1, n).mean(axis=1), n).astype(np.float32)
+
+
+def file_digest(path: Path) -> str:
+    """The first 16 hex digits of a file's SHA-256 (the demonstration set a BC start was cloned from)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def cache_key(task: str, demos: int, seed: int, bc: dict) -> str:
@@ -157,6 +162,8 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     bc_seconds = 0.0
     bc_seed = seed if args.bc_seed is None else args.bc_seed
     if model.bc_pretrain_steps > 0:
+        # the set's content is in the key: a rebundled set (a new MACK expert) never reuses the old set's starts
+        bc["demonstrations_sha256"] = file_digest(bundled_path(args.task, "mack" if mack else None))
         key = cache_key(args.task, args.demos, bc_seed, {**bc, "expert": "mack"} if mack else bc)
         path = args.cache / f"bc-{args.task}-{args.demos}{'-mack' if mack else ''}-s{bc_seed}-{key}.pt"
         if path.exists():

@@ -436,3 +436,20 @@ def test_generator_oracle_comparisons_put_the_oracle_first_so_the_ratio_is_magai
     assert row[3:5] == ["z (env)", "a (discriminator)"]
     share = np.mean(np.divide(finals["discriminator"], finals["env"]))
     assert row[6].startswith("-0.250 [") and row[7].startswith(f"{share:.3f} [")
+
+
+def test_generator_oracle_bc_cache_is_keyed_on_the_demonstrations_content(tmp_path, monkeypatch):
+    """A cached BC start is reused only for the same demonstration file: a rebundled set (a new expert under the
+    same name) gets a start of its own instead of the old set's."""
+    from benchmarks import generator_oracle
+
+    cache = tmp_path / "cache"
+    kwargs = {"n_envs": 2, "n_steps": 5, "vf_warmup_updates": 0, "bc_pretrain_steps": 3}
+    argv = ["run", "--task", "coop-comm", "--demos", "2", "--variants", "zoo", "--bc-only"]
+    argv += ["--episodes", "2", "--out", str(tmp_path / "r"), "--cache", str(cache), "--kwargs", json.dumps(kwargs)]
+    assert generator_oracle.main(argv) == 0 and generator_oracle.main(argv) == 0
+    assert len(list(cache.glob("bc-*.pt"))) == 1  # the same set: the start is reused
+    digest = generator_oracle.file_digest
+    monkeypatch.setattr(generator_oracle, "file_digest", lambda path: "another" + digest(path))
+    assert generator_oracle.main(argv) == 0
+    assert len(list(cache.glob("bc-*.pt"))) == 2
