@@ -44,6 +44,11 @@ SCRATCH_L95 = {
     "vf_warmup_updates": 0,
     "gae_lambda": 0.95,
 }
+#: that at MACK's expert batch (64 games x 25 steps), with discount 0.95, and on the discriminator's reward with a
+#: gradient penalty of 1 (docs/generator.md, "From scratch")
+SCRATCH_1600 = {**SCRATCH_L95, "n_envs": 64}
+SCRATCH_G95 = {**SCRATCH_1600, "gamma": 0.95}
+SCRATCH_G95_GP1 = {**SCRATCH_G95, "gradient_penalty": 1.0}
 #: the generator that climbs from the BC start on the true reward (docs/generator.md): the HUGE batch with GAE lambda
 #: 0.9, five critic steps per rollout and 30 critic-only updates
 CLIMB = {**HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30}
@@ -155,47 +160,28 @@ VARIANTS: dict[str, dict] = {
     "scratch-mid-l95": {**SCRATCH_L95, "n_envs": 128},
     "scratch-mid-l95-c3": {**SCRATCH_L95, "n_envs": 128, "critic_updates": 3},
     # from scratch at MACK's expert batch (64 games x 25 steps = 1600 joint samples): more, smaller updates
-    "scratch-1600-l95": {**SCRATCH_L95, "n_envs": 64},
+    "scratch-1600-l95": SCRATCH_1600,
     # the same with a KL clip of 0.03 (its realized KL per update was 0.003, a third of the 0.01 clip: K-FAC's
     # quadratic model overstates the step's KL there), and with the MACK experts' discount of 0.95 (50-step games)
-    "scratch-1600-l95-kl03": {**SCRATCH_L95, "n_envs": 64, "kfac_kwargs": {"kl_clip": 0.03}, "max_policy_kl": 0.03},
-    "scratch-1600-l95-g95": {**SCRATCH_L95, "n_envs": 64, "gamma": 0.95},
+    "scratch-1600-l95-kl03": {**SCRATCH_1600, "kfac_kwargs": {"kl_clip": 0.03}, "max_policy_kl": 0.03},
+    "scratch-1600-l95-g95": SCRATCH_G95,
     # the same on the discriminator's reward with the entry's gradient penalty of 1 (issue: MAGAIL from scratch
     # against the oracle at the same budget)
-    "scratch-1600-l95-gp1": {**SCRATCH_L95, "n_envs": 64, "gradient_penalty": 1.0},
+    "scratch-1600-l95-gp1": {**SCRATCH_1600, "gradient_penalty": 1.0},
     # MAGAIL from scratch on the discount-0.95 generator (the oracle's best from scratch), gradient penalty of 1
-    "scratch-1600-l95-g95-gp1": {**SCRATCH_L95, "n_envs": 64, "gamma": 0.95, "gradient_penalty": 1.0},
+    "scratch-1600-l95-g95-gp1": SCRATCH_G95_GP1,
     # remedies for the discriminator's reward from scratch, each on that run (issue: a discriminator that keeps
     # teaching): an entropy bonus (the policy's entropy ends at 0.32 nats against the oracle's 0.49), one
     # discriminator step per update instead of 5, a ten times larger penalty, and a replay of past policy samples
     # (half of each discriminator batch from the last 10 rollouts)
-    "scratch-1600-l95-g95-gp1-ent": {
-        **SCRATCH_L95,
-        "n_envs": 64,
-        "gamma": 0.95,
-        "gradient_penalty": 1.0,
-        "ent_coef": 0.01,
-    },
-    "scratch-1600-l95-g95-gp1-d1": {
-        **SCRATCH_L95,
-        "n_envs": 64,
-        "gamma": 0.95,
-        "gradient_penalty": 1.0,
-        "n_disc_updates": 1,
-    },
-    "scratch-1600-l95-g95-gp10": {**SCRATCH_L95, "n_envs": 64, "gamma": 0.95, "gradient_penalty": 10.0},
-    "scratch-1600-l95-g95-gp1-buf": {
-        **SCRATCH_L95,
-        "n_envs": 64,
-        "gamma": 0.95,
-        "gradient_penalty": 1.0,
-        "gen_buffer_freshness": 0.5,
-    },
+    "scratch-1600-l95-g95-gp1-ent": {**SCRATCH_G95_GP1, "ent_coef": 0.01},
+    "scratch-1600-l95-g95-gp1-d1": {**SCRATCH_G95_GP1, "n_disc_updates": 1},
+    "scratch-1600-l95-g95-gp10": {**SCRATCH_G95, "gradient_penalty": 10.0},
+    "scratch-1600-l95-g95-gp1-buf": {**SCRATCH_G95_GP1, "gen_buffer_freshness": 0.5},
     # the same from the demonstrations' observations only (demos.without_actions()), on a state-only discriminator
     # ("observation_only" is the study's switch, not a MAGAIL keyword)
     "scratch-1600-l95-gp1-obs": {
-        **SCRATCH_L95,
-        "n_envs": 64,
+        **SCRATCH_1600,
         "gradient_penalty": 1.0,
         "disc_kwargs": {"use_actions": False},
         "observation_only": True,
