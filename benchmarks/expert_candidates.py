@@ -30,10 +30,10 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks._common import run_stamp  # noqa: E402
 from benchmarks.speaker_information import goal_observations, information, policy_table  # noqa: E402
+from sb3_magail.cli.play import resolve_policy  # noqa: E402
 from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
-from sb3_magail.models import load_model  # noqa: E402
 
 TASKS = ("coop-nav", "coop-comm")
 SECTION = "mack-expert-candidates"
@@ -52,15 +52,9 @@ def candidate(spec: str) -> tuple[str, Path, Path | None]:
     return task, Path(path), Path(hyperparams) if at else None
 
 
-def speaker_bits(model) -> float:
-    return information(policy_table(model, goal_observations()))[0]
-
-
 def measure(task: str, path: Path, episodes: int, hyperparams: Path | None = None) -> dict:
     kw = {"n_episodes": episodes, "seed": 0, "backend": "batched"}
-    model = load_model(path)
-    if getattr(getattr(model, "agent_layout", None), "task_id", task) != task:
-        raise SystemExit(f"{path} was trained on {model.agent_layout.task_id!r}, not {task!r}")
+    model = resolve_policy(str(path), task, "batched")  # `sb3-magail evaluate`'s loader: refuses another task's model
     bundled = make_expert(task, expert="mack")
     scores = {
         "candidate": evaluate(model, task, deterministic=False, **kw).team_mean,
@@ -75,7 +69,10 @@ def measure(task: str, path: Path, episodes: int, hyperparams: Path | None = Non
             f"{float(model.num_timesteps):g} --seed {model.seed} --out {path.as_posix()}".replace("e+0", "e")
         )
     if task == "coop-comm":
-        row["information"] = {"candidate": speaker_bits(model), "bundled": speaker_bits(bundled)}
+        goals = goal_observations()
+        row["information"] = {
+            name: information(policy_table(m, goals))[0] for name, m in (("candidate", model), ("bundled", bundled))
+        }
     curve = path.with_suffix(".csv")
     if curve.is_file():
         target = ROOT / "docs" / "curves" / f"candidate-{path.stem}.csv"

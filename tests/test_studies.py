@@ -397,6 +397,10 @@ def test_expert_candidates_measures_a_checkpoint_beside_the_bundled_expert(tmp_p
     assert abs(norm - normalized_score(team, rnd, analytic)) < 2e-3
     assert abs(bundled_norm - normalized_score(bundled, rnd, analytic)) < 2e-3 and analytic > rnd
     assert 0.0 <= float(cells[10]) <= np.log(3) + 1e-6 and float(cells[11]) < 0.01  # the bundled speaker is mute
+    from sb3_magail.errors import UsageError
+
+    with pytest.raises(UsageError, match="trained on task 'coop-comm', not 'coop-nav'"):
+        expert_candidates.measure("coop-nav", tmp_path / "comm.zip", 2)
     for bad, said in (
         ("coop-nav", "TASK=MODEL"),
         (f"keep-away={doc}", "TASK=MODEL"),
