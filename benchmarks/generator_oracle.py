@@ -7,7 +7,8 @@ with a named variant's keywords laid over it, evaluated right after BC and
 every ``--eval-every`` joint steps (``evaluate(model, task, n_episodes, seed=10_000 + seed, backend="batched")``,
 stochastic actions drawn from torch's generator seeded with the same seed at every evaluation of a run, and torch's
 random state saved and restored around it, so evaluation does not change training).
-The BC start of each (task, demonstrations, seed, BC keywords) is computed once and cached under ``--cache`` (a
+The BC start of each (task, demonstrations and their file's content, seed, BC keywords) is computed once and cached
+under ``--cache`` (a
 policy state dict, loaded with ``weights_only=True``); every run then reseeds with its seed, so a cached start and a
 fresh one train alike. Torch, BLAS and OpenMP use one thread::
 
