@@ -14,7 +14,26 @@ sys.path.insert(0, str(ROOT))  # run as a script (python benchmarks/X.py) too, n
 
 from sb3_magail.experiments.provenance import cpu_name, stamp  # noqa: E402
 
-__all__ = ["ROOT", "cpu_name", "json_object", "run_stamp"]
+__all__ = ["FIRST_COOP_MACK", "ROOT", "cpu_name", "json_object", "run_stamp"]
+
+
+#: zoo_configs/mack.yml's cooperative entries until 2026-12-25 (the first bundled MACK experts trained with them, at
+#: 2e6 steps): the configuration docs/results-mack.md (benchmarks/mack_vs_a2c.py) and the MACK section of
+#: docs/performance.md (benchmarks/env_throughput.py) were measured on, kept so that their commands still rerun it
+_FIRST_COOP = {
+    "backend": "batched",
+    "n_envs": 64,
+    "n_timesteps": 5e6,
+    "policy": "MlpPolicy",
+    "n_steps": 25,
+    "gamma": 0.95,
+    "critic_kl_clip": "joint",
+    "ent_coef": 0.0,
+}
+FIRST_COOP_MACK = {
+    "coop-nav": {**_FIRST_COOP, "learning_rate": 1.0, "kfac_kwargs": {"kl_clip": 0.1}},
+    "coop-comm": {**_FIRST_COOP, "learning_rate": 0.1},
+}
 
 
 def json_object(text: str) -> dict:

@@ -165,6 +165,10 @@ VARIANTS: dict[str, dict] = {
     # quadratic model overstates the step's KL there), and with the MACK experts' discount of 0.95 (50-step games)
     "scratch-1600-l95-kl03": {**SCRATCH_1600, "kfac_kwargs": {"kl_clip": 0.03}, "max_policy_kl": 0.03},
     "scratch-1600-l95-g95": SCRATCH_G95,
+    # that oracle's curve still rises linearly at 2e6 (update-limited): twice the updates at half the batch (32 games x
+    # 25 steps), and the MAGAIL runs' entropy bonus of 0.01 on the true reward
+    "scratch-800-l95-g95": {**SCRATCH_G95, "n_envs": 32},
+    "scratch-1600-l95-g95-ent": {**SCRATCH_G95, "ent_coef": 0.01},
     # the same on the discriminator's reward with the entry's gradient penalty of 1 (issue: MAGAIL from scratch
     # against the oracle at the same budget)
     "scratch-1600-l95-gp1": {**SCRATCH_1600, "gradient_penalty": 1.0},
@@ -178,6 +182,10 @@ VARIANTS: dict[str, dict] = {
     "scratch-1600-l95-g95-gp1-d1": {**SCRATCH_G95_GP1, "n_disc_updates": 1},
     "scratch-1600-l95-g95-gp10": {**SCRATCH_G95, "gradient_penalty": 10.0},
     "scratch-1600-l95-g95-gp1-buf": {**SCRATCH_G95_GP1, "gen_buffer_freshness": 0.5},
+    # the discriminator's reward transform, on the entropy-bonus run: the raw logit log D - log(1 - D) (unbounded
+    # both ways) and GAIL's -log(1 - D) (>= 0) in place of the default log D (<= 0, a cost at every step)
+    "scratch-1600-l95-g95-gp1-ent-logit": {**SCRATCH_G95_GP1, "ent_coef": 0.01, "reward": "logit"},
+    "scratch-1600-l95-g95-gp1-ent-gail": {**SCRATCH_G95_GP1, "ent_coef": 0.01, "reward": "gail"},
     # the same from the demonstrations' observations only (demos.without_actions()), on a state-only discriminator
     # ("observation_only" is the study's switch, not a MAGAIL keyword)
     "scratch-1600-l95-gp1-obs": {

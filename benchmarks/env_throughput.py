@@ -26,6 +26,7 @@ rows at 1024 games hold 1024 real mpe2 games (about 2 GB).
 from __future__ import annotations
 
 import argparse
+import copy
 import datetime
 import os
 import platform
@@ -198,10 +199,10 @@ MACK_NETS = {"authors' 128-128 / 256-256": None, "SB3's 64-64": {"pi": [64, 64],
 def mack_section(game_counts: tuple[int, ...], seconds: float, repeats: int) -> str:
     """End-to-end MACK training on coop-nav (rollouts + K-FAC updates): PettingZoo vs batched backend, for the
     zoo's networks and SB3's default widths, at each number of games."""
+    from benchmarks._common import FIRST_COOP_MACK
     from sb3_magail import MACK
-    from sb3_magail.training import load_hyperparams
 
-    hp = load_hyperparams("mack", "coop-nav")
+    hp = copy.deepcopy(FIRST_COOP_MACK["coop-nav"])  # the authors' networks (the cooperative entries' until 2026-12-25)
     for key in ("backend", "n_envs", "n_timesteps", "policy", "env_kwargs"):
         hp.pop(key, None)
     n_steps = int(hp.get("n_steps", 25))

@@ -61,7 +61,7 @@ from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.data import bundled_path, load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
-from sb3_magail.experiments.grid import RECOVERY_SEED_OFFSET  # noqa: E402
+from sb3_magail.experiments.grid import FIRST_BUNDLE, RECOVERY_SEED_OFFSET  # noqa: E402
 from sb3_magail.experiments.recovery import reward_recovery  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
@@ -153,7 +153,9 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     if hp.pop("observation_only", False):
         demos = demos.without_actions()
     venv = make_vec_env(args.task, n_envs=env.n_envs, seed=seed, backend=env.backend)
-    reward = "env" if args.reward == "env" else None
+    # a variant's "reward" is the discriminator's transform (logd, gail, logit, ...): --reward env replaces it
+    transform = hp.pop("reward", None)
+    reward = "env" if args.reward == "env" else transform
     cls = TeamRewardMAGAIL if hp.pop("team_reward", False) else MAGAIL
     model = cls("MlpPolicy", venv, demonstrations=demos, reward=reward, seed=seed, **hp)
     model.set_logger(configure(None, [""]))
@@ -164,7 +166,7 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
     bc_seed = seed if args.bc_seed is None else args.bc_seed
     if model.bc_pretrain_steps > 0:
         # the set's content is in the key: a rebundled set (a new MACK expert) never reuses the old set's starts
-        bc["demonstrations_sha256"] = file_digest(bundled_path(args.task, "mack" if mack else None))
+        bc["demonstrations_sha256"] = file_digest(demonstration_file(args))
         key = cache_key(args.task, args.demos, bc_seed, {**bc, "expert": "mack"} if mack else bc)
         path = args.cache / f"bc-{args.task}-{args.demos}{'-mack' if mack else ''}-s{bc_seed}-{key}.pt"
         if path.exists():
@@ -237,8 +239,38 @@ def run_one(args, variant: str, seed: int, argv: list[str]) -> dict | None:
         "curve": rows,
         "diagnostics": curve.diagnostics[:: max(1, len(curve.diagnostics) // 50)],
         **({"recovery": recovery} if recovery is not None else {}),
+        "demonstrations_sha256": file_digest(demonstration_file(args)),
         "stamp": run_stamp("benchmarks/generator_oracle.py", argv),
     }
+
+
+def demonstration_file(args) -> Path:
+    """The bundled set a run's demonstrations come from (the analytic expert's, or the MACK expert's)."""
+    return bundled_path(args.task, "mack" if args.expert == "mack" else None)
+
+
+def planned(args) -> set[Path]:
+    """The records a ``run`` writes."""
+    return {record_path(args, variant, seed) for variant in args.variants for seed in args.seeds}
+
+
+def stale_record(path: Path, args) -> str | None:
+    """Why an existing record of the run's task and expert protocol was measured on other demonstrations than the
+    bundled set now holds (``None`` when it was not, or is of another protocol). Records written before they kept
+    the digest were all measured on the first bundle's files."""
+    record = json.loads(path.read_text())
+    if record.get("task") != args.task or record.get("expert_protocol", "analytic") != args.expert:
+        return None
+    name = demonstration_file(args).relative_to(ROOT / "sb3_magail").as_posix()
+    recorded = record.get("demonstrations_sha256", FIRST_BUNDLE.get(name))
+    now = file_digest(demonstration_file(args))
+    if recorded == now:
+        return None
+    return (
+        f"{path} was measured on other demonstrations ({name}: {recorded}, now {now}; the set was rebundled). "
+        "Give the new runs another --out (a folder's table pairs and pools its records), or rerun that record with "
+        "--overwrite"
+    )
 
 
 def record_path(args, variant: str, seed: int) -> Path:
@@ -309,6 +341,11 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown variants {unknown}; known: {sorted(VARIANTS)}")
     args.out.mkdir(parents=True, exist_ok=True)
+    # one folder's rows pair and pool its records: none of them may be of a set since rebundled
+    for path in sorted(args.out.glob(f"{args.task}-*.json")):
+        problem = stale_record(path, args)
+        if problem is not None and not (args.overwrite and path in planned(args)):
+            raise SystemExit(problem)
     for variant in args.variants:
         for seed in args.seeds:
             path = record_path(args, variant, seed)

@@ -9,7 +9,8 @@ number of *joint* environment steps, for every seed, all in one run::
 
 Methods and the choices that make them comparable:
 
-- ``MACK``: the zoo's ``coop-nav`` entry (``zoo_configs/mack.yml``: the authors' gamma 0.95, n_steps 25,
+- ``MACK``: ``zoo_configs/mack.yml``'s ``coop-nav`` entry until 2026-12-25 (``benchmarks/_common.py``
+  ``FIRST_COOP_MACK``, the configuration of every record here: the authors' gamma 0.95, n_steps 25,
   ent_coef 0, actor 128-128 and centralized critic 256-256; K-FAC lr 1.0 with linear decay and KL clip 0.1),
   role sharing (one actor for the three identical agents), MACK's other defaults (e.g. the sampled Fisher on
   1024 random agent samples per update). ``num_timesteps`` counts joint steps, so it learns ``budget``.
@@ -49,6 +50,7 @@ Methods run interleaved within each seed (MACK, A2C, PPO, MACK-small, A2C-wide, 
 from __future__ import annotations
 
 import argparse
+import copy
 import datetime
 import json
 import os
@@ -72,14 +74,13 @@ from stable_baselines3.common.base_class import BaseAlgorithm  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
-from benchmarks._common import cpu_name  # noqa: E402
+from benchmarks._common import FIRST_COOP_MACK, cpu_name  # noqa: E402
 from sb3_magail.common.config import split_env_keys  # noqa: E402
 from sb3_magail.common.stats import paired_difference, verdict  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
 from sb3_magail.experiments.provenance import git_commit  # noqa: E402
 from sb3_magail.mack import MACK  # noqa: E402
-from sb3_magail.training import load_hyperparams  # noqa: E402
 
 TASK = "coop-nav"
 ROOT = Path(__file__).resolve().parents[1]
@@ -149,7 +150,7 @@ MACK_OVERRIDES: dict = {}
 
 def mack_kwargs() -> tuple[int, dict]:
     """The zoo's coop-nav games per VecEnv and MACK keywords (environment keys removed), with ``MACK_OVERRIDES``."""
-    env, hp = split_env_keys(load_hyperparams("mack", TASK))
+    env, hp = split_env_keys(copy.deepcopy(FIRST_COOP_MACK[TASK]))
     n_envs = env.n_envs
     for key, value in MACK_OVERRIDES.items():
         if key in ("kfac_kwargs", "policy_kwargs") and isinstance(value, dict):

@@ -470,25 +470,28 @@ def test_collect_command_skips_a_task_without_its_expert(monkeypatch, tmp_path, 
     assert not (tmp_path / "k.npz").exists()
 
 
-def test_the_bundled_mack_speaker_says_nothing_about_the_goal_where_the_analytic_one_names_it(monkeypatch):
+def test_the_bundled_speakers_name_the_goal(monkeypatch):
     """``benchmarks/speaker_information.py`` (docs/experts.md): the analytic coop-comm speaker's message is the goal
-    (I = ln 3 up to the goals' frequencies), the bundled MACK expert's is independent of it (I about 0), so that
-    expert's listener cannot know the goal; the plug-in estimate on known tables first."""
+    (I = ln 3 up to the goals' frequencies, H(message | goal) = 0); the MACK expert bundled since 2026-12-25 names
+    it as well (the issue's 0.9 nats; the first bundle's carried 0.0002), in its demonstrations and in its
+    checkpoint's own stochastic policy; the plug-in estimate on known tables first."""
     bench = load_benchmark("speaker_information", monkeypatch)
     assert bench.information(np.eye(3) * 10) == pytest.approx((np.log(3), 0.0))
     assert bench.information(np.ones((3, 3))) == pytest.approx((0.0, np.log(3)))
     analytic = bench.information(bench.goal_message_table(load_demonstrations("coop-comm")))
     mack = bench.information(bench.goal_message_table(load_demonstrations("coop-comm", expert="mack")))
     assert analytic[0] > 0.99 * np.log(3) and analytic[1] == pytest.approx(0.0, abs=1e-9)
-    assert mack[0] < 0.01 and mack[1] > 0.99 * np.log(3)
+    assert mack[0] > 0.9 and mack[1] < np.log(3) - 0.9
     with pytest.raises(SystemExit, match="no 'speaker_0'"):
         bench.goal_message_table(load_demonstrations("coop-nav", n_episodes=1))
-    # the bundled MACK checkpoint's own stochastic speaker, exactly, on the goal colours the game shows it: the same
+    # the bundled MACK checkpoint's own stochastic speaker, exactly, on the goal colours the game shows it
     np.testing.assert_allclose(bench.goal_observations(), 0.15 + 0.5 * np.eye(3), rtol=1e-6)
     from sb3_magail.experts import CHECKPOINT_DIR
 
     policy = bench.policy_table(cli.load_model(str(CHECKPOINT_DIR / "coop-comm-mack.zip")))
-    assert policy.sum() == pytest.approx(1.0) and bench.information(policy)[0] < 0.01
+    assert policy.sum() == pytest.approx(1.0) and bench.information(policy)[0] > 0.9
+    # a mute speaker (every message equally likely whatever the goal, as the first bundle's) carries nothing
+    assert bench.information(np.full((3, 3), 1 / 9))[0] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_the_fork_scoring_reads_the_goal_distance_the_game_has(monkeypatch):

@@ -926,3 +926,47 @@ def test_the_page_says_which_cells_trained_on_thinned_demonstrations(tmp_path):
     plain = ResultsDir(tmp_path / "plain")
     write_done_record(plain, Cell("train", "coop-comm", "mack", 0, 10, "bc"), {"score": {"team_mean": -40.0}})
     assert not [line for line in render(plain).splitlines() if "thinned" in line]
+
+
+def test_a_rebundled_expert_is_recorded_and_refused_where_the_old_one_ran(tmp_path, monkeypatch):
+    """Cells record the digests of their demonstration set and expert checkpoint when those are not the first
+    bundle's: a directory holding the old expert's cells refuses a rerun on new files, and a worker with other files
+    than the planner refuses to run a cell."""
+    from sb3_magail.experiments import grid
+    from sb3_magail.experiments.cells import check_expert_files
+
+    out = tmp_path / "grid"
+    run(out, ["bc"])
+    # the files as shipped are the first bundle's: nothing recorded, so the older records keep their hashes
+    assert grid.recorded_expert_files("coop-comm", "analytic") is None
+    assert all("expert_files" not in r["config"] for r in records(out).values())
+    files = grid.expert_files("coop-nav", "mack")
+    assert set(files) == {"data/bundled/coop-nav-mack.npz", "experts/checkpoints/coop-nav-mack.zip"}
+    assert all(len(d) == 16 for d in files.values())
+    # a rebundled coop-comm set (its digest no longer the first bundle's)
+    monkeypatch.setitem(grid.FIRST_BUNDLE, "data/bundled/coop-comm.npz", "0" * 16)
+    cells = build_grid(["coop-comm"], [100], ["bc"], [0], ["analytic"], quick=True, registry=TOY)
+    assert {c.kind for c in cells} == {"reference", "train"}
+    assert all(c.config["expert_files"] == grid.expert_files("coop-comm", "analytic") for c in cells)
+    with pytest.raises(ConfigMismatchError, match=r"expert_files: None -> \{'data/bundled/coop-comm.npz'"):
+        run(out, ["bc"])
+    # a dry run there still estimates (from the old cells' rates), counting the refused cells as still to run
+    summary = run(out, ["bc"], dry_run=True)
+    assert summary["skipped"] == 0 and summary["expected_seconds"] > 0
+    check_expert_files(cells[0])  # the files it was planned on are these
+    stale = Cell("reference", "coop-comm", "analytic", 0, config={"expert_files": {"data/bundled/coop-comm.npz": "1"}})
+    with pytest.raises(RuntimeError, match=r"planned on other expert files.*coop-comm.npz \(planned 1, here "):
+        check_expert_files(stale)
+    # the page says which cells ran on files other than the first bundle
+    store = ResultsDir(tmp_path / "page")
+    write_done_record(store, cells[-1], {"score": {"team_mean": -40.0}})
+    old = Cell("train", "coop-nav", "mack", 0, 10, "bc")
+    write_done_record(store, old, {"score": {"team_mean": -40.0}})
+    digest = grid.expert_files("coop-comm", "analytic")["data/bundled/coop-comm.npz"]
+    assert (
+        "- expert files (demonstrations, checkpoint; SHA-256 prefixes): coop-comm / analytic: `coop-comm.npz` "
+        f"{digest} | coop-nav / mack: the first bundle (2026-12-15)"
+    ) in render(store).splitlines()
+    plain = ResultsDir(tmp_path / "plain")
+    write_done_record(plain, old, {"score": {"team_mean": -40.0}})
+    assert not [line for line in render(plain).splitlines() if "expert files" in line]

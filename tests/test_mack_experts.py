@@ -79,3 +79,29 @@ def test_stochastic_demonstrations_differ_from_the_deterministic_policy():
     taken = np.stack([np.concatenate([e.actions[a] for e in demos]) for a in demos.agent_ids], axis=1).reshape(-1)
     agreement = float((greedy == taken).mean())
     assert 0.3 < agreement < 1.0  # mostly the expert's choice, but sampled
+
+
+def test_the_mack_experts_page_gives_the_normalized_score_and_the_speakers_information(monkeypatch):
+    """``benchmarks/mack_experts.py``'s table (docs/experts.md): normalized = (R - R_random) / (R_analytic -
+    R_random), the paper's gap, and on coop-comm what the speaker's messages say about the goal."""
+    from conftest import load_benchmark
+
+    bench = load_benchmark("mack_experts", monkeypatch)
+    base = {"analytic": (-8.0, 2.0), "random": (-58.0, 16.0), "demonstrations": (-12.0, 6.0), "episodes": 200}
+    rows = [
+        {**base, "task": "coop-nav", "mack": (-13.0, 6.0), "curve": "docs/curves/mack-expert-coop-nav.csv"},
+        {
+            **base,
+            "task": "coop-comm",
+            "mack": (-8.5, 7.0),
+            "curve": None,
+            "timesteps": 5_000_000,
+            "train_seconds": 600.0,
+            "information": {"policy": 1.07, "demonstrations": 1.05},
+        },
+    ]
+    text = bench.section(rows, {"command": "mack_experts.py", "date": "d", "commit": "c", "machine": "m"})
+    nav, comm = (line.split(" | ") for line in text.splitlines() if line.startswith("| coop-"))
+    assert nav[2] == "0.900" and nav[3] == f"{45 / 58:.3f}" and nav[8:10] == ["-", "-"]
+    assert comm[2] == "0.990" and comm[8:10] == ["1.070", "1.050"]
+    assert comm[-1] == "5.0e+06 steps, 10 min, n/a |"

@@ -30,9 +30,9 @@ def test_find_config_reads_the_package_data(monkeypatch):
     for algo in ALGOS:
         file = find_config(algo)
         assert Path(str(file)) == ROOT / "sb3_magail" / "zoo_configs" / f"{algo}.yml"
-    assert (
-        load_hyperparams("mack", "coop-nav") == yaml.safe_load((ROOT / "zoo_configs/mack.yml").read_text())["coop-nav"]
-    )
+    raw = yaml.safe_load((ROOT / "zoo_configs/mack.yml").read_text())["coop-nav"]
+    assert raw["policy_kwargs"] == "dict(net_arch=dict(pi=[256, 256]))"  # the zoo's string form, parsed on load
+    assert load_hyperparams("mack", "coop-nav") == {**raw, "policy_kwargs": {"net_arch": {"pi": [256, 256]}}}
     with pytest.raises(FileNotFoundError, match="no hyperparameter file for algo 'ppo'"):
         find_config("ppo")
 

@@ -313,6 +313,12 @@ def test_generator_oracle_runs_on_the_mack_experts_demonstrations_apart_from_the
     scores = text.split("\n\nDiagnostics")[0]
     labels = sorted(line.split(" | ")[0] for line in scores.splitlines() if line.startswith("| zoo"))
     assert labels == ["| zoo", "| zoo (MACK demos)"]
+    # a record measured on a MACK set since rebundled (another digest): no new MACK run joins that folder's rows
+    stale = {**records[mack_name], "demonstrations_sha256": "0" * 16}
+    (out / mack_name).write_text(json.dumps(stale))
+    with pytest.raises(SystemExit, match=r"measured on other demonstrations \(data/bundled/coop-comm-mack.npz: 0{16}"):
+        generator_oracle.main([*argv, "--expert", "mack", "--seeds", "1"])
+    assert generator_oracle.main([*argv, "--seeds", "1", "--bc-only"]) == 0  # the analytic set's records are current
 
 
 def test_generator_oracle_subsampled_demonstrations_train_their_own_bc_start_and_row(tmp_path):

@@ -58,6 +58,7 @@ def execute(
     artifacts: dict[str, bytes] = {}
     try:
         with torch_threads(1), global_random_state():  # the cell's own settings, restored when it ends
+            check_expert_files(cell)
             if cell.kind == "reference":
                 result = run_reference(cell)
             elif cell.kind == "train":
@@ -75,6 +76,29 @@ def execute(
 
 # ---------------------------------------------------------------------------------------------------------
 # experts, demonstrations, evaluation
+def check_expert_files(cell: Cell) -> None:
+    """Refuse to run a cell on other expert files than the grid recorded for it (a Ray worker or a checkout whose
+    bundled demonstrations or expert checkpoint differ from the machine that planned the grid).
+
+    :raises RuntimeError: naming the files whose digests differ
+    """
+    from sb3_magail.experiments.grid import FIRST_BUNDLE, expert_files
+
+    actual = expert_files(cell.task, cell.expert)
+    planned = cell.config.get("expert_files") or {name: FIRST_BUNDLE.get(name) for name in actual}
+    wrong = [
+        f"{n} (planned {planned.get(n)}, here {actual.get(n)})"
+        for n in sorted(set(planned) | set(actual))
+        if planned.get(n) != actual.get(n)
+    ]
+    if wrong:
+        raise RuntimeError(
+            f"cell {cell.key} was planned on other expert files than this installation of sb3_magail has: "
+            + "; ".join(wrong)
+            + ". Install the same sb3-magail (with its bundled data) on every machine that runs the grid."
+        )
+
+
 def _expert_keyword(task: str, expert: str) -> str | None:
     """``expert=`` of :func:`~sb3_magail.experts.make_expert` and :func:`~sb3_magail.data.load_demonstrations`:
     ``None`` for the task's default expert, else the protocol's kind (``"mack"`` on the cooperative tasks)."""

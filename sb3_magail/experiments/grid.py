@@ -170,6 +170,59 @@ def config_hash(config: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(_plain(config), sort_keys=True).encode()).hexdigest()[:16]
 
 
+#: SHA-256 prefixes of the bundled demonstration sets and expert checkpoints every grid record before 2026-12-25 was
+#: run on. A (task, expert)'s cells record the digests of its files (``expert_files``) only when one of them differs
+#: from these, so those records keep their configuration hashes, and a rerun of their directory after a rebundle
+#: is refused by name (``expert_files: None -> {...}``) instead of mixing two experts' cells.
+FIRST_BUNDLE = {
+    "data/bundled/coop-comm-mack.npz": "629edcf4e7d56435",
+    "data/bundled/coop-comm.npz": "6e24b1adcb9c96a0",
+    "data/bundled/coop-nav-mack.npz": "514a1c3e56598889",
+    "data/bundled/coop-nav.npz": "3137219e634518fe",
+    "data/bundled/keep-away.npz": "a63a8836dc99648a",
+    "data/bundled/multiwalker-easy.npz": "e69ac800f5903a83",
+    "data/bundled/predator-prey.npz": "631436f76bc27d32",
+    "experts/checkpoints/coop-comm-mack.zip": "55c311c93fc2913f",
+    "experts/checkpoints/coop-nav-mack.zip": "4ffb33ed7730dc6e",
+    "experts/checkpoints/keep-away.zip": "e1f2dbe5bcc8b9ba",
+    "experts/checkpoints/multiwalker-easy.npz": "4c00b3151f4cc4e1",
+    "experts/checkpoints/multiwalker-easy.zip": "84b22accf051cc0f",
+    "experts/checkpoints/predator-prey.zip": "0b5ad4a0b3caa223",
+}
+
+
+def expert_files(task: str, expert: str) -> dict[str, str]:
+    """The package files a (task, expert protocol)'s cells read, by path below ``sb3_magail/``, with the first 16 hex
+    digits of each one's SHA-256: the bundled demonstration set and, for a trained expert, its checkpoint (and the
+    multiwalker expert's normalization statistics). Files that do not exist are left out."""
+    from pathlib import Path
+
+    from sb3_magail.data.io import bundled_path
+    from sb3_magail.experts import expert_spec
+
+    if is_control(task):
+        demo_task = demo_set(task)
+        spec, demos = expert_spec(demo_task), bundled_path(demo_task)
+    else:
+        keyword = None if expert == expert_spec(task).kind else expert
+        spec, demos = expert_spec(task, keyword), bundled_path(task, keyword)
+    paths = [demos]
+    if spec.checkpoint is not None:
+        paths += [spec.checkpoint, spec.checkpoint.with_suffix(".npz")]
+    root = Path(__file__).resolve().parents[1]
+    return {
+        path.relative_to(root).as_posix(): hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        for path in paths
+        if path.exists()
+    }
+
+
+def recorded_expert_files(task: str, expert: str) -> dict[str, str] | None:
+    """:func:`expert_files`, or ``None`` when they all are the first bundle's (:data:`FIRST_BUNDLE`)."""
+    files = expert_files(task, expert)
+    return None if all(FIRST_BUNDLE.get(name) == digest for name, digest in files.items()) else files
+
+
 def _plain(value: Any) -> Any:
     """JSON-able copy (tuples become lists, numbers stay numbers), so a config compares equal after a round trip."""
     return json.loads(json.dumps(value, default=str))
@@ -339,7 +392,16 @@ def build_grid(
         plays_at = crossplay_demos
         if plays_at is None:
             plays_at = [CROSSPLAY_DEMOS] if CROSSPLAY_DEMOS in counts[task] else counts[task]
+        base_configs, base_pool, base_eval, base_play = configs, pool, eval_config, particle_eval
         for expert in experts_for(task, experts):
+            files = recorded_expert_files(task, expert)
+            if files is None:  # the first bundle's files: not recorded, so those records keep their hashes
+                configs, pool, eval_config, play_config = base_configs, base_pool, base_eval, base_play
+            else:
+                configs = {name: {**config, "expert_files": files} for name, config in base_configs.items()}
+                pool = {name: {**config, "expert_files": files} for name, config in base_pool.items()}
+                eval_config = {**base_eval, "expert_files": files}
+                play_config = {**base_play, "expert_files": files}
             for seed in seeds:
                 refs.append(Cell("reference", task, expert, int(seed), config=eval_config))
             for n in counts[task]:
@@ -372,7 +434,7 @@ def build_grid(
                         deps = tuple(
                             Cell("train", task, expert, int(seed), int(n), m).key for m in dict.fromkeys(("bc", name))
                         )
-                        plays.append(Cell("crossplay", task, expert, int(seed), int(n), name, particle_eval, deps))
+                        plays.append(Cell("crossplay", task, expert, int(seed), int(n), name, play_config, deps))
     return refs + trains + plays
 
 

@@ -40,7 +40,7 @@ from sb3_magail.experiments.grid import (
 )
 from sb3_magail.experiments.provenance import load_average, machine
 from sb3_magail.experiments.report import cell_count, day_span, write_report
-from sb3_magail.experiments.store import ResultsDir
+from sb3_magail.experiments.store import ConfigMismatchError, ResultsDir
 
 #: seconds per unit of budget when no finished cell of the same (task, method) says better: per environment step of
 #: MAGAIL's ``learn()`` and GAIL's generators (all agents; GAIL's BC folded in), per BC step (MAGAIL's pretraining,
@@ -140,6 +140,11 @@ def estimator(store: ResultsDir):
     return estimate
 
 
+def _finished_as_planned(store: ResultsDir, cell: Cell) -> bool:
+    record = store.record(cell.key)
+    return record is not None and record.get("status") == "done" and record.get("config_hash") == cell.config_hash()
+
+
 def time_by_method(cells: Sequence[Cell], estimate) -> list[str]:
     """The expected time of ``cells`` by (task, expert protocol, method), in hours of one worker, longest first."""
     groups: dict[tuple[str, str, str], list[float]] = {}
@@ -224,9 +229,15 @@ def reproduce(
     if time_limit is not None and time_limit <= 0:
         raise UsageError(f"time_limit must be > 0 seconds, got {time_limit}")
     store = ResultsDir(out)
-    store.check(cells)
+    try:
+        store.check(cells)
+    except ConfigMismatchError as exc:
+        if not dry_run:
+            raise
+        # a dry run still estimates from the directory's cells (their rates), counting the mismatched ones as to do
+        print(f"reproduce: a run here would be refused: {exc}", flush=True)
     estimate = estimator(store)
-    todo = [c for c in cells if store.status(c.key) != "done"]
+    todo = [c for c in cells if not _finished_as_planned(store, c)]
     n_jobs = jobs or default_jobs()
     expected = expected_seconds(todo, estimate, n_jobs)
     print(

@@ -62,6 +62,7 @@ def render(store: ResultsDir, figure_link: str | None = None, title: str | None 
         "on each cell's own evaluation seed in the same grid; team score: mean over agents of per-agent episode "
         "return on the true reward; mean +- std over seeds (sample std); 95% intervals are t-intervals over seeds",
         *_thinning_lines(results),
+        *_expert_file_lines(results),
         "",
     ]
     if drawn:
@@ -107,6 +108,28 @@ def _thinning_lines(results: Results) -> list[str]:
         f"every {_ordinal(k)} transition in {n} of the {train} training cells" for k, n in sorted(counts.items())
     )
     return [f'- demonstrations thinned in time (`--demo-subsample`): {kept} ("demos" counts episodes)']
+
+
+def _expert_file_lines(results: Results) -> list[str]:
+    """Say which cells ran on expert files other than the first bundle (a cell records ``expert_files``, the
+    digests of its demonstration set and expert checkpoint, only then: :func:`~sb3_magail.experiments.grid.
+    recorded_expert_files`)."""
+    bundles: dict[tuple[str, str], set[str]] = {}
+    for record in results.records:
+        c = record.get("config", {})
+        if record.get("status") != "done":
+            continue
+        files = c.get("expert_files")
+        label = (
+            "the first bundle (2026-12-15)"
+            if files is None
+            else ", ".join(f"`{Path(n).name}` {d}" for n, d in sorted(files.items()))
+        )
+        bundles.setdefault((str(c.get("task")), str(c.get("expert"))), set()).add(label)
+    if all(labels == {"the first bundle (2026-12-15)"} for labels in bundles.values()):
+        return []
+    parts = [f"{task} / {expert}: {'; '.join(sorted(labels))}" for (task, expert), labels in sorted(bundles.items())]
+    return ["- expert files (demonstrations, checkpoint; SHA-256 prefixes): " + " | ".join(parts)]
 
 
 def _ordinal(k: int) -> str:
