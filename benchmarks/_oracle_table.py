@@ -205,6 +205,14 @@ def labelled(records: list[dict], variants: dict[str, dict] | None) -> list[dict
     return out
 
 
+def _with_interval(values: list[float]) -> str:
+    """The mean score and, from 2 seeds on, its 95% t-interval (``0.875 [0.867, 0.883]``)."""
+    interval = mean_interval(values)
+    if not np.isfinite(interval.low):
+        return f"{interval.mean:.3f}"
+    return f"{interval.mean:.3f} [{interval.low:.3f}, {interval.high:.3f}]"
+
+
 def table(args, variants: dict[str, dict] | None = None) -> str:
     """The markdown tables of every record of ``args.task`` under ``args.out``: scores, then diagnostics (rows
     labelled by variant, and by the keywords over it when ``variants`` gives each variant's own)."""
@@ -214,7 +222,7 @@ def table(args, variants: dict[str, dict] | None = None) -> str:
         f"{args.task}, {'/'.join(sorted({str(r['demos']) for r in records}, key=int))} demonstrations: normalized "
         "scores (0 random, 1 the analytic expert; stochastic actions), per-seed differences with 95% t-intervals",
         "",
-        "| variant | demos | reward | budget | BC start of | seeds | BC start | final | final - BC start "
+        "| variant | demos | reward | budget | BC start of | seeds | BC start | final (95%) | final - BC start "
         "| lowest after warm-up - BC start | realized KL per update (median) | reward-env Pearson, last 5 updates "
         "| joint steps/s |",
         "| --- | ---: | --- | ---: | --- | ---: | ---: | ---: | --- | --- | ---: | ---: | ---: |",
@@ -257,7 +265,7 @@ def table(args, variants: dict[str, dict] | None = None) -> str:
 
         lines.append(
             f"| {variant} | {demos} | {reward} | {budget:.2g} | {start_label} | {len(rs)} | {np.mean(start):.3f} | "
-            f"{np.mean(final):.3f} | "
+            f"{_with_interval(final)} | "
             f"{shown(d_final)} | {shown(d_low, margin=0.02, passed='met (>= -0.02)')} | {kl} | "
             f"{fmt(last5, '+.2f')} | {np.median([r['steps_per_second'] for r in rs]):,.0f} |"
         )

@@ -194,6 +194,13 @@ VARIANTS: dict[str, dict] = {
         "disc_kwargs": {"use_actions": False},
         "observation_only": True,
     },
+    # the same on the discount-0.95 generator with the entropy bonus (MAGAIL's best from scratch with actions)
+    "scratch-1600-l95-g95-gp1-ent-obs": {
+        **SCRATCH_G95_GP1,
+        "ent_coef": 0.01,
+        "disc_kwargs": {"use_actions": False},
+        "observation_only": True,
+    },
     "scratch-big-own": {
         "bc_coef": 0.0,
         "bc_pretrain_steps": 0,

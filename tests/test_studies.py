@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from studies._record import write_record
 
@@ -97,6 +98,9 @@ def test_generator_oracle_table_keeps_demonstration_counts_apart_and_pairs_seeds
     assert ten[1] == "10" and ten[5] == "3" and ten[8].startswith("+0.110 [") and ten[8].endswith(": above")
     assert ten[11] == "+0.60"
     assert two_hundred[1] == "200" and two_hundred[8] == "-0.100 (1 seed)" and two_hundred[11] == "-0.10"
+    # the final score with its own 95% t-interval over seeds (the from-scratch target is a level, not a difference)
+    half = stats.t.ppf(0.975, 2) * np.std([0.5, 0.52, 0.51], ddof=1) / np.sqrt(3)
+    assert ten[7] == f"0.510 [{0.51 - half:.3f}, {0.51 + half:.3f}]" and two_hundred[7] == "0.800"
 
 
 def test_generator_oracle_table_keeps_own_and_shared_bc_starts_apart(tmp_path):
