@@ -126,6 +126,11 @@ VARIANTS: dict[str, dict] = {
     "huge-l9-c5-w30-gp1-q-so": {**GP1, "critic_refit_batch_size": 19200, "disc_kwargs": {"use_actions": False}},
     # that entry with a penalty of 3, between the 1 that holds the 200-demonstration start and the 10 that stalls
     "huge-l9-c5-w30-gp3-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 3.0},
+    # remedies screened from the BC start of the MACK expert bundled since 2026-12-25 (10 demonstrations, where the
+    # entry holds its start, its discriminator near chance): an entropy bonus, a ten times smaller and larger penalty
+    "huge-l9-c5-w30-gp1-q-ent": {**GP1, "critic_refit_batch_size": 19200, "ent_coef": 0.01},
+    "huge-l9-c5-w30-gp01-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 0.1},
+    "huge-l9-c5-w30-gp10-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 10.0},
     # coop-comm (2 agents, one per policy group): coop-nav's entry generator, its refits on a quarter of a group's 25600
     "comm-gp1-q": {**GP1, "critic_refit_batch_size": 6400},
     # the same with the task's symmetry augmentation (landmark and message relabelling, the plane's rotations and
