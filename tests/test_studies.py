@@ -406,7 +406,8 @@ def test_expert_candidates_measures_a_checkpoint_beside_the_bundled_expert(tmp_p
     team, norm, bundled, bundled_norm, analytic, rnd = (float(cells[i]) for i in (3, 4, 6, 7, 8, 9))
     assert abs(norm - normalized_score(team, rnd, analytic)) < 2e-3
     assert abs(bundled_norm - normalized_score(bundled, rnd, analytic)) < 2e-3 and analytic > rnd
-    assert 0.0 <= float(cells[10]) <= np.log(3) + 1e-6 and float(cells[11]) < 0.01  # the bundled speaker is mute
+    # the bundled speaker (since 2026-12-25) names the goal: the 0.9 nats, at most ln 3
+    assert 0.0 <= float(cells[10]) <= np.log(3) + 1e-6 and 0.9 < float(cells[11]) <= np.log(3) + 1e-6
     from sb3_magail.errors import UsageError
 
     with pytest.raises(UsageError, match="trained on task 'coop-comm', not 'coop-nav'"):
