@@ -61,7 +61,8 @@ from sb3_magail.common.pages import replace_section  # noqa: E402
 from sb3_magail.data import bundled_path, load_demonstrations  # noqa: E402
 from sb3_magail.envs import make_vec_env  # noqa: E402
 from sb3_magail.evaluation import evaluate, normalized_score  # noqa: E402
-from sb3_magail.experiments.grid import FIRST_BUNDLE, RECOVERY_SEED_OFFSET  # noqa: E402
+from sb3_magail.experiments.bundle import FIRST_BUNDLE, file_digest, package_name  # noqa: E402
+from sb3_magail.experiments.grid import RECOVERY_SEED_OFFSET  # noqa: E402
 from sb3_magail.experiments.recovery import reward_recovery  # noqa: E402
 from sb3_magail.experts import make_expert  # noqa: E402
 
@@ -78,11 +79,6 @@ class TeamRewardMAGAIL(MAGAIL):
             n = self.agent_layout.n_agents
             own = self._rollout_env_rewards[-1]
             self._rollout_env_rewards[-1] = np.repeat(own.reshape(-1, n).mean(axis=1), n).astype(np.float32)
-
-
-def file_digest(path: Path) -> str:
-    """The first 16 hex digits of a file's SHA-256 (the demonstration set a BC start was cloned from)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def cache_key(task: str, demos: int, seed: int, bc: dict) -> str:
@@ -261,7 +257,7 @@ def stale_record(path: Path, args) -> str | None:
     record = json.loads(path.read_text())
     if record.get("task") != args.task or record.get("expert_protocol", "analytic") != args.expert:
         return None
-    name = demonstration_file(args).relative_to(ROOT / "sb3_magail").as_posix()
+    name = package_name(demonstration_file(args))
     recorded = record.get("demonstrations_sha256", FIRST_BUNDLE.get(name))
     now = file_digest(demonstration_file(args))
     if recorded == now:

@@ -932,7 +932,7 @@ def test_a_rebundled_expert_is_recorded_and_refused_where_the_old_one_ran(tmp_pa
     """Cells record the digests of their demonstration set and expert checkpoint when those are not the first
     bundle's: a directory holding the old expert's cells refuses a rerun on new files, and a worker with other files
     than the planner refuses to run a cell."""
-    from sb3_magail.experiments import grid
+    from sb3_magail.experiments import bundle, grid
     from sb3_magail.experiments.cells import check_expert_files
 
     out = tmp_path / "grid"
@@ -944,7 +944,7 @@ def test_a_rebundled_expert_is_recorded_and_refused_where_the_old_one_ran(tmp_pa
     assert set(files) == {"data/bundled/coop-nav-mack.npz", "experts/checkpoints/coop-nav-mack.zip"}
     assert all(len(d) == 16 for d in files.values())
     # a rebundled coop-comm set (its digest no longer the first bundle's)
-    monkeypatch.setitem(grid.FIRST_BUNDLE, "data/bundled/coop-comm.npz", "0" * 16)
+    monkeypatch.setitem(bundle.FIRST_BUNDLE, "data/bundled/coop-comm.npz", "0" * 16)
     cells = build_grid(["coop-comm"], [100], ["bc"], [0], ["analytic"], quick=True, registry=TOY)
     assert {c.kind for c in cells} == {"reference", "train"}
     assert all(c.config["expert_files"] == grid.expert_files("coop-comm", "analytic") for c in cells)

@@ -22,6 +22,7 @@ import numpy as np
 
 from sb3_magail.common.config import split_env_keys
 from sb3_magail.common.scoped import global_random_state, torch_threads
+from sb3_magail.experiments.bundle import FIRST_BUNDLE, expert_keyword
 from sb3_magail.experiments.grid import EVAL_SEED_OFFSET, MAGAIL_BC, METHODS, RECOVERY_SEED_OFFSET, Cell, Method
 from sb3_magail.experiments.provenance import git_commit, versions
 
@@ -82,7 +83,7 @@ def check_expert_files(cell: Cell) -> None:
 
     :raises RuntimeError: naming the files whose digests differ
     """
-    from sb3_magail.experiments.grid import FIRST_BUNDLE, expert_files
+    from sb3_magail.experiments.grid import expert_files
 
     actual = expert_files(cell.task, cell.expert)
     planned = cell.config.get("expert_files") or {name: FIRST_BUNDLE.get(name) for name in actual}
@@ -99,19 +100,11 @@ def check_expert_files(cell: Cell) -> None:
         )
 
 
-def _expert_keyword(task: str, expert: str) -> str | None:
-    """``expert=`` of :func:`~sb3_magail.experts.make_expert` and :func:`~sb3_magail.data.load_demonstrations`:
-    ``None`` for the task's default expert, else the protocol's kind (``"mack"`` on the cooperative tasks)."""
-    from sb3_magail.experts import expert_spec
-
-    return None if expert == expert_spec(task).kind else expert
-
-
 def expert_policy(task: str, expert: str) -> Any:
     """The expert of a protocol, as a policy :func:`~sb3_magail.evaluation.evaluate` accepts."""
     from sb3_magail.experts import make_expert
 
-    return make_expert(task, backend="batched", expert=_expert_keyword(task, expert))
+    return make_expert(task, backend="batched", expert=expert_keyword(task, expert))
 
 
 def demonstrations(task: str, expert: str, n_episodes: int, subsample: int = 1):
@@ -119,7 +112,7 @@ def demonstrations(task: str, expert: str, n_episodes: int, subsample: int = 1):
     ``subsample``-th transition of each (a cell configuration's ``demo_subsample``)."""
     from sb3_magail.data import load_demonstrations
 
-    return load_demonstrations(task, n_episodes=n_episodes, expert=_expert_keyword(task, expert), subsample=subsample)
+    return load_demonstrations(task, n_episodes=n_episodes, expert=expert_keyword(task, expert), subsample=subsample)
 
 
 def _score(result) -> dict[str, Any]:

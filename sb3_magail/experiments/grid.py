@@ -21,6 +21,7 @@ from sb3_magail.data.transforms import check_subsample
 from sb3_magail.envs import get_task
 from sb3_magail.envs.sides import declared_sides
 from sb3_magail.errors import UsageError
+from sb3_magail.experiments.bundle import bundle_files, expert_keyword, unless_first_bundle
 from sb3_magail.experiments.configs import (
     MAGAIL_BC,
     QUICK,
@@ -170,57 +171,18 @@ def config_hash(config: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(_plain(config), sort_keys=True).encode()).hexdigest()[:16]
 
 
-#: SHA-256 prefixes of the bundled demonstration sets and expert checkpoints every grid record before 2026-12-25 was
-#: run on. A (task, expert)'s cells record the digests of its files (``expert_files``) only when one of them differs
-#: from these, so those records keep their configuration hashes, and a rerun of their directory after a rebundle
-#: is refused by name (``expert_files: None -> {...}``) instead of mixing two experts' cells.
-FIRST_BUNDLE = {
-    "data/bundled/coop-comm-mack.npz": "629edcf4e7d56435",
-    "data/bundled/coop-comm.npz": "6e24b1adcb9c96a0",
-    "data/bundled/coop-nav-mack.npz": "514a1c3e56598889",
-    "data/bundled/coop-nav.npz": "3137219e634518fe",
-    "data/bundled/keep-away.npz": "a63a8836dc99648a",
-    "data/bundled/multiwalker-easy.npz": "e69ac800f5903a83",
-    "data/bundled/predator-prey.npz": "631436f76bc27d32",
-    "experts/checkpoints/coop-comm-mack.zip": "55c311c93fc2913f",
-    "experts/checkpoints/coop-nav-mack.zip": "4ffb33ed7730dc6e",
-    "experts/checkpoints/keep-away.zip": "e1f2dbe5bcc8b9ba",
-    "experts/checkpoints/multiwalker-easy.npz": "4c00b3151f4cc4e1",
-    "experts/checkpoints/multiwalker-easy.zip": "84b22accf051cc0f",
-    "experts/checkpoints/predator-prey.zip": "0b5ad4a0b3caa223",
-}
-
-
 def expert_files(task: str, expert: str) -> dict[str, str]:
-    """The package files a (task, expert protocol)'s cells read, by path below ``sb3_magail/``, with the first 16 hex
-    digits of each one's SHA-256: the bundled demonstration set and, for a trained expert, its checkpoint (and the
-    multiwalker expert's normalization statistics). Files that do not exist are left out."""
-    from pathlib import Path
-
-    from sb3_magail.data.io import bundled_path
-    from sb3_magail.experts import expert_spec
-
+    """The bundled files a (task, expert protocol)'s cells read, with their digests
+    (:func:`~sb3_magail.experiments.bundle.bundle_files`): a multiwalker cell's demonstration set is another task's
+    (:func:`~sb3_magail.experiments.control.demo_set`), with that task's expert."""
     if is_control(task):
-        demo_task = demo_set(task)
-        spec, demos = expert_spec(demo_task), bundled_path(demo_task)
-    else:
-        keyword = None if expert == expert_spec(task).kind else expert
-        spec, demos = expert_spec(task, keyword), bundled_path(task, keyword)
-    paths = [demos]
-    if spec.checkpoint is not None:
-        paths += [spec.checkpoint, spec.checkpoint.with_suffix(".npz")]
-    root = Path(__file__).resolve().parents[1]
-    return {
-        path.relative_to(root).as_posix(): hashlib.sha256(path.read_bytes()).hexdigest()[:16]
-        for path in paths
-        if path.exists()
-    }
+        return bundle_files(demo_set(task))
+    return bundle_files(task, expert_keyword(task, expert))
 
 
 def recorded_expert_files(task: str, expert: str) -> dict[str, str] | None:
-    """:func:`expert_files`, or ``None`` when they all are the first bundle's (:data:`FIRST_BUNDLE`)."""
-    files = expert_files(task, expert)
-    return None if all(FIRST_BUNDLE.get(name) == digest for name, digest in files.items()) else files
+    """:func:`expert_files` as a cell records them: ``None`` when they all are the first bundle's."""
+    return unless_first_bundle(expert_files(task, expert))
 
 
 def _plain(value: Any) -> Any:

@@ -140,11 +140,6 @@ def estimator(store: ResultsDir):
     return estimate
 
 
-def _finished_as_planned(store: ResultsDir, cell: Cell) -> bool:
-    record = store.record(cell.key)
-    return record is not None and record.get("status") == "done" and record.get("config_hash") == cell.config_hash()
-
-
 def time_by_method(cells: Sequence[Cell], estimate) -> list[str]:
     """The expected time of ``cells`` by (task, expert protocol, method), in hours of one worker, longest first."""
     groups: dict[tuple[str, str, str], list[float]] = {}
@@ -237,7 +232,7 @@ def reproduce(
         # a dry run still estimates from the directory's cells (their rates), counting the mismatched ones as to do
         print(f"reproduce: a run here would be refused: {exc}", flush=True)
     estimate = estimator(store)
-    todo = [c for c in cells if not _finished_as_planned(store, c)]
+    todo = [c for c in cells if not store.finished(c)]
     n_jobs = jobs or default_jobs()
     expected = expected_seconds(todo, estimate, n_jobs)
     print(

@@ -92,6 +92,11 @@ class ResultsDir:
         record = self.record(key)
         return None if record is None else record.get("status")
 
+    def finished(self, cell: Cell) -> bool:
+        """Whether ``cell`` finished here with its current configuration (a record of another one does not count)."""
+        record = self.record(cell.key)
+        return record is not None and record.get("status") == "done" and record.get("config_hash") == cell.config_hash()
+
     def records(self) -> Iterator[dict[str, Any]]:
         """Every cell record, in path order."""
         cells = self.root / "cells"

@@ -21,6 +21,7 @@ import os
 from pathlib import Path
 
 from sb3_magail.common.pages import REPRODUCE, replace_section
+from sb3_magail.experiments.bundle import FIRST_BUNDLE_LABEL
 from sb3_magail.experiments.report.figure import figure
 from sb3_magail.experiments.report.results import FIGURE, REPORT, Results
 from sb3_magail.experiments.report.sessions import command_lines, unique_runs
@@ -112,8 +113,7 @@ def _thinning_lines(results: Results) -> list[str]:
 
 def _expert_file_lines(results: Results) -> list[str]:
     """Say which cells ran on expert files other than the first bundle (a cell records ``expert_files``, the
-    digests of its demonstration set and expert checkpoint, only then: :func:`~sb3_magail.experiments.grid.
-    recorded_expert_files`)."""
+    digests of its demonstration set and expert checkpoint, only then: :mod:`sb3_magail.experiments.bundle`)."""
     bundles: dict[tuple[str, str], set[str]] = {}
     for record in results.records:
         c = record.get("config", {})
@@ -121,12 +121,12 @@ def _expert_file_lines(results: Results) -> list[str]:
             continue
         files = c.get("expert_files")
         label = (
-            "the first bundle (2026-12-15)"
+            FIRST_BUNDLE_LABEL
             if files is None
             else ", ".join(f"`{Path(n).name}` {d}" for n, d in sorted(files.items()))
         )
         bundles.setdefault((str(c.get("task")), str(c.get("expert"))), set()).add(label)
-    if all(labels == {"the first bundle (2026-12-15)"} for labels in bundles.values()):
+    if all(labels == {FIRST_BUNDLE_LABEL} for labels in bundles.values()):
         return []
     parts = [f"{task} / {expert}: {'; '.join(sorted(labels))}" for (task, expert), labels in sorted(bundles.items())]
     return ["- expert files (demonstrations, checkpoint; SHA-256 prefixes): " + " | ".join(parts)]
