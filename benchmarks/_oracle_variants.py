@@ -54,6 +54,8 @@ SCRATCH_G95_GP1 = {**SCRATCH_G95, "gradient_penalty": 1.0}
 CLIMB = {**HUGE, "critic_updates": 5, "gae_lambda": 0.9, "vf_warmup_updates": 30}
 #: that generator without a BC term, on a discriminator with a gradient penalty of 1 (docs/generator.md)
 GP1 = {"bc_coef": 0.0, **CLIMB, "gradient_penalty": 1.0}
+#: coop-nav's zoo entry (the variant huge-l9-c5-w30-gp1-q): GP1 with each critic refit on a quarter of the rollout
+ENTRY_Q = {**GP1, "critic_refit_batch_size": 19200}
 LONG = {"n_envs": 64, "n_steps": 50, "vf_warmup_updates": 12}
 #: named keyword sets laid over the zoo entry; "n_envs" and "backend" go to the VecEnv
 VARIANTS: dict[str, dict] = {
@@ -116,21 +118,21 @@ VARIANTS: dict[str, dict] = {
     "huge-l9-c5-w30-gp1": GP1,
     # the same with each of the 4 critic refits on a fresh quarter of the rollout's 76800 agent samples (19200):
     # together one pass over the rollout instead of four, for the speed the refits cost (coop-nav's entry now)
-    "huge-l9-c5-w30-gp1-q": {**GP1, "critic_refit_batch_size": 19200},
+    "huge-l9-c5-w30-gp1-q": ENTRY_Q,
     # the coop-nav entry at discount 0.95 (the from-scratch generator's best change) from the BC start
-    "huge-l9-c5-w30-gp1-q-g95": {**GP1, "critic_refit_batch_size": 19200, "gamma": 0.95},
+    "huge-l9-c5-w30-gp1-q-g95": {**ENTRY_Q, "gamma": 0.95},
     # that entry with each policy group's advantages scaled to unit standard deviation (comm-gp1-q-na's remedy)
-    "huge-l9-c5-w30-gp1-q-na": {**GP1, "critic_refit_batch_size": 19200, "normalize_advantage": True},
+    "huge-l9-c5-w30-gp1-q-na": {**ENTRY_Q, "normalize_advantage": True},
     # that entry with a state-only discriminator D(o_1..o_N) (BC still clones the demonstrated actions): does the
     # discriminator key on the MACK expert's sampled actions, which a near-deterministic BC policy's do not match?
-    "huge-l9-c5-w30-gp1-q-so": {**GP1, "critic_refit_batch_size": 19200, "disc_kwargs": {"use_actions": False}},
+    "huge-l9-c5-w30-gp1-q-so": {**ENTRY_Q, "disc_kwargs": {"use_actions": False}},
     # that entry with a penalty of 3, between the 1 that holds the 200-demonstration start and the 10 that stalls
-    "huge-l9-c5-w30-gp3-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 3.0},
+    "huge-l9-c5-w30-gp3-q": {**ENTRY_Q, "gradient_penalty": 3.0},
     # remedies screened from the BC start of the MACK expert bundled since 2026-12-25 (10 demonstrations, where the
     # entry holds its start, its discriminator near chance): an entropy bonus, a ten times smaller and larger penalty
-    "huge-l9-c5-w30-gp1-q-ent": {**GP1, "critic_refit_batch_size": 19200, "ent_coef": 0.01},
-    "huge-l9-c5-w30-gp01-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 0.1},
-    "huge-l9-c5-w30-gp10-q": {**GP1, "critic_refit_batch_size": 19200, "gradient_penalty": 10.0},
+    "huge-l9-c5-w30-gp1-q-ent": {**ENTRY_Q, "ent_coef": 0.01},
+    "huge-l9-c5-w30-gp01-q": {**ENTRY_Q, "gradient_penalty": 0.1},
+    "huge-l9-c5-w30-gp10-q": {**ENTRY_Q, "gradient_penalty": 10.0},
     # coop-comm (2 agents, one per policy group): coop-nav's entry generator, its refits on a quarter of a group's 25600
     "comm-gp1-q": {**GP1, "critic_refit_batch_size": 6400},
     # the same with the task's symmetry augmentation (landmark and message relabelling, the plane's rotations and
