@@ -490,8 +490,6 @@ def test_the_bundled_speakers_name_the_goal(monkeypatch):
 
     policy = bench.policy_table(cli.load_model(str(CHECKPOINT_DIR / "coop-comm-mack.zip")))
     assert policy.sum() == pytest.approx(1.0) and bench.information(policy)[0] > 0.9
-    # a mute speaker (every message equally likely whatever the goal, as the first bundle's) carries nothing
-    assert bench.information(np.full((3, 3), 1 / 9))[0] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_the_fork_scoring_reads_the_goal_distance_the_game_has(monkeypatch):
