@@ -151,9 +151,10 @@ def test_quick_magail_budgets_come_from_zoo_configs_and_pass_the_critic_warm_up(
 
     entry = yaml.safe_load(find_config("magail").read_text())[QUICK_ENTRY]
     common = {k: int(v) for k, v in entry.items() if not isinstance(v, dict)}
-    assert quick_magail_budgets() == quick_magail_budgets("keep-away") == common
+    assert quick_magail_budgets() == quick_magail_budgets("predator-prey") == common
     # a task's sub-entry replaces the common budgets for that task only
-    assert quick_magail_budgets("coop-comm") == {**common, **{k: int(v) for k, v in entry["coop-comm"].items()}}
+    for task in ("coop-comm", "keep-away"):
+        assert quick_magail_budgets(task) == {**common, **{k: int(v) for k, v in entry[task].items()}}
     defaults = {k: p.default for k, p in inspect.signature(MAGAIL.__init__).parameters.items()}
     cells = [c for c in build_grid(quick=True, **{k: QUICK[k] for k in ("tasks", "demos", "seeds", "experts")})]
     magail = [c for c in cells if c.kind == "train" and METHODS[c.method].kind == "magail"]

@@ -41,6 +41,32 @@ def test_task_variants_are_the_papers():
     assert get_task("multiwalker_v10").task_id == "multiwalker-easy"
 
 
+def _ground(**kwargs) -> np.ndarray:
+    from sb3_magail.envs.multiwalker import multiwalker_parallel_env
+
+    env = multiwalker_parallel_env(n_walkers=3, max_cycles=500, **kwargs)
+    env.reset(seed=3)
+    return np.asarray(env.env.terrain_y)
+
+
+def test_bumps_scale_the_grounds_slope_changes_only():
+    stock = _ground()
+    np.testing.assert_array_equal(_ground(bumps=1.0), stock)  # the stock game's ground, draw for draw
+    # no slope changes at all: the random walk of slopes never starts, the ground stays at its start height
+    np.testing.assert_array_equal(_ground(bumps=0.0), np.full_like(stock, stock[0]))
+    steeper = _ground(bumps=3.0)
+    assert np.std(np.diff(steeper)) > 2 * np.std(np.diff(stock))
+    # the start pad (the first 20 terrain steps) is flat in every variant
+    np.testing.assert_array_equal(steeper[:20], stock[:20])
+    # the task's game keywords reach the factory, over the variant's own
+    hilly = get_task("multiwalker-hard").make_parallel_env(hardcore=False, bumps=3.0)
+    hilly.reset(seed=3)
+    np.testing.assert_array_equal(np.asarray(hilly.unwrapped.env.terrain_y), steeper)
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="bumps must be"):
+            _ground(bumps=bad)
+
+
 def test_scripted_falls_are_failures():
     # all joints at -1: the walkers collapse within ~50 steps; a walker's fall ends the game (terminate_on_fall)
     falls = evaluate(constant(-1.0), "multiwalker-easy", n_episodes=2, n_envs=2, seed=0, **SHORT)

@@ -59,28 +59,48 @@ coop-nav:
   critic_kl_clip: 0.1
 
 keep-away:
-  # measured in docs/competitive.md (python benchmarks/competitive.py; cross-play against BC, with centralized and
-  # zero-sum run at the same budget by passing discriminator=): decentralized MAGAIL, the paper's best on this
-  # task, at 5e4 joint steps, a budget cut for the shared 2-core machine (the paper: 5.5e7); the benchmark passes
-  # bc_pretrain_steps=5000 (half the class default) to every MAGAIL run and to BC.
-  # The cross-play numbers, and which differences from BC the 95% intervals show, are in that page.
+  # Decentralized MAGAIL, the paper's best on this task, with coop-comm's generator and discriminator above (not
+  # tuned here): 512 games x 50 steps (one episode per game) per update, 30 critic-only updates after BC, then 40
+  # adversarial updates: 1.02e6 adversarial joint steps, 20x the 5e4 of the earlier entry (20 games x 10 steps, the
+  # cells of docs/reproduction/competitive). The paper: 5.5e7. BC: the class defaults. The cross-play results:
+  # docs/reproduction/competitive-long (sb3-magail reproduce --tasks keep-away predator-prey --demos 200).
   backend: batched
-  n_envs: 20
-  n_timesteps: !!float 5e4
+  n_envs: 512
+  n_timesteps: !!float 1.792e6
   policy: MlpPolicy
   discriminator: decentralized
+  bc_coef: 0.0
+  n_steps: 50
+  vf_warmup_updates: 30
+  gae_lambda: 0.9
+  critic_updates: 5
+  critic_refit_batch_size: 6400
+  normalize_advantage: true
+  gradient_penalty: 1.0
+  kfac_kwargs:
+    kl_clip: 0.01
+  max_policy_kl: 0.01
+  critic_kl_clip: 0.1
 
 predator-prey:
-  # measured in docs/competitive.md (python benchmarks/competitive.py; cross-play against BC, with centralized and
-  # zero-sum run at the same budget by passing discriminator=): decentralized MAGAIL, the paper's best on this
-  # task, at 5e4 joint steps, a budget cut for the shared 2-core machine (the paper: 5.5e7); the benchmark passes
-  # bc_pretrain_steps=5000 (half the class default) to every MAGAIL run and to BC.
-  # The cross-play numbers, and which differences from BC the 95% intervals show, are in that page.
+  # as keep-away above (coop-comm's generator and discriminator, 1.02e6 adversarial joint steps, decentralized)
   backend: batched
-  n_envs: 20
-  n_timesteps: !!float 5e4
+  n_envs: 512
+  n_timesteps: !!float 1.792e6
   policy: MlpPolicy
   discriminator: decentralized
+  bc_coef: 0.0
+  n_steps: 50
+  vf_warmup_updates: 30
+  gae_lambda: 0.9
+  critic_updates: 5
+  critic_refit_batch_size: 6400
+  normalize_advantage: true
+  gradient_penalty: 1.0
+  kfac_kwargs:
+    kl_clip: 0.01
+  max_policy_kl: 0.01
+  critic_kl_clip: 0.1
 
 multiwalker-hard:
   # the configuration of docs/multiwalker.md (python benchmarks/multiwalker.py run): imitation on bumpy ground
@@ -97,11 +117,13 @@ multiwalker-hard:
 reproduce-quick:
   # not a task: the MAGAIL budgets of `sb3-magail reproduce --quick` (docs/reproduction.md), each replacing a task's
   # value above (or the class default) where it is smaller; a task's own sub-entry replaces these for that task.
-  # At the 20 games x 10 steps of keep-away's entry (200 joint steps), 4e4 joint steps are the 100 critic-only
-  # warm-up updates (vf_warmup_updates) and then 100 adversarial updates. coop-comm's entry makes updates of 25600
-  # joint steps: 2 critic-only updates, then 3 adversarial ones. coop-nav is not in the quick grid.
+  # coop-comm's and keep-away's entries make updates of 25600 joint steps: 2 critic-only updates, then 3
+  # adversarial ones. coop-nav is not in the quick grid.
   n_timesteps: !!float 4e4
   bc_pretrain_steps: 1000
   coop-comm:
+    n_timesteps: !!float 1.28e5
+    vf_warmup_updates: 2
+  keep-away:
     n_timesteps: !!float 1.28e5
     vf_warmup_updates: 2

@@ -27,12 +27,20 @@ LIGHT_PACKAGE_DENSITY = 0.5
 
 
 def multiwalker_parallel_env(
-    hardcore: bool = False, package_density: float = HEAVY_PACKAGE_DENSITY, direct: bool = True, **kwargs: Any
+    hardcore: bool = False,
+    package_density: float = HEAVY_PACKAGE_DENSITY,
+    bumps: float = 1.0,
+    direct: bool = True,
+    **kwargs: Any,
 ):
     """A PettingZoo parallel multiwalker game with configurable terrain and package density.
 
-    :param hardcore: bumpy terrain (stumps, stairs, pits) instead of flat ground
+    :param hardcore: obstacles (stumps, stairs, pits) instead of flat ground
     :param package_density: density of the package the walkers carry (stock: 1.0)
+    :param bumps: scale of the ground's random slope changes. PettingZoo's grass is a random walk of slopes, each
+        terrain step adding ``uniform(-1, 1) / SCALE`` (``bumps=1``, the stock game: nearly flat); ``bumps=b``
+        multiplies each of those draws by ``b`` (the same draws, so the same ground at 1 and steeper hills above),
+        and leaves the obstacles of ``hardcore`` alone
     :param direct: with ``terminate_on_fall`` (the default), step the game directly instead of through
         PettingZoo's AEC game, order-enforcing and clipping wrappers and AEC-to-parallel conversion: the same
         observations, rewards and ends (``tests/test_multiwalker.py`` checks them step by step) at a fraction of
@@ -49,6 +57,8 @@ def multiwalker_parallel_env(
 
     if package_density <= 0:
         raise ValueError(f"package_density must be positive, got {package_density}")
+    if not np.isfinite(bumps) or bumps < 0:
+        raise ValueError(f"bumps must be a finite number >= 0 (1: PettingZoo's own ground), got {bumps}")
 
     class _Variant(MultiWalkerEnv):
         def _generate_package(self) -> None:
@@ -56,6 +66,22 @@ def multiwalker_parallel_env(
             for fixture in self.package.fixtures:
                 fixture.density = package_density
             self.package.ResetMassData()
+
+        def _generate_terrain(self, hardcore: bool) -> None:
+            if bumps == 1.0:
+                super()._generate_terrain(hardcore)
+                return
+            rng = self.np_random
+            self.np_random = scaled = _ScaledSlopes(rng, bumps)
+            try:
+                super()._generate_terrain(hardcore)
+            finally:
+                self.np_random = rng
+            if scaled.draws == 0:
+                raise RuntimeError(
+                    "bumps != 1 scales the uniform(-1, 1) draws of PettingZoo's _generate_terrain (the ground's "
+                    "slope changes), and this PettingZoo version made none: the knob would do nothing"
+                )
 
     _Variant.hardcore = bool(hardcore)
     raw = mw.raw_env(**kwargs)
@@ -65,6 +91,28 @@ def multiwalker_parallel_env(
         return _direct_env_class()(raw)
     env = wrappers.OrderEnforcingWrapper(wrappers.ClipOutOfBoundsWrapper(raw))
     return _FailureInfo(aec_to_parallel(env), raw.env)
+
+
+class _ScaledSlopes:
+    """The game's random generator during ``_generate_terrain``, with its ``uniform(-1, 1)`` draws multiplied by
+    ``scale``. In PettingZoo 1.27/1.28 those are the terrain's only ``uniform(-1, 1)`` draws, the grass's slope
+    changes (``velocity += uniform(-1, 1) / SCALE``); obstacles draw with ``integers`` and ``random``, which pass
+    through, as does everything else. ``draws`` counts the scaled draws (none: the knob would do nothing)."""
+
+    def __init__(self, rng: Any, scale: float):
+        self._rng = rng
+        self._scale = float(scale)
+        self.draws = 0
+
+    def uniform(self, low: float = 0.0, high: float = 1.0, size: Any = None) -> Any:
+        value = self._rng.uniform(low, high, size)
+        if (low, high) == (-1, 1):
+            self.draws += 1
+            return value * self._scale
+        return value
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._rng, name)
 
 
 def _direct_env_class():

@@ -82,9 +82,11 @@ class TaskSpec:
         return self.roles.get(agent, agent)
 
 
-def _multiwalker(hardcore: bool, density: float) -> Callable[..., Any]:
+def _multiwalker(hardcore: bool, density: float, bumps: float = 1.0) -> Callable[..., Any]:
     def factory(**kwargs: Any):
-        env = multiwalker_parallel_env(hardcore=hardcore, package_density=density, **kwargs)
+        # the variant's ground and package, unless the caller's game keywords say otherwise
+        kwargs = {"hardcore": hardcore, "package_density": density, "bumps": bumps, **kwargs}
+        env = multiwalker_parallel_env(**kwargs)
         if not kwargs.get("terminate_on_fall", True):
             # fallen walkers leave the game; keep them as zero-observation, zero-reward slots
             env = require("supersuit", "core", "multiwalker without terminate_on_fall").black_death_v3(env)
