@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import math
 import os
 import sys
 from pathlib import Path
@@ -104,7 +105,7 @@ def main(argv: list[str] | None = None) -> None:
         inside = "yes" if BAND[0] <= ci.mean <= BAND[1] else "no"
         line = (
             f"| {'yes' if hardcore else 'no'} | {bumps:g} | {density:g} | {ex.failure_rate:.2f} | {ex.team_mean:.1f} | "
-            f"{ci.mean:.2f}{f' [{ci.low:.2f}, {ci.high:.2f}]' if len(fails) > 1 else ''} | "
+            f"{ci.mean:.2f}{f' [{ci.low:.2f}, {ci.high:.2f}]' if math.isfinite(ci.low) else ''} | "
             f"{' / '.join(f'{f:.2f}' for f in fails)} | "
             f"{sum(r.team_mean for r in bc) / len(bc):.1f} | {inside} |"
         )
@@ -120,7 +121,7 @@ def main(argv: list[str] | None = None) -> None:
             f"`multiwalker-easy` episodes, seeds {', '.join(map(str, args.seeds))}; expert: the bundled PPO expert "
             f"of `multiwalker-easy` (environment seed 10000 + {args.seeds[0]}); {args.episodes} deterministic "
             f"episodes per policy and ground. Band: BC failure rate {BAND[0]:.2f}-{BAND[1]:.2f} (the paper's BC: "
-            "0.398). The interval is a 95% t-interval over BC seeds.",
+            "0.398). The interval is a 95% t-interval over BC seeds (none when every seed has the same rate).",
             "",
             *lines,
         ]

@@ -55,6 +55,32 @@ def test_multiwalker_cells_take_the_zoo_entry_and_the_papers_protocol():
     assert bundled_episodes("multiwalker-easy") == 50
 
 
+def test_the_calibrated_bumpy_ground_is_a_multiwalker_experiment_of_its_own():
+    from sb3_magail.envs import get_task
+    from sb3_magail.envs.multiwalker import CALIBRATED_BUMPS, LIGHT_PACKAGE_DENSITY
+    from sb3_magail.training import load_hyperparams
+
+    cells = build_grid(["multiwalker-bumpy"], methods=["bc", "centralized"], seeds=[0])
+    assert sorted(c.key for c in cells) == [
+        "reference/multiwalker-bumpy/ppo/seed-0",
+        "train/multiwalker-bumpy/ppo/10-demos/bc/seed-0",
+        "train/multiwalker-bumpy/ppo/10-demos/centralized/seed-0",
+    ]
+    central = next(c for c in cells if c.method == "centralized").config
+    entry = load_hyperparams("magail", "multiwalker-bumpy")
+    assert central["demo_set"] == "multiwalker-easy" and central["expert_task"] == "multiwalker-easy"
+    assert central["hyperparams"]["n_timesteps"] == int(float(entry["n_timesteps"]))
+    # its ground: no obstacles, the calibrated slopes, the light package
+    game = get_task("multiwalker-bumpy").make_parallel_env()
+    game.reset(seed=0)
+    raw = game.unwrapped.env
+    assert not raw.hardcore and raw.package.fixtures[0].density == LIGHT_PACKAGE_DENSITY
+    stock = get_task("multiwalker-easy").make_parallel_env()
+    stock.reset(seed=0)
+    flat, bumpy = np.diff(stock.unwrapped.env.terrain_y), np.diff(raw.terrain_y)
+    assert CALIBRATED_BUMPS > 1 and np.std(bumpy) > 1.5 * np.std(flat)
+
+
 def test_invalid_multiwalker_demos_quick_and_tasks_are_refused_clearly(tmp_path, capsys):
     with pytest.raises(ValueError, match=r"multiwalker-hard: demonstration counts must be in 1\.\.50 .*paper's 10"):
         build_grid([TASK], demos=[100, 200])

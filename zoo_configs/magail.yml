@@ -114,6 +114,17 @@ multiwalker-hard:
   bc_pretrain_steps: 2000
   demonstrations: multiwalker-easy
 
+multiwalker-bumpy:
+  # multiwalker-hard's entry above on the calibrated bumpy ground (docs/multiwalker-calibration.md), at 4x its
+  # budget: 1.2e5 joint steps (600 updates of 8 games x 25 steps, the first 10 critic-only)
+  n_envs: 8
+  n_timesteps: !!float 1.2e5
+  policy: MlpPolicy
+  n_steps: 25
+  vf_warmup_updates: 10
+  bc_pretrain_steps: 2000
+  demonstrations: multiwalker-easy
+
 reproduce-quick:
   # not a task: the MAGAIL budgets of `sb3-magail reproduce --quick` (docs/reproduction.md), each replacing a task's
   # value above (or the class default) where it is smaller; a task's own sub-entry replaces these for that task.

@@ -56,8 +56,8 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help=f"demonstration counts (default: each task's own, {' '.join(map(str, DEMOS))} for the particle tasks "
-        f"and the paper's {' '.join(map(str, MULTIWALKER['demos']))} for multiwalker-hard, whose bundled set holds "
-        f"50 episodes; the low counts where BC is not saturated: {' '.join(map(str, LOW_DEMOS))})",
+        f"and the paper's {' '.join(map(str, MULTIWALKER['demos']))} for the multiwalker tasks, whose bundled set "
+        f"holds 50 episodes; the low counts where BC is not saturated: {' '.join(map(str, LOW_DEMOS))})",
     )
     p.add_argument(
         "--demo-subsample",

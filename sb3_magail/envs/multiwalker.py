@@ -22,8 +22,12 @@ from sb3_magail.common.optional import require
 
 #: stock package density of PettingZoo's multiwalker (the "heavy" package of the easy variant)
 HEAVY_PACKAGE_DENSITY = 1.0
-#: density of the lighter package used by ``multiwalker-hard``
+#: density of the lighter package used by ``multiwalker-hard`` and ``multiwalker-bumpy``
 LIGHT_PACKAGE_DENSITY = 0.5
+#: ``bumps`` of ``multiwalker-bumpy``: the ground on which MAGAIL's BC from 10 flat-ground demonstrations falls in
+#: about 40% of the episodes, the paper's BC's 39.8% (``docs/multiwalker-calibration.md``,
+#: ``benchmarks/multiwalker_calibration.py``), where on the obstacle course of ``multiwalker-hard`` it falls in ~87%
+CALIBRATED_BUMPS = 2.0
 
 
 def multiwalker_parallel_env(

@@ -19,7 +19,12 @@ from types import MappingProxyType
 from typing import Any
 
 from sb3_magail.common.optional import require
-from sb3_magail.envs.multiwalker import HEAVY_PACKAGE_DENSITY, LIGHT_PACKAGE_DENSITY, multiwalker_parallel_env
+from sb3_magail.envs.multiwalker import (
+    CALIBRATED_BUMPS,
+    HEAVY_PACKAGE_DENSITY,
+    LIGHT_PACKAGE_DENSITY,
+    multiwalker_parallel_env,
+)
 from sb3_magail.errors import UnknownNameError
 
 
@@ -203,13 +208,27 @@ register_task(
 register_task(
     TaskSpec(
         "multiwalker-hard",
-        "Multiwalker, bumpy ground, lighter package (imitation setting)",
+        "Multiwalker, obstacle course (stumps, stairs, pits), lighter package (imitation setting)",
         None,
         {"n_walkers": 3, "max_cycles": 500, "terminate_on_fall": True},
         roles={f"walker_{i}": "walker" for i in range(3)},
         share_roles=(("walker",),),
         extra="sisl",
         factory=_multiwalker(hardcore=True, density=LIGHT_PACKAGE_DENSITY),
+        game="multiwalker",
+    )
+)
+register_task(
+    TaskSpec(
+        "multiwalker-bumpy",
+        "Multiwalker, bumpy ground (calibrated), lighter package (imitation setting)",
+        None,
+        {"n_walkers": 3, "max_cycles": 500, "terminate_on_fall": True},
+        roles={f"walker_{i}": "walker" for i in range(3)},
+        share_roles=(("walker",),),
+        extra="sisl",
+        # no obstacles; the flat ground's random slope changes CALIBRATED_BUMPS times PettingZoo's
+        factory=_multiwalker(hardcore=False, density=LIGHT_PACKAGE_DENSITY, bumps=CALIBRATED_BUMPS),
         game="multiwalker",
     )
 )

@@ -33,8 +33,9 @@ from sb3_magail.experiments.control import MULTIWALKER, bundled_episodes, contro
 #: the paper's particle tasks, cooperative then competitive
 COOPERATIVE_TASKS = ("coop-nav", "coop-comm")
 COMPETITIVE_TASKS = ("keep-away", "predator-prey")
-#: the paper's cooperative-control task: imitation on bumpy ground from the expert's flat-ground demonstrations
-CONTROL_TASKS = ("multiwalker-hard",)
+#: the paper's cooperative-control task: imitation on harder ground from the expert's flat-ground demonstrations,
+#: PettingZoo's obstacle course or the calibrated bumpy ground (docs/multiwalker-calibration.md)
+CONTROL_TASKS = ("multiwalker-hard", "multiwalker-bumpy")
 TASKS = COOPERATIVE_TASKS + COMPETITIVE_TASKS + CONTROL_TASKS
 #: names ``--tasks`` accepts for a grid task besides the task registry's ids and aliases
 GRID_ALIASES = {"multiwalker": "multiwalker-hard"}
@@ -222,8 +223,9 @@ def grid_task(name: str) -> str:
     if get_task(task_id).game == "multiwalker" and task_id not in CONTROL_TASKS:
         raise UsageError(
             f"the grid has no protocol for task {name!r}: {task_id!r} is where the multiwalker expert walks and its "
-            f"demonstrations come from; the experiment imitates on {CONTROL_TASKS[0]}: --tasks {CONTROL_TASKS[0]} "
-            f"(or {next(a for a, t in GRID_ALIASES.items() if t == CONTROL_TASKS[0])})"
+            f"demonstrations come from; the experiment imitates on {' or '.join(CONTROL_TASKS)}: --tasks "
+            f"{' '.join(CONTROL_TASKS)} ({next(a for a, t in GRID_ALIASES.items() if t == CONTROL_TASKS[0])}: "
+            f"{CONTROL_TASKS[0]})"
         )
     return task_id
 

@@ -6,12 +6,13 @@ pool or a Ray cluster.
     sb3-magail reproduce --quick                       # reduced grid, small budgets (<= 15 min on 2 cores)
     sb3-magail reproduce --tasks coop-nav coop-comm    # the cooperative grid at the zoo budgets
     sb3-magail reproduce --tasks multiwalker-hard      # the multiwalker experiment (10 demonstrations)
+    sb3-magail reproduce --tasks multiwalker-bumpy     # the same on the calibrated bumpy ground
     sb3-magail reproduce --runner ray --address ray://head:10001 --out runs/full
     sb3-magail reproduce --report-only --out runs/full # regenerate report.md and figure2.png
 
 The grid (:mod:`~sb3_magail.experiments.grid`) is tasks x expert protocols x demonstrations x methods x seeds,
 plus the expert/random references of every (task, protocol, seed) and the cross-play of the competitive tasks;
-the multiwalker experiment (``multiwalker-hard``) is one more task with its own protocol.
+the multiwalker experiment (``multiwalker-hard``, ``multiwalker-bumpy``) is one more task with its own protocol.
 Each cell's JSON lands under ``--out`` (:mod:`~sb3_magail.experiments.store`); a rerun skips finished cells,
 refuses cells recorded with another configuration, and reruns failed or interrupted ones. The report
 (:mod:`~sb3_magail.experiments.report`) is regenerated from the directory after every run.
@@ -62,14 +63,13 @@ DEFAULT_RATES = {
 #: after 500 BC steps, GAIL one 2048-step round per walker, 2 workers); a reference cell at the grid's 100
 #: episodes took 57 s on 1 worker; the other overheads (demonstrations, 100 evaluation episodes, reward recovery)
 #: are scaled from that reference's steps per second
-DEFAULT_TASK_RATES = {
-    "multiwalker-hard": {
-        "magail": {"step": 1 / 400, "bc": 1 / 170, "overhead": 40.0},
-        "bc": {"step": 0.0, "bc": 1 / 170, "overhead": 25.0},
-        "gail": {"step": 1 / 300, "bc": 1 / 200, "overhead": 25.0},
-        "reference": {"step": 0.0, "bc": 0.0, "overhead": 60.0},
-    }
+_MULTIWALKER_RATES = {
+    "magail": {"step": 1 / 400, "bc": 1 / 170, "overhead": 40.0},
+    "bc": {"step": 0.0, "bc": 1 / 170, "overhead": 25.0},
+    "gail": {"step": 1 / 300, "bc": 1 / 200, "overhead": 25.0},
+    "reference": {"step": 0.0, "bc": 0.0, "overhead": 60.0},
 }
+DEFAULT_TASK_RATES = {"multiwalker-hard": _MULTIWALKER_RATES, "multiwalker-bumpy": _MULTIWALKER_RATES}
 
 
 def budgets(cell: Cell) -> tuple[float, float]:

@@ -179,7 +179,9 @@ def _orderings_note() -> list[str]:
 def _multiwalker_note() -> list[str]:
     return [
         "The paper's section 5.2: the expert walks on flat ground with the heavy package (multiwalker-easy), the",
-        "methods imitate its first demonstrations on bumpy ground with a lighter package (multiwalker-hard). Failure:",
+        "methods imitate its first demonstrations on harder ground with a lighter package (multiwalker-hard:",
+        "PettingZoo's obstacle course; multiwalker-bumpy: steeper random slopes, calibrated so that BC falls about",
+        "as often as the paper's, docs/multiwalker-calibration.md). Failure:",
         "an episode ends because a walker or the package fell. Every policy is evaluated with deterministic (mean)",
         "actions on the cell's evaluation seed; the expert and random rows are measured in this grid on the same",
         "seeds. BC is MAGAIL's own pretraining (the MAGAIL cells' actors before their adversarial stage). Mean +- std",
