@@ -115,15 +115,25 @@ multiwalker-hard:
   demonstrations: multiwalker-easy
 
 multiwalker-bumpy:
-  # multiwalker-hard's entry above on the calibrated bumpy ground (docs/multiwalker-calibration.md), at 4x its
-  # budget: 1.2e5 joint steps (600 updates of 8 games x 25 steps, the first 10 critic-only)
-  n_envs: 8
+  # the calibrated bumpy ground (docs/multiwalker-calibration.md), multiwalker-hard's BC, and the particle tasks'
+  # generator settings (GAE lambda 0.9, KL 0.01 with the critics' own block, five critic steps per rollout,
+  # normalized advantages, a gradient penalty of 1) on 16 games x 50 steps: 1.2e5 joint steps are 150 updates, the
+  # first 10 critic-only. On the true reward (reward="env") these hold BC's start where multiwalker-hard's settings
+  # lose it (docs/multiwalker-calibration.md, "MAGAIL on the calibrated ground").
+  n_envs: 16
   n_timesteps: !!float 1.2e5
   policy: MlpPolicy
-  n_steps: 25
+  n_steps: 50
   vf_warmup_updates: 10
   bc_pretrain_steps: 2000
   demonstrations: multiwalker-easy
+  gae_lambda: 0.9
+  critic_kl_clip: 0.1
+  kfac_kwargs:
+    kl_clip: 0.01
+  critic_updates: 5
+  normalize_advantage: true
+  gradient_penalty: 1.0
 
 reproduce-quick:
   # not a task: the MAGAIL budgets of `sb3-magail reproduce --quick` (docs/reproduction.md), each replacing a task's
