@@ -667,10 +667,16 @@ def test_default_demonstrations_and_budget_for_registered_task():
 
 def test_task_id_takes_the_tasks_zoo_keywords(monkeypatch, tmp_path):
     """A task id fills the keywords not passed from its zoo_configs/magail.yml entry; a passed keyword wins."""
+    from sb3_magail.training import load_hyperparams
+
+    entry = load_hyperparams("magail", "keep-away")
+    own = {k: v for k, v in entry.items() if k not in ("backend", "n_envs", "n_timesteps", "policy")}
     model = MAGAIL("MlpPolicy", "keep-away", seed=0)  # the file: keep-away trains a decentralized discriminator
-    assert model.discriminator_kind == "decentralized" and model.task_keywords == {"discriminator": "decentralized"}
-    model = MAGAIL("MlpPolicy", "keep-away", discriminator="centralized", seed=0)
-    assert model.discriminator_kind == "centralized" and model.task_keywords == {}
+    assert model.discriminator_kind == "decentralized" and model.task_keywords == own
+    assert model.n_steps == entry["n_steps"] and model.gradient_penalty == entry["gradient_penalty"]
+    model = MAGAIL("MlpPolicy", "keep-away", discriminator="centralized", n_steps=7, seed=0)
+    assert model.discriminator_kind == "centralized" and "discriminator" not in model.task_keywords
+    assert model.n_steps == 7 and "n_steps" not in model.task_keywords
     model = MAGAIL("MlpPolicy", make_vec_env("keep-away", n_envs=2, backend="batched"), seed=0)
     assert model.discriminator_kind == "centralized" and model.task_keywords == {}  # a VecEnv: class defaults
     from sb3_magail.common.config import CONFIGS_ENV

@@ -27,9 +27,17 @@ def test_readme_is_short_and_has_the_two_commands():
 
 
 def test_every_number_of_the_readme_results_is_on_a_generated_page():
-    assert {p.parent.name for p in REPORTS} == {"competitive", "cost", "full", "multiwalker", "quick", "thinned"}, (
-        REPORTS
-    )
+    expected = {
+        "competitive",
+        "competitive-long",
+        "cost",
+        "full",
+        "multiwalker",
+        "multiwalker-bumpy",
+        "quick",
+        "thinned",
+    }
+    assert {p.parent.name for p in REPORTS} == expected, REPORTS
     generated = "\n".join(path.read_text() for path in REPORTS)
     numbers = NUMBER.findall(_section(README.read_text(), "Results"))
     assert len(numbers) >= 5  # the paragraph quotes measured results
