@@ -190,46 +190,52 @@ register_task(
         batched=True,
     )
 )
-register_task(
-    TaskSpec(
-        "multiwalker-easy",
-        "Multiwalker, flat ground, heavy package (expert setting)",
+
+
+def _multiwalker_task(
+    task_id: str, description: str, hardcore: bool, density: float, bumps: float = 1.0, aliases: tuple[str, ...] = ()
+) -> TaskSpec:
+    """A multiwalker variant: three walkers sharing one policy, episodes ending on a fall (the experiment's game)."""
+    return TaskSpec(
+        task_id,
+        description,
         None,
         {"n_walkers": 3, "max_cycles": 500, "terminate_on_fall": True},
         roles={f"walker_{i}": "walker" for i in range(3)},
         share_roles=(("walker",),),
         extra="sisl",
-        factory=_multiwalker(hardcore=False, density=HEAVY_PACKAGE_DENSITY),
+        factory=_multiwalker(hardcore=hardcore, density=density, bumps=bumps),
         game="multiwalker",
-        # the stock PettingZoo game (PettingZoo 1.27/1.28): flat ground, package density 1.0
+        aliases=aliases,
+    )
+
+
+# the stock PettingZoo game (PettingZoo 1.27/1.28): flat ground, package density 1.0
+register_task(
+    _multiwalker_task(
+        "multiwalker-easy",
+        "Multiwalker, flat ground, heavy package (expert setting)",
+        hardcore=False,
+        density=HEAVY_PACKAGE_DENSITY,
         aliases=("multiwalker_v10",),
     )
 )
 register_task(
-    TaskSpec(
+    _multiwalker_task(
         "multiwalker-hard",
         "Multiwalker, obstacle course (stumps, stairs, pits), lighter package (imitation setting)",
-        None,
-        {"n_walkers": 3, "max_cycles": 500, "terminate_on_fall": True},
-        roles={f"walker_{i}": "walker" for i in range(3)},
-        share_roles=(("walker",),),
-        extra="sisl",
-        factory=_multiwalker(hardcore=True, density=LIGHT_PACKAGE_DENSITY),
-        game="multiwalker",
+        hardcore=True,
+        density=LIGHT_PACKAGE_DENSITY,
     )
 )
+# no obstacles; the flat ground's random slope changes CALIBRATED_BUMPS times PettingZoo's
 register_task(
-    TaskSpec(
+    _multiwalker_task(
         "multiwalker-bumpy",
         "Multiwalker, bumpy ground (calibrated), lighter package (imitation setting)",
-        None,
-        {"n_walkers": 3, "max_cycles": 500, "terminate_on_fall": True},
-        roles={f"walker_{i}": "walker" for i in range(3)},
-        share_roles=(("walker",),),
-        extra="sisl",
-        # no obstacles; the flat ground's random slope changes CALIBRATED_BUMPS times PettingZoo's
-        factory=_multiwalker(hardcore=False, density=LIGHT_PACKAGE_DENSITY, bumps=CALIBRATED_BUMPS),
-        game="multiwalker",
+        hardcore=False,
+        density=LIGHT_PACKAGE_DENSITY,
+        bumps=CALIBRATED_BUMPS,
     )
 )
 

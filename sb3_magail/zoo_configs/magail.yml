@@ -118,8 +118,9 @@ multiwalker-bumpy:
   # the calibrated bumpy ground (docs/multiwalker-calibration.md), multiwalker-hard's BC, and the particle tasks'
   # generator settings (GAE lambda 0.9, KL 0.01 with the critics' own block, five critic steps per rollout,
   # normalized advantages, a gradient penalty of 1) on 16 games x 50 steps: 1.2e5 joint steps are 150 updates, the
-  # first 10 critic-only. On the true reward (reward="env") these hold BC's start where multiwalker-hard's settings
-  # lose it (docs/multiwalker-calibration.md, "MAGAIL on the calibrated ground").
+  # first 10 critic-only. On the true reward (reward="env", 3 seeds) no seed fell more than 0.02 above its BC with
+  # these, where multiwalker-hard's settings fell 0.55 and 0.22 above it on two seeds (neither mean beyond noise;
+  # docs/multiwalker-calibration.md, "MAGAIL on the calibrated ground").
   n_envs: 16
   n_timesteps: !!float 1.2e5
   policy: MlpPolicy
