@@ -14,7 +14,7 @@ sys.path.insert(0, str(ROOT))  # run as a script (python benchmarks/X.py) too, n
 
 from sb3_magail.experiments.provenance import cpu_name, stamp  # noqa: E402
 
-__all__ = ["FIRST_COOP_MACK", "ROOT", "cpu_name", "json_object", "run_stamp"]
+__all__ = ["FIRST_COOP_MACK", "ROOT", "add_earlier_defaults", "cpu_name", "json_object", "magail_keywords", "run_stamp"]
 
 
 #: zoo_configs/mack.yml's cooperative entries until 2026-12-25 (the first bundled MACK experts trained with them, at
@@ -45,6 +45,24 @@ def json_object(text: str) -> dict:
     if not isinstance(value, dict):
         raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
     return value
+
+
+def add_earlier_defaults(parser: argparse.ArgumentParser) -> None:
+    """``--earlier-defaults``: MAGAIL's generator as its class defaults were until 2026-12-25
+    (:data:`sb3_magail.magail.magail.DEFAULTS_BEFORE_2026_12_25`), under ``--magail-kwargs``: the rows that pages
+    measured before then with the class defaults rerun with it."""
+    parser.add_argument(
+        "--earlier-defaults",
+        action="store_true",
+        help="MAGAIL's class defaults until 2026-12-25 (20 x 10 batches' generator) under --magail-kwargs",
+    )
+
+
+def magail_keywords(args: argparse.Namespace, keywords: dict) -> dict:
+    """``keywords`` over the class defaults before 2026-12-25 when ``--earlier-defaults`` was passed."""
+    from sb3_magail.magail.magail import DEFAULTS_BEFORE_2026_12_25
+
+    return {**DEFAULTS_BEFORE_2026_12_25, **keywords} if args.earlier_defaults else dict(keywords)
 
 
 def run_stamp(script: str, argv: list[str] | None) -> dict[str, str]:

@@ -4,10 +4,14 @@ task's zoo entry now is (:data:`ENTRIES`), and the named variants laid over the 
 
 from __future__ import annotations
 
+from sb3_magail.magail.magail import DEFAULTS_BEFORE_2026_12_25
+
 #: each task's zoo entry as every record here was run on, kept after the entry itself became one of the variants
-#: (:data:`ENTRIES`): each variant is laid over this, so a record's command reruns its configuration
+#: (:data:`ENTRIES`): each variant is laid over this, so a record's command reruns its configuration. Each starts from
+#: MAGAIL's class defaults as they were when the studies ran (until 2026-12-25), written out since they changed
 STUDY_BASE = {
     "coop-nav": {
+        **DEFAULTS_BEFORE_2026_12_25,
         "backend": "batched",
         "n_envs": 512,
         "n_timesteps": 1000000,
@@ -23,7 +27,13 @@ STUDY_BASE = {
         "max_policy_kl": 0.01,
         "critic_kl_clip": 0.1,
     },
-    "coop-comm": {"backend": "batched", "n_envs": 20, "n_timesteps": 1000000, "policy": "MlpPolicy"},
+    "coop-comm": {
+        **DEFAULTS_BEFORE_2026_12_25,
+        "backend": "batched",
+        "n_envs": 20,
+        "n_timesteps": 1000000,
+        "policy": "MlpPolicy",
+    },
 }
 #: the (variant, budget) a task's zoo entry now is, over its STUDY_BASE (tests/test_studies.py checks it)
 ENTRIES = {"coop-nav": ("huge-l9-c5-w30-gp1-q", 1_600_000), "coop-comm": ("comm-gp1-q-na", 1_600_000)}
@@ -208,6 +218,10 @@ VARIANTS: dict[str, dict] = {
         "disc_kwargs": {"use_actions": False},
         "observation_only": True,
     },
+    # MAGAIL's class defaults on a VecEnv of 64 games (a model built without the task's zoo entry): today's (the GP1
+    # generator, since 2026-12-25) and the earlier ones (this base's); docs/generator.md, "The class defaults"
+    "defaults-64": {**GP1, "n_envs": 64},
+    "defaults-before-64": {"n_envs": 64},
     "scratch-big-own": {
         "bc_coef": 0.0,
         "bc_pretrain_steps": 0,

@@ -41,7 +41,7 @@ import torch as th  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
-from benchmarks._common import json_object  # noqa: E402
+from benchmarks._common import add_earlier_defaults, json_object, magail_keywords  # noqa: E402
 from sb3_magail import MACK, MAGAIL  # noqa: E402
 from sb3_magail.data import Demonstrations, collect_demonstrations, load_demonstrations, to_flat_arrays  # noqa: E402
 from sb3_magail.data.bundled import BUNDLED_EPISODES, BUNDLED_SEEDS  # noqa: E402
@@ -100,10 +100,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-envs", type=int, default=20)
     parser.add_argument("--discriminator", default="centralized")
     parser.add_argument("--magail-kwargs", type=json_object, default={}, help="JSON of further MAGAIL(...) keywords")
+    add_earlier_defaults(parser)
     parser.add_argument("--expert-model", type=Path, default=None, help="a MACK checkpoint as the expert")
     parser.add_argument("--generator", choices=("bc", "expert"), default="bc", help="frozen generator")
     args = parser.parse_args(argv)
-    extra = args.magail_kwargs
+    extra = magail_keywords(args, args.magail_kwargs)
     if "learning_rate" in extra:
         parser.error("--magail-kwargs may not set learning_rate: the generator is frozen (learning_rate=0)")
     if args.generator == "expert" and args.expert_model is None:

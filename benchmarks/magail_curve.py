@@ -49,7 +49,7 @@ import torch as th  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
-from benchmarks._common import json_object  # noqa: E402
+from benchmarks._common import add_earlier_defaults, json_object, magail_keywords  # noqa: E402
 from sb3_magail import MACK, MAGAIL  # noqa: E402
 from sb3_magail.data import collect_demonstrations, load_demonstrations  # noqa: E402
 from sb3_magail.data.bundled import BUNDLED_SEEDS  # noqa: E402
@@ -100,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--discriminator", default="centralized")
     parser.add_argument("--magail-kwargs", type=json_object, default={}, help="JSON of further MAGAIL(...) keywords")
+    add_earlier_defaults(parser)
     parser.add_argument(
         "--true-reward", action="store_true", help='oracle: MAGAIL(..., reward="env"), the environment\'s reward'
     )
@@ -111,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.out is not None and args.out.exists() and not args.overwrite:
         parser.error(f"{args.out} exists; pass --overwrite to replace it")
-    extra = args.magail_kwargs
+    extra = magail_keywords(args, args.magail_kwargs)
     th.set_num_threads(1)
 
     eval_seed = EVAL_SEED_OFFSET + args.seed

@@ -23,6 +23,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np
 import torch as th
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # python benchmarks/X.py and python -m benchmarks.X
+from benchmarks._common import add_earlier_defaults, magail_keywords
 from sb3_magail import MAGAIL
 from sb3_magail.common.stats import paired_difference, verdict
 from sb3_magail.data import load_demonstrations
@@ -45,12 +47,14 @@ def main(argv: list[str] | None = None) -> str:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--quick", action="store_true", help="tiny budget, for a smoke run")
     parser.add_argument("--no-write", action="store_true")
+    add_earlier_defaults(parser)
     args = parser.parse_args(argv)
     if args.quick:
         args.budget, args.seeds, args.episodes = 2000, [0], 10
     th.set_num_threads(1)
     t0 = time.time()
     demos = load_demonstrations(args.task, n_episodes=args.demos)
+    keywords = magail_keywords(args, {})
 
     def score(policy, seed: int) -> float:
         return evaluate(policy, args.task, n_episodes=args.episodes, seed=10_000 + seed, backend="batched").team_mean
@@ -62,7 +66,7 @@ def main(argv: list[str] | None = None) -> str:
         scores, normalized = [], []
         for seed in args.seeds:
             venv = make_vec_env(args.task, n_envs=args.n_envs, seed=seed, backend="batched")
-            model = MAGAIL("MlpPolicy", venv, demonstrations=demos, reward=transform, seed=seed)
+            model = MAGAIL("MlpPolicy", venv, demonstrations=demos, reward=transform, seed=seed, **keywords)
             model.learn(int(args.budget))
             r = score(model, seed)
             scores.append(r)

@@ -186,12 +186,55 @@ def test_generator_oracle_table_pairs_variants_on_their_common_seeds(tmp_path):
 @pytest.mark.parametrize("task", ["coop-nav", "coop-comm"])
 def test_zoo_entry_is_the_measured_generator_oracle_variant(task):
     """A cooperative task's zoo entry is the variant docs/generator.md measured, laid over the entry the studies
-    started from, at the measured budget: the page's figures are the entry's."""
+    started from, at the measured budget: the page's figures are the entry's. The studies ran over the class
+    defaults before 2026-12-25 and the entry runs over today's, so the entry sets every key in which they differ."""
     from benchmarks import _oracle_variants as ov
     from sb3_magail.common.config import load_hyperparams
+    from sb3_magail.magail.magail import DEFAULTS_BEFORE_2026_12_25
 
     variant, budget = ov.ENTRIES[task]
-    assert load_hyperparams("magail", task) == {**ov.STUDY_BASE[task], **ov.VARIANTS[variant], "n_timesteps": budget}
+    entry = load_hyperparams("magail", task)
+    assert entry == {**ov.STUDY_BASE[task], **ov.VARIANTS[variant], "n_timesteps": budget}
+    assert set(DEFAULTS_BEFORE_2026_12_25) <= set(entry)
+
+
+def test_class_defaults_before_2026_12_25_are_what_they_replace():
+    """``DEFAULTS_BEFORE_2026_12_25`` names exactly the generator keywords whose class defaults changed, each with a
+    value other than today's, so laying it over a model's keywords restores the earlier generator and nothing else."""
+    import inspect
+
+    from sb3_magail import MAGAIL
+    from sb3_magail.magail.magail import DEFAULTS_BEFORE_2026_12_25
+
+    today = {k: p.default for k, p in inspect.signature(MAGAIL.__init__).parameters.items()}
+    assert DEFAULTS_BEFORE_2026_12_25 == {
+        "n_steps": 10,
+        "gae_lambda": 1.0,
+        "critic_kl_clip": "joint",
+        "vf_warmup_updates": 100,
+        "critic_updates": 1,
+        "gradient_penalty": 0.0,
+    }
+    assert all(today[k] != v for k, v in DEFAULTS_BEFORE_2026_12_25.items())
+
+
+def test_the_class_defaults_variants_are_the_class_defaults():
+    """The study's ``defaults-64`` and ``defaults-before-64`` rows are MAGAIL on 64 games with nothing but today's
+    and the earlier class defaults: every generator keyword of each resolves to them."""
+    import inspect
+
+    from benchmarks import _oracle_variants as ov
+    from sb3_magail import MAGAIL
+    from sb3_magail.magail.magail import DEFAULT_KL_CLIP, DEFAULTS_BEFORE_2026_12_25
+
+    today = {k: p.default for k, p in inspect.signature(MAGAIL.__init__).parameters.items()}
+    for variant, expected in (("defaults-64", today), ("defaults-before-64", {**today, **DEFAULTS_BEFORE_2026_12_25})):
+        keywords = {**ov.STUDY_BASE["coop-comm"], **ov.VARIANTS[variant]}
+        assert keywords.pop("n_envs") == 64 and keywords.pop("backend") == "batched"
+        keywords.pop("n_timesteps"), keywords.pop("policy")
+        resolved = {**today, **keywords}
+        assert resolved == {**expected, "kfac_kwargs": resolved["kfac_kwargs"]}, variant
+        assert resolved["kfac_kwargs"] in (None, {"kl_clip": DEFAULT_KL_CLIP})
 
 
 def test_generator_oracle_table_pairs_two_bc_recipes_of_one_generator_by_seed(tmp_path):

@@ -129,7 +129,9 @@ def test_magail_trains_on_augmented_batches(tmp_path):
     """BC and discriminator minibatches go through the augmentation; the setting survives save/load."""
     venv = make_vec_env("coop-nav", n_envs=2, seed=0, backend="batched")
     demos = load_demonstrations("coop-nav", n_episodes=4)
-    model = MAGAIL("MlpPolicy", venv, demonstrations=demos, augment="symmetries", bc_pretrain_steps=3, seed=0)
+    model = MAGAIL(
+        "MlpPolicy", venv, demonstrations=demos, augment="symmetries", bc_pretrain_steps=3, n_steps=10, seed=0
+    )
     seen = []
     inner = model._augment_fn
 

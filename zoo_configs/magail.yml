@@ -105,12 +105,17 @@ predator-prey:
 multiwalker-hard:
   # the configuration of docs/multiwalker.md (python benchmarks/multiwalker.py run): imitation on bumpy ground
   # from the bundled multiwalker-easy demonstrations; longer rollouts and a shorter critic warm-up than the
-  # particle defaults, to fit the budget of that run
+  # particle defaults of that time, to fit the budget of that run. Its records ran on MAGAIL's class defaults before
+  # 2026-12-25 for the other generator keys, written out here (gae_lambda ... gradient_penalty) since they changed.
   n_envs: 8
   n_timesteps: !!float 3e4
   policy: MlpPolicy
   n_steps: 25
   vf_warmup_updates: 10
+  gae_lambda: 1.0
+  critic_kl_clip: joint
+  critic_updates: 1
+  gradient_penalty: 0.0
   bc_pretrain_steps: 2000
   demonstrations: multiwalker-easy
 

@@ -43,16 +43,33 @@ SelfMAGAIL = TypeVar("SelfMAGAIL", bound="MAGAIL")
 #: MAGAIL's K-FAC KL clip unless ``kfac_kwargs`` sets one (MACK's, the authors', is 0.001)
 DEFAULT_KL_CLIP = 0.01
 
+#: the generator's class defaults until 2026-12-25 (20 games x 10 steps per update in the zoo entries of that time):
+#: ``MAGAIL(..., **DEFAULTS_BEFORE_2026_12_25)`` reruns a page generated before then with the class defaults. On
+#: the environment's own reward that generator loses ground from a good BC start (docs/generator.md)
+DEFAULTS_BEFORE_2026_12_25: dict[str, Any] = {
+    "n_steps": 10,
+    "gae_lambda": 1.0,
+    "critic_kl_clip": "joint",
+    "vf_warmup_updates": 100,
+    "critic_updates": 1,
+    "gradient_penalty": 0.0,
+}
+
 
 class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
     """Multi-agent GAIL with a MACK generator.
 
     Paper: https://arxiv.org/abs/1807.09936
 
-    The generator defaults differ from MACK's (the authors'): many small updates (``n_steps=10``, constant
-    K-FAC lr 0.25 with KL clip 0.01, the critics fitted alone for the first 100 updates after BC), the bounded
-    ``logd`` reward and 5 discriminator steps at 1e-3 per iteration; why, and the measurements behind each
-    parameter's default: ``docs/magail.md`` ("Choosing the defaults", "Conventions").
+    The generator defaults are the particle tasks' measured generator (``docs/generator.md``): 50 steps per game
+    between updates, GAE lambda 0.9, constant K-FAC lr 0.25 with every step bounded at KL 0.01 (K-FAC's clip and
+    the measured ``max_policy_kl``), the critics in a KL block of their own (0.1) with five K-FAC steps per
+    rollout, the critics fitted alone for the first 30 updates after BC; the bounded ``logd`` reward, 5
+    discriminator steps at 1e-3 per iteration and a gradient penalty of 1. They were measured at 512 games x 50
+    steps = 25600 joint samples per update; an update of 20 x 10 loses ground from a good BC start even on the
+    environment's own reward, so give the VecEnv hundreds of games where the simulator allows (the batched
+    particle backend does). The defaults before 2026-12-25: :data:`DEFAULTS_BEFORE_2026_12_25`. Why, and the
+    measurements behind each parameter's default: ``docs/generator.md``, ``docs/magail.md`` ("Conventions").
 
     :param policy: ``"MlpPolicy"`` or a MACK policy class
     :param env: a multi-agent VecEnv or a registered task id. A task id builds the task's games from its
@@ -89,7 +106,9 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
         from a FIFO of earlier rollouts (the authors' code: 0.1; default 1.0 = current rollout only)
     :param gen_buffer_size: capacity of that FIFO in joint samples (default: 10 rollouts)
     :param label_smoothing: discriminator label smoothing (targets ``1 - eps`` / ``eps``)
-    :param gradient_penalty: zero-centred gradient-penalty coefficient (0 disables)
+    :param gradient_penalty: zero-centred gradient-penalty coefficient on the expert samples (0 disables; the
+        default 1 keeps the learned reward correlated with the game's where the discriminator would memorize the
+        demonstrations: ``docs/generator.md``)
     :param bc_pretrain_steps: behaviour-cloning (Adam) steps before adversarial training (0 disables; the
         authors used 500, shorter BC is underfit: ``docs/magail.md``, "Conventions")
     :param augment: ``"symmetries"`` applies a random element of the task's symmetry group to every joint sample
@@ -112,7 +131,8 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
     :param vf_coef: value-loss coefficient
     :param max_grad_norm: gradient-norm clipping inside K-FAC
     :param kfac_kwargs: further K-FAC keywords; ``kl_clip`` defaults to ``DEFAULT_KL_CLIP`` (0.01) unless set
-    :param critic_kl_clip: the critics' own KL bound, or ``"joint"`` (see MACK)
+    :param critic_kl_clip: the critics' own KL bound, or ``"joint"`` (see MACK). The critics' own block frees the
+        actors' step from the critics' share of a shared (``"joint"``) budget (``docs/generator.md``)
     :param policy_sharing: policy-sharing mode (see MACK)
     :param lr_decay: ``"linear"`` or ``"constant"``
     :param vf_warmup_updates: first updates that train only the critics (see MACK)
@@ -158,7 +178,7 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
         gen_buffer_freshness: float = 1.0,
         gen_buffer_size: int | None = None,
         label_smoothing: float = 0.0,
-        gradient_penalty: float = 0.0,
+        gradient_penalty: float = 1.0,
         bc_pretrain_steps: int = 10000,
         augment: str | None = None,
         bc_coef: float = 0.0,
@@ -166,18 +186,18 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
         bc_learning_rate: float = 1e-3,
         bc_lr_decay: str = "constant",
         learning_rate: float | Schedule = 0.25,
-        n_steps: int = 10,
+        n_steps: int = 50,
         gamma: float = 0.99,
-        gae_lambda: float = 1.0,
+        gae_lambda: float = 0.9,
         ent_coef: float = 0.0,
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
         kfac_kwargs: dict[str, Any] | None = None,
-        critic_kl_clip: float | str | None = "joint",
+        critic_kl_clip: float | str | None = 0.1,
         policy_sharing: str | list[list[int]] = "task",
         lr_decay: str = "constant",
-        vf_warmup_updates: int = 100,
-        critic_updates: int = 1,
+        vf_warmup_updates: int = 30,
+        critic_updates: int = 5,
         critic_refit_batch_size: int | None = None,
         vf_fisher_coef: float = 1.0,
         fisher_batch_size: int | None = 1024,
