@@ -106,8 +106,8 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
         from a FIFO of earlier rollouts (the authors' code: 0.1; default 1.0 = current rollout only)
     :param gen_buffer_size: capacity of that FIFO in joint samples (default: 10 rollouts)
     :param label_smoothing: discriminator label smoothing (targets ``1 - eps`` / ``eps``)
-    :param gradient_penalty: zero-centred gradient-penalty coefficient on the expert samples (0 disables; the
-        default 1 keeps the learned reward correlated with the game's where the discriminator would memorize the
+    :param gradient_penalty: coefficient of a zero-centred penalty on the discriminator's input gradient at
+        interpolates of expert and generator samples (0 disables; the default 1 keeps the learned reward correlated with the game's where the discriminator would memorize the
         demonstrations: ``docs/generator.md``)
     :param bc_pretrain_steps: behaviour-cloning (Adam) steps before adversarial training (0 disables; the
         authors used 500, shorter BC is underfit: ``docs/magail.md``, "Conventions")
