@@ -45,7 +45,7 @@ DEFAULT_KL_CLIP = 0.01
 
 #: the generator's class defaults until 2026-12-25 (20 games x 10 steps per update in the zoo entries of that time):
 #: ``MAGAIL(..., **DEFAULTS_BEFORE_2026_12_25)`` reruns a page generated before then with the class defaults. On
-#: the environment's own reward that generator loses ground from a good BC start (docs/generator.md)
+#: the environment's own reward and 20 games that generator loses ground from a good BC start (docs/generator.md)
 DEFAULTS_BEFORE_2026_12_25: dict[str, Any] = {
     "n_steps": 10,
     "gae_lambda": 1.0,
@@ -66,9 +66,9 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
     the measured ``max_policy_kl``), the critics in a KL block of their own (0.1) with five K-FAC steps per
     rollout, the critics fitted alone for the first 30 updates after BC; the bounded ``logd`` reward, 5
     discriminator steps at 1e-3 per iteration and a gradient penalty of 1. They were measured at 512 games x 50
-    steps = 25600 joint samples per update; an update of 20 x 10 loses ground from a good BC start even on the
-    environment's own reward, so give the VecEnv hundreds of games where the simulator allows (the batched
-    particle backend does). The defaults before 2026-12-25: :data:`DEFAULTS_BEFORE_2026_12_25`. Why, and the
+    steps = 25600 joint samples per update, where they hold a good BC start on the environment's own reward and
+    the earlier defaults on 20 games lose it; give the VecEnv as many games as the simulator allows (the batched
+    particle backend runs hundreds). The defaults before 2026-12-25: :data:`DEFAULTS_BEFORE_2026_12_25`. Why, and the
     measurements behind each parameter's default: ``docs/generator.md``, ``docs/magail.md`` ("Conventions").
 
     :param policy: ``"MlpPolicy"`` or a MACK policy class
@@ -107,8 +107,8 @@ class MAGAIL(BehaviourCloning, DiscriminatorTraining, MACK):
     :param gen_buffer_size: capacity of that FIFO in joint samples (default: 10 rollouts)
     :param label_smoothing: discriminator label smoothing (targets ``1 - eps`` / ``eps``)
     :param gradient_penalty: coefficient of a zero-centred penalty on the discriminator's input gradient at
-        interpolates of expert and generator samples (0 disables; the default 1 keeps the learned reward correlated with the game's where the discriminator would memorize the
-        demonstrations: ``docs/generator.md``)
+        interpolates of expert and generator samples (0 disables; without the default 1 the learned reward turned
+        against the game's on coop-nav at 200 demonstrations: ``docs/generator.md``)
     :param bc_pretrain_steps: behaviour-cloning (Adam) steps before adversarial training (0 disables; the
         authors used 500, shorter BC is underfit: ``docs/magail.md``, "Conventions")
     :param augment: ``"symmetries"`` applies a random element of the task's symmetry group to every joint sample
