@@ -199,8 +199,8 @@ def test_zoo_entry_is_the_measured_generator_oracle_variant(task):
 
 
 def test_class_defaults_before_2026_12_25_are_what_they_replace():
-    """``DEFAULTS_BEFORE_2026_12_25`` names exactly the generator keywords whose class defaults changed, each with a
-    value other than today's, so laying it over a model's keywords restores the earlier generator and nothing else."""
+    """``DEFAULTS_BEFORE_2026_12_25`` holds the earlier values of the six generator keywords whose class defaults
+    changed on 2026-12-25, each other than today's default."""
     import inspect
 
     from sb3_magail import MAGAIL
@@ -511,3 +511,22 @@ def test_generator_oracle_bc_cache_is_keyed_on_the_demonstrations_content(tmp_pa
     monkeypatch.setattr(generator_oracle, "file_digest", lambda path: "another" + digest(path))
     assert generator_oracle.main(argv) == 0
     assert len(list(cache.glob("bc-*.pt"))) == 2
+
+
+def test_earlier_defaults_flag_lays_the_earlier_defaults_under_the_callers_keywords():
+    """``--earlier-defaults`` of the benchmarks whose pages used the earlier class defaults: those values, with the
+    caller's ``--magail-kwargs`` winning; without the flag the keywords pass unchanged."""
+    import argparse
+
+    from benchmarks._common import add_earlier_defaults, magail_keywords
+    from sb3_magail.magail.magail import DEFAULTS_BEFORE_2026_12_25
+
+    parser = argparse.ArgumentParser()
+    add_earlier_defaults(parser)
+    passed = {"n_steps": 25, "ent_coef": 0.01}
+    assert magail_keywords(parser.parse_args([]), passed) == passed
+    assert magail_keywords(parser.parse_args(["--earlier-defaults"]), passed) == {
+        **DEFAULTS_BEFORE_2026_12_25,
+        "n_steps": 25,
+        "ent_coef": 0.01,
+    }
